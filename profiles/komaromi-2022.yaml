@@ -1,0 +1,144 @@
+# spidercal profile (format 1). Units: cm, rad (expressions allowed: 0.25pi, 45deg, 20mm),
+# pulses in µs, speeds in rad/s. Check it with `spidercal validate FILE`.
+spidercal: 1                       # file-format version
+name: komaromi-2022
+description: |
+  The thesis robot: Komáromi Sándor, "ROS alapú pókszerű robot fejlesztése",
+  BME VIK 2022. Geometry (table 1, with the RB and LF rows in their own
+  quadrants, SPEC §1.2), joint zeros (table 3), directions (table 4), assembly
+  offsets (table 5) and limits (table 6) exactly as the thesis writes them; a
+  limit left out is the servo's usable edge, q = assembly_offset ± 0.34pi.
+
+  Chosen here, because the thesis gives no numbers (check: spidercal reach):
+  - body height 6 cm and step height 2 cm: a 2 cm lift clears small obstacles
+    and keeps the knees away from their limits over the whole swing.
+  - sector r 9 to 18 cm (r_off 9, r_reach 9): at that height and lift all four
+    legs serve r from 7.80 to 19.22 cm within their limits (LB's inner edge,
+    with its tighter knee limit, and LF's outer edge bound it); 9-18 leaves
+    about 1.2 cm on both sides for body shifts and calibration drift.
+  - centre of mass (0, 3, -1.5): the battery sits behind the middle (thesis
+    §2.3, §7); 1.5 cm back and 3 cm above the belly is an estimate - weigh
+    your robot and measure it (balance it on a ruler along x and along z).
+  - stability margin 1 cm: the gait shifts the body so that the centre of mass
+    stays at least this far inside the support triangle of the standing feet.
+  - controller: a Mini Maestro 12 configured for 800-2200 us per channel (the
+    factory 992-2000 us would clamp the +-0.34pi range, which needs 820-2180 us).
+  - spline_teeth 25 is an assumption: count your servo's spline.
+servo:                             # defaults for every joint; a joint may override any of them
+  model: Savox SH-0255MG
+  center_us: 1500.0                # µs at the servo's pulse centre (σ = 0)
+  us_per_rad: 636.62               # µs per rad of servo angle
+  range: 0.34pi                    # usable travel either side of centre
+  travel: 145deg                   # nominal full travel (data sheet): the hard stop
+  max_speed: 6.54                  # rad/s
+  spline_teeth: 25                 # teeth on the output spline (re-seating steps)
+controller:
+  type: maestro                    # maestro | ssc32
+  baud: 115200
+  min_us: 800.0                    # pulse range the controller is configured for, µs
+  max_us: 2200.0
+  channels: 12
+body:
+  height: 6.0                      # H: ground to the body's lowest point, cm
+  com: [0.0, 3.0, -1.5]            # centre of mass in the body frame, cm
+gait:
+  step_height: 2.0                 # h: foot lift during a swing, cm
+  r_off: 9.0                       # inner radius of the reach sector, cm
+  r_reach: 9.0                     # radial depth of the sector, cm
+  phi_op: 90deg                    # angular width of the sector
+  stability_margin: 1.0            # required static stability margin, cm
+  rate_hz: 50.0                    # control ticks per second
+legs:
+  RF:
+    mount: [5.2462, 1.285, 7.4962] # joint 1 axis at joint 2's height, cm
+    d1: 3.22
+    d2: 7.5
+    d3: 10.7593
+    d3x: -0.45
+    joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
+      - channel: 0                 # RF.1 hip yaw (coxa)
+        offset: 0.25pi             # θ = offset + q
+        direction: -1
+        assembly_offset: 0.0       # q at the servo's pulse centre
+        negative_limit: -0.25pi
+        positive_limit: 0.25pi
+      - channel: 1                 # RF.2 hip pitch (femur)
+        offset: -0.16pi            # θ = offset + q
+        direction: -1
+        assembly_offset: 0.02      # q at the servo's pulse centre
+        positive_limit: 0.34pi+0.02
+      - channel: 2                 # RF.3 knee (tibia)
+        offset: 0.5pi              # θ = offset + q
+        direction: 1
+        assembly_offset: -0.1      # q at the servo's pulse centre
+        positive_limit: 0.34pi-0.1
+  RB:
+    mount: [5.2462, 1.285, -7.4962] # joint 1 axis at joint 2's height, cm
+    d1: 3.22
+    d2: 7.5
+    d3: 10.7593
+    d3x: 0.45
+    joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
+      - channel: 3                 # RB.1 hip yaw (coxa)
+        offset: 0.75pi             # θ = offset + q
+        direction: -1
+        assembly_offset: -0.21     # q at the servo's pulse centre
+        negative_limit: -0.25pi
+        positive_limit: 0.25pi
+      - channel: 4                 # RB.2 hip pitch (femur)
+        offset: -0.16pi            # θ = offset + q
+        direction: 1
+        assembly_offset: 0.1       # q at the servo's pulse centre
+        negative_limit: -(0.34pi-0.1)
+      - channel: 5                 # RB.3 knee (tibia)
+        offset: 0.5pi              # θ = offset + q
+        direction: -1
+        assembly_offset: 0.005     # q at the servo's pulse centre
+        negative_limit: -(0.34pi-0.005)
+  LF:
+    mount: [-5.2462, 1.285, 7.4962] # joint 1 axis at joint 2's height, cm
+    d1: 3.22
+    d2: 7.5
+    d3: 10.7593
+    d3x: 0.45
+    joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
+      - channel: 6                 # LF.1 hip yaw (coxa)
+        offset: -0.25pi            # θ = offset + q
+        direction: -1
+        assembly_offset: -0.12     # q at the servo's pulse centre
+        negative_limit: -0.25pi
+        positive_limit: 0.25pi
+      - channel: 7                 # LF.2 hip pitch (femur)
+        offset: -0.16pi            # θ = offset + q
+        direction: 1
+        assembly_offset: 0.02      # q at the servo's pulse centre
+        negative_limit: -(0.34pi-0.02)
+      - channel: 8                 # LF.3 knee (tibia)
+        offset: 0.5pi              # θ = offset + q
+        direction: -1
+        assembly_offset: 0.05      # q at the servo's pulse centre
+        negative_limit: -(0.34pi-0.05)
+  LB:
+    mount: [-5.2462, 1.285, -7.4962] # joint 1 axis at joint 2's height, cm
+    d1: 3.22
+    d2: 7.5
+    d3: 10.7593
+    d3x: -0.45
+    joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
+      - channel: 9                 # LB.1 hip yaw (coxa)
+        offset: -0.75pi            # θ = offset + q
+        direction: -1
+        assembly_offset: 0.0       # q at the servo's pulse centre
+        negative_limit: -0.25pi
+        positive_limit: 0.25pi
+      - channel: 10                # LB.2 hip pitch (femur)
+        offset: -0.16pi            # θ = offset + q
+        direction: -1
+        assembly_offset: 0.02      # q at the servo's pulse centre
+        positive_limit: 0.34pi+0.02
+      - channel: 11                # LB.3 knee (tibia)
+        offset: 0.5pi              # θ = offset + q
+        direction: 1
+        assembly_offset: -0.1      # q at the servo's pulse centre
+        positive_limit: 0.34pi-0.2
+history: []                        # what recording changed: when, what, old, new

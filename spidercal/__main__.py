@@ -1,0 +1,3 @@
+from spidercal.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,117 @@
+"""The command line: thin typer commands over the library, errors in one place.
+
+Every command parses its input, calls one library function and renders the
+result. Errors become one line on stderr and an exit code (SPEC §3.1) here, in
+:func:`main`, and nowhere else; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import typer
+
+from .. import __version__
+from ..errors import ExitStatus, ProfileError, SpidercalError
+
+HELP = """\
+Bring up, calibrate and walk a four-legged, twelve-servo spider robot.
+
+Profiles are YAML files holding a robot's geometry and calibration; the bundled
+reference robot (komaromi-2022) is used whenever --profile is not given.
+Units: cm and rad; values may carry units (20mm, 45deg, 0.25pi).
+
+Exit codes: 0 ok, 1 refused or invalid (nothing moved), 2 bad input,
+3 device or communication error, 130 interrupted.
+"""
+
+app = typer.Typer(
+    name="spidercal",
+    help=HELP,
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"spidercal {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    debug: bool = typer.Option(False, "--debug", help="Show Python tracebacks on errors (for bug reports)."),
+) -> None:
+    """Bring up, calibrate and walk a four-legged, twelve-servo spider robot."""
+
+
+from . import kinematics_cmd, profile_cmd, validate_cmd  # noqa: E402  (commands register on `app`)
+
+del kinematics_cmd, profile_cmd, validate_cmd
+
+
+def _error_line(message: str) -> None:
+    first, *rest = message.splitlines() or [""]
+    sys.stderr.write(f"spidercal: error: {first}\n")
+    for line in rest:
+        sys.stderr.write(f"  {line}\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; return the exit code (never raises, except with --debug)."""
+    # typer ≥ 0.29 carries its own click; older ones use click itself
+    usage_error = getattr(typer, "TyperException", None)
+    if usage_error is None:  # pragma: no cover - older typer
+        import click
+
+        usage_error = click.ClickException
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args or os.environ.get("SPIDERCAL_DEBUG") not in (None, "", "0")
+    try:
+        result = app(args=args, prog_name="spidercal", standalone_mode=False)
+        return int(result or 0) if isinstance(result, int) else 0
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.Abort:
+        sys.stderr.write("spidercal: interrupted\n")
+        return ExitStatus.INTERRUPTED
+    except usage_error as exc:
+        if debug:
+            raise
+        exc.show()
+        return ExitStatus.BAD_INPUT if exc.exit_code == 2 else exc.exit_code
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        sys.stderr.write("spidercal: interrupted\n")
+        return ExitStatus.INTERRUPTED
+    except ProfileError as exc:
+        if debug:
+            raise
+        for problem in exc.problems:
+            sys.stderr.write(f"{problem}\n")
+        sys.stderr.write(f"spidercal: error: {len(exc.problems)} problem(s) reading the profile\n")
+        return exc.exit_code
+    except SpidercalError as exc:
+        if debug:
+            raise
+        _error_line(str(exc))
+        return exc.exit_code
+    except BrokenPipeError:
+        # e.g. `spidercal validate --format json | head`
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return ExitStatus.OK
+    except Exception as exc:  # noqa: BLE001 - the one place that turns bugs into one line
+        if debug:
+            raise
+        _error_line(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
+        return ExitStatus.REFUSED

@@ -1,0 +1,49 @@
+"""Pieces every command uses: consoles, option parsing with units, the profile option."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import typer
+
+from ..errors import BadInput
+from ..units import ANGLE, LENGTH, ExpressionError, parse_quantity
+
+PROFILE_HELP = "Profile file, or the name of a bundled profile. Default: the reference robot komaromi-2022."
+
+
+def profile_option(default=None):
+    # no short form: `fk RF -0.16pi ...` must not read "-p" out of a number
+    return typer.Option(default, "--profile", help=PROFILE_HELP, metavar="PROFILE")
+
+
+def console(stderr: bool = False):
+    """A rich console; plain text when the output is not a terminal."""
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False, soft_wrap=False, width=None if sys.stdout.isatty() else 100)
+
+
+def quantity(text: str, dimension: str, option: str, default_unit: str) -> float:
+    """Parse a command-line value with an optional unit; :class:`BadInput` (exit 2) names the option.
+
+    A plain number takes ``default_unit`` (``"cm"``, ``"rad"`` or ``"deg"``).
+    """
+    factor = {"cm": 1.0, "rad": 1.0, "deg": math.pi / 180.0}[default_unit]
+    try:
+        value = parse_quantity(text, dimension, default_factor=factor)
+    except ExpressionError as exc:
+        example = "15deg or 0.3rad" if dimension == ANGLE else "20cm or 0.2m"
+        raise BadInput(f"{option}: {exc} (e.g. {example}; a plain number is in {default_unit})") from None
+    if not math.isfinite(value):
+        raise BadInput(f"{option}: {text!r} is not a finite number")
+    return value
+
+
+def angle(text: str, option: str, default_unit: str = "rad") -> float:
+    return quantity(text, ANGLE, option, default_unit)
+
+
+def length(text: str, option: str) -> float:
+    return quantity(text, LENGTH, option, "cm")

@@ -1,0 +1,155 @@
+"""`spidercal profile show|new|list` — look at a profile, start a new one."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import app
+from .common import PROFILE_HELP, console
+
+profile_app = typer.Typer(
+    help="Show, list and create profiles.",
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.add_typer(profile_app, name="profile")
+
+
+@profile_app.command("show")
+def show(
+    profile: Optional[str] = typer.Argument(None, metavar="[PROFILE]", help=PROFILE_HELP),
+    deg: bool = typer.Option(False, "--deg", help="Show angles in degrees instead of radians."),
+) -> None:
+    """Show a profile's geometry and calibration as tables, and where the file is."""
+    from ..profile import load
+
+    p = load(profile)
+    console().print(render_profile(p, deg))
+
+
+def render_profile(p, deg: bool):
+    from rich.console import Group
+    from rich.table import Table
+    from rich.text import Text
+
+    from ..kinematics import JOINTS, LEGS
+    from ..profile.model import JOINT_LABELS
+
+    def ang(value: float) -> str:
+        return f"{math.degrees(value):+.2f}°" if deg else f"{value:+.4f}"
+
+    def written(value) -> str:
+        text = getattr(value, "text", None)
+        return f" ({text})" if text and not deg else ""
+
+    unit = "°" if deg else "rad"
+    head = Text()
+    head.append(p.name, style="bold")
+    head.append(f"  {p.source}", style="dim")
+    parts = [head]
+    if p.description:
+        parts.append(Text(p.description.strip(), style="dim"))
+    s, c, b, g = p.servo, p.controller, p.body, p.gait
+    lo_us, hi_us = c.pulse_range
+    parts.append(
+        Text(
+            f"servo {s.model}: centre {s.center_us:g} µs, {s.us_per_rad:g} µs/rad, usable ±{ang(s.range).lstrip('+')}, "
+            f"travel {math.degrees(s.travel):.0f}°, {s.max_speed:g} rad/s, {s.spline_teeth} teeth\n"
+            f"controller {c.type}: {c.channel_count} channels, {c.baudrate} baud, pulses {lo_us:g}–{hi_us:g} µs\n"
+            f"body height H {float(b.height):g} cm, centre of mass ({', '.join(f'{float(v):g}' for v in b.com)}) cm\n"
+            f"gait: step height {float(g.step_height):g} cm, sector r {float(g.r_off):g}–{float(g.r_off + g.r_reach):g} cm over "
+            f"{math.degrees(g.phi_op):.0f}°, stability margin {float(g.stability_margin):g} cm, {float(g.rate_hz):g} Hz"
+        )
+    )
+
+    geo = Table(title="geometry (cm)", box=None, title_justify="left", padding=(0, 2, 0, 0))
+    for col in ("leg", "mount x", "mount y", "mount z", "d1", "d2", "d3", "d3x"):
+        geo.add_column(col, justify="left" if col == "leg" else "right")
+    for leg in LEGS:
+        if leg in p.legs:
+            L = p.legs[leg]
+            geo.add_row(leg, *(f"{float(v):+.4f}" for v in L.mount), *(f"{float(getattr(L, k)):g}" for k in ("d1", "d2", "d3", "d3x")))
+    parts.append(geo)
+
+    cal = Table(title=f"calibration ({unit}; pulses in µs)", box=None, title_justify="left", padding=(0, 2, 0, 0))
+    for col in ("servo", "joint", "ch", "offset", "dir", "assembly", "negative limit", "positive limit", "µs at limits"):
+        cal.add_column(col, justify="left" if col in ("servo", "joint") else "right")
+    for leg in LEGS:
+        if leg not in p.legs or len(p.legs[leg].joints) != 3:
+            continue
+        for j in JOINTS:
+            jt = p.joint(leg, j)
+            servo = p.servo_for(leg, j)
+            lo, hi = p.limits(leg, j)
+            us = [servo.center_us + servo.us_per_rad * jt.direction * (q - jt.assembly_offset) for q in (lo, hi)]
+            neg = ang(lo) + (written(jt.negative_limit) if jt.negative_limit is not None else " *")
+            pos = ang(hi) + (written(jt.positive_limit) if jt.positive_limit is not None else " *")
+            cal.add_row(
+                f"{leg}.{j}",
+                JOINT_LABELS[j].split(" (")[0],
+                str(jt.channel),
+                ang(jt.offset) + written(jt.offset),
+                f"{jt.direction:+d}",
+                ang(jt.assembly_offset),
+                neg,
+                pos,
+                f"{min(us):.0f}–{max(us):.0f}",
+            )
+    parts.append(cal)
+    parts.append(Text("* not in the file: the edge of the servo's usable travel, q = assembly_offset ± range", style="dim"))
+    if p.history:
+        hist = Table(title="history", box=None, title_justify="left", padding=(0, 2, 0, 0))
+        for col in ("when", "what", "old", "new", "note"):
+            hist.add_column(col)
+        for e in p.history[-10:]:
+            hist.add_row(e.when, e.what, str(e.old), str(e.new), e.note or "")
+        parts.append(hist)
+        if len(p.history) > 10:
+            parts.append(Text(f"(last 10 of {len(p.history)} changes)", style="dim"))
+    return Group(*parts)
+
+
+@profile_app.command("new")
+def new(
+    name: str = typer.Argument(..., help="Name of the new profile; written to NAME.yaml (or to NAME if it ends in .yaml)."),
+    source: Optional[str] = typer.Option(None, "--from", metavar="PROFILE", help="Start from this profile. Default: the reference robot."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing file (its old version is kept as .bak)."),
+) -> None:
+    """Create a new profile from an existing one, ready for calibration."""
+    from ..errors import BadInput, Refused
+    from ..profile import load, save_profile
+
+    path = Path(name) if name.endswith((".yaml", ".yml")) else Path(f"{name}.yaml")
+    profile_name = path.stem
+    if not profile_name or any(ch in profile_name for ch in "\n\r\t"):
+        raise BadInput(f"NAME: {name!r} is not a usable profile name")
+    if path.exists() and not force:
+        raise Refused(f"{path} already exists; nothing was written (use --force to replace it, keeping a .bak)")
+    p = load(source)
+    origin = p.name
+    p.history = []
+    p.record("name", profile_name, note=f"created from {origin} ({p.source})")
+    p.source, p.digest = None, None
+    written = save_profile(p, path)
+    console().print(f"wrote {written} (from {origin}); check it with: spidercal validate {written}")
+
+
+@profile_app.command("list")
+def list_profiles() -> None:
+    """List the bundled profiles and where they are installed."""
+    from ..profile import DEFAULT_PROFILE, bundled_profiles, read_profile
+
+    out = console()
+    for name, path in bundled_profiles().items():
+        mark = " (default)" if name == DEFAULT_PROFILE else ""
+        out.print(f"{name}{mark}  {path}")
+        try:
+            p = read_profile(path)
+        except Exception:  # noqa: BLE001 - listing must not fail on one bad file
+            continue
+        if p.description:
+            out.print(f"  {p.description.strip().splitlines()[0]}", style="dim")

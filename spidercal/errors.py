@@ -1,0 +1,100 @@
+"""One exception tree for everything a user can cause.
+
+::
+
+    SpidercalError                      exit 1 unless a subclass says otherwise
+     ├── BadInput (ValueError)          exit 2  a bad option or argument value
+     ├── ProfileError (ValueError)      exit 2  a profile that cannot be read or parsed;
+     │                                          carries every problem of the file
+     ├── Refused                        exit 1  nothing moved: invalid profile, unreachable
+     │    ├── ProfileInvalid                    target, a limit or speed in the way
+     │    └── Unreachable
+     └── DeviceError (OSError)          exit 3  controller missing, busy, silent or garbled
+          └── DeviceTimeout (TimeoutError)
+
+The CLI turns each of these into one line on stderr and its ``exit_code``;
+nothing else in the library prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+
+class ExitStatus(IntEnum):
+    """Exit codes, the same for every command (SPEC §3.1)."""
+
+    OK = 0
+    REFUSED = 1  # refused or invalid; nothing moved
+    BAD_INPUT = 2  # bad input or usage
+    DEVICE = 3  # device or communication error
+    INTERRUPTED = 130  # Ctrl-C
+
+
+class SpidercalError(Exception):
+    """Root of every error spidercal raises on purpose."""
+
+    exit_code: int = ExitStatus.REFUSED
+
+
+class BadInput(SpidercalError, ValueError):
+    """A command-line value that cannot be used: say which option and why."""
+
+    exit_code = ExitStatus.BAD_INPUT
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem found in a profile file, with where it is.
+
+    ``line`` is 1-based; ``path`` is the dotted key path (``legs.RF.joints[1].offset``).
+    """
+
+    file: str
+    line: int | None
+    path: str
+    message: str
+
+    def __str__(self) -> str:
+        where = self.file if self.line is None else f"{self.file}:{self.line}"
+        return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+
+
+class ProfileError(SpidercalError, ValueError):
+    """A profile file that cannot be read or parsed; ``problems`` lists all of them."""
+
+    exit_code = ExitStatus.BAD_INPUT
+
+    def __init__(self, problems: list[Problem]):
+        self.problems = list(problems)
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+
+class Refused(SpidercalError):
+    """The request was understood but refused; nothing moved."""
+
+    exit_code = ExitStatus.REFUSED
+
+
+class ProfileInvalid(Refused):
+    """A profile that parses but fails validation; ``problems`` are the failures."""
+
+    def __init__(self, problems: list[Problem], hint: str = ""):
+        self.problems = list(problems)
+        text = "\n".join(str(p) for p in self.problems)
+        super().__init__(text + (f"\n{hint}" if hint else ""))
+
+
+class Unreachable(Refused):
+    """A foot target outside the leg's reach or its joint limits."""
+
+
+class DeviceError(SpidercalError, OSError):
+    """The servo controller is missing, busy, not permitted, silent or garbled."""
+
+    exit_code = ExitStatus.DEVICE
+
+
+class DeviceTimeout(DeviceError, TimeoutError):
+    """The controller did not answer in time."""

@@ -1,0 +1,1 @@
+"""The crawl gait. For now: the static-stability geometry it stands on."""

@@ -1,0 +1,194 @@
+"""Leg kinematics of the spider: forward and inverse, and the calibration chain.
+
+Frames and units (SPEC §1.1): body frame with ``z`` forward, ``x`` to the right
+(seen from behind), ``y`` up, origin at the body centre seen from above and at the
+lowest point of the body. Centimetres and radians throughout.
+
+Array convention (after StanfordQuadruped): the four legs are ordered
+``LEGS = ("RF", "RB", "LF", "LB")``; joint ``1`` hip yaw, ``2`` hip pitch,
+``3`` knee. Angles of many targets are arrays of shape ``(..., 3)`` and feet
+are arrays of shape ``(..., 3)`` holding ``(x, y, z)``.
+
+Forward kinematics is thesis equation (2.1)::
+
+    p = T(mount) · Ry(θ1) · T(0,0,d1) · Rx(θ2) · T(0,0,d2) · Rx(θ3) · T(d3x,0,d3) · o
+
+Multiplied out (``s23 = sin(θ2+θ3)`` and so on)::
+
+    R    = d1 + d2·cos θ2 + d3·cos(θ2+θ3)      radial extension in the leg plane
+    down =      d2·sin θ2 + d3·sin(θ2+θ3)      how far the tip sits below joint 2
+    p    = mount + (sin θ1·R + cos θ1·d3x,  −down,  cos θ1·R − sin θ1·d3x)
+
+so seen from above the leg points along ``(sin θ1, cos θ1)`` — θ1 = 0 is the
+body's +z (forward), θ1 = π/2 is +x (right): a positive angle turns +z toward
++x, a right turn. ``d3x`` moves the tip sideways, perpendicular to the leg
+plane, by ``(cos θ1, −sin θ1)·d3x``. Positive θ2 turns the femur *down*
+(``Rx`` turns +z toward −y), positive θ3 bends the knee further down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LEGS: tuple[str, ...] = ("RF", "RB", "LF", "LB")
+JOINTS: tuple[int, ...] = (1, 2, 3)
+
+#: quadrant sign vectors (thesis table 2): ``(sx, sz)`` of each leg
+QUADRANT: dict[str, tuple[int, int]] = {
+    "RF": (+1, +1),
+    "RB": (+1, -1),
+    "LF": (-1, +1),
+    "LB": (-1, -1),
+}
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """The fixed dimensions of one leg (thesis table 1), cm.
+
+    ``mount`` is joint 1's axis in the body frame, at the height of joint 2
+    (the table's ``dx, dy, dz``); ``d1`` joint 1 → joint 2, ``d2`` joint 2 →
+    joint 3, ``d3`` joint 3 → tip, ``d3x`` the tip's sideways offset.
+    """
+
+    mount: tuple[float, float, float]
+    d1: float
+    d2: float
+    d3: float
+    d3x: float
+
+    @property
+    def mount_array(self) -> np.ndarray:
+        return np.asarray(self.mount, dtype=float)
+
+
+def forward(leg: LegGeometry, theta: np.ndarray) -> np.ndarray:
+    """Foot tip in the body frame for kinematic angles ``theta`` (rad).
+
+    ``theta`` has shape ``(..., 3)``; the result has the same shape, in cm.
+    """
+    theta = np.asarray(theta, dtype=float)
+    t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
+    t23 = t2 + t3
+    radial = leg.d1 + leg.d2 * np.cos(t2) + leg.d3 * np.cos(t23)
+    down = leg.d2 * np.sin(t2) + leg.d3 * np.sin(t23)
+    s1, c1 = np.sin(t1), np.cos(t1)
+    foot = np.empty(theta.shape, dtype=float)
+    foot[..., 0] = s1 * radial + c1 * leg.d3x
+    foot[..., 1] = -down
+    foot[..., 2] = c1 * radial - s1 * leg.d3x
+    return foot + leg.mount_array
+
+
+# Why a target can't be reached, in the order IK discovers it.
+REACH_OK = 0
+REACH_INSIDE_D3X = 1  # closer to the hip axis (seen from above) than the tip offset
+REACH_TOO_FAR = 2  # beyond d2 + d3 from joint 2
+REACH_TOO_CLOSE = 3  # nearer joint 2 than |d2 − d3|
+
+REACH_REASONS = {
+    REACH_OK: "reachable",
+    REACH_INSIDE_D3X: "inside the tip offset circle around the hip axis",
+    REACH_TOO_FAR: "beyond the leg's full extension",
+    REACH_TOO_CLOSE: "closer to the hip than the folded leg reaches",
+}
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Result of :func:`inverse` for N targets.
+
+    ``theta`` (shape ``(..., 3)``, rad) is NaN where a target is unreachable;
+    ``reachable`` is the boolean mask, ``reason`` one of the ``REACH_*`` codes.
+    Nothing is clipped: an unreachable target stays unreachable.
+    """
+
+    theta: np.ndarray
+    reachable: np.ndarray
+    reason: np.ndarray
+
+    @property
+    def all_reachable(self) -> bool:
+        return bool(np.all(self.reachable))
+
+
+def inverse(leg: LegGeometry, foot: np.ndarray, hip_zero: float = 0.0) -> IKSolution:
+    """Closed-form inverse kinematics, vectorised over targets.
+
+    ``foot`` has shape ``(..., 3)`` (cm, body frame). ``hip_zero`` is the
+    kinematic angle of joint 1 at its zero (the joint's ``offset``): θ1 is
+    returned within ``hip_zero ± π`` so that it never wraps through ±π in the
+    middle of a leg's working range (the back legs work around ±180°).
+
+    Joint 1: seen from above, the tip lies at ``R·u + d3x·u⊥`` from the hip
+    axis, with ``u = (sin θ1, cos θ1)``; so its distance is ``ρ = √(R² + d3x²)``
+    and its bearing ``atan2(x, z) = θ1 + atan2(d3x, R)``.
+    Joints 2–3: a planar two-link arm in the leg plane from joint 2 to the tip,
+    ``(R − d1, down)``; the knee-down branch (θ3 > 0) is taken.
+    """
+    foot = np.asarray(foot, dtype=float)
+    rel = foot - leg.mount_array
+    px, py, pz = rel[..., 0], rel[..., 1], rel[..., 2]
+    reason = np.zeros(px.shape, dtype=np.int8)
+
+    rho2 = px * px + pz * pz
+    radial2 = rho2 - leg.d3x * leg.d3x
+    reason[radial2 < 0.0] = REACH_INSIDE_D3X
+    radial = np.sqrt(np.maximum(radial2, 0.0))
+    theta1 = np.arctan2(px, pz) - np.arctan2(leg.d3x, radial)
+    theta1 = hip_zero + np.mod(theta1 - hip_zero + np.pi, 2.0 * np.pi) - np.pi
+
+    # Planar two-link: from joint 2 the tip is at (u, down).
+    u = radial - leg.d1
+    down = -py
+    dist2 = u * u + down * down
+    cos3 = (dist2 - leg.d2**2 - leg.d3**2) / (2.0 * leg.d2 * leg.d3)
+    # Tolerate rounding right at full extension / full fold.
+    eps = 1e-12
+    ok = reason == REACH_OK
+    reason[ok & (cos3 > 1.0 + eps)] = REACH_TOO_FAR
+    reason[ok & (cos3 < -1.0 - eps)] = REACH_TOO_CLOSE
+    theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
+    theta2 = np.arctan2(down, u) - np.arctan2(leg.d3 * np.sin(theta3), leg.d2 + leg.d3 * np.cos(theta3))
+
+    theta = np.stack([theta1, theta2, theta3], axis=-1)
+    reachable = reason == REACH_OK
+    theta[~reachable] = np.nan
+    return IKSolution(theta=theta, reachable=reachable, reason=reason)
+
+
+# --- the calibration chain (SPEC §1.4) -------------------------------------
+#
+#   θ  = offset + q                         kinematic angle, eq. (2.1)
+#   σ  = direction · (q − assembly_offset)  servo angle from its pulse centre
+#   µs = center_us + us_per_rad · σ         pulse width
+#
+# All functions broadcast: pass arrays of shape (..., 3) for one leg or
+# (..., 4, 3) for the robot with parameter arrays of matching shape.
+
+
+def theta_to_q(theta, offset):
+    return np.asarray(theta, dtype=float) - offset
+
+
+def q_to_theta(q, offset):
+    return np.asarray(q, dtype=float) + offset
+
+
+def q_to_sigma(q, direction, assembly_offset):
+    return direction * (np.asarray(q, dtype=float) - assembly_offset)
+
+
+def sigma_to_q(sigma, direction, assembly_offset):
+    # direction is ±1, so dividing by it is multiplying by it
+    return direction * np.asarray(sigma, dtype=float) + assembly_offset
+
+
+def sigma_to_us(sigma, center_us, us_per_rad):
+    return center_us + us_per_rad * np.asarray(sigma, dtype=float)
+
+
+def us_to_sigma(us, center_us, us_per_rad):
+    return (np.asarray(us, dtype=float) - center_us) / us_per_rad

@@ -1,0 +1,79 @@
+"""Profiles: the YAML file that holds one robot's geometry and calibration.
+
+``read_profile(path)`` parses (raising :class:`~spidercal.errors.ProfileError`
+with every problem of the file), ``save_profile(profile)`` writes atomically
+with a backup, ``resolve_profile(name_or_path)`` finds a file or a bundled
+profile by name (``komaromi-2022`` is the default).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import BadInput
+from .load import FORMAT_VERSION, parse_profile, read_profile
+from .model import Expr, HistoryEntry, Joint, Leg, Profile, ServoSpec, parse_leg, parse_servo, servo_name
+from .save import backup_path, dump_profile, save_profile
+
+DEFAULT_PROFILE = "komaromi-2022"
+
+__all__ = [
+    "DEFAULT_PROFILE",
+    "FORMAT_VERSION",
+    "Expr",
+    "HistoryEntry",
+    "Joint",
+    "Leg",
+    "Profile",
+    "ServoSpec",
+    "backup_path",
+    "bundled_dir",
+    "bundled_profiles",
+    "dump_profile",
+    "load",
+    "parse_leg",
+    "parse_profile",
+    "parse_servo",
+    "read_profile",
+    "resolve_profile",
+    "save_profile",
+    "servo_name",
+]
+
+
+def bundled_dir() -> Path:
+    """The folder of the profiles shipped with spidercal.
+
+    In an installed wheel they live in ``spidercal/_profiles``; in a source
+    checkout, in the top-level ``profiles/`` folder.
+    """
+    package = Path(__file__).resolve().parent.parent
+    installed = package / "_profiles"
+    if installed.is_dir():
+        return installed
+    return package.parent / "profiles"
+
+
+def bundled_profiles() -> dict[str, Path]:
+    """Bundled profile names → files."""
+    folder = bundled_dir()
+    return {p.stem: p for p in sorted(folder.glob("*.yaml"))} if folder.is_dir() else {}
+
+
+def resolve_profile(name_or_path: str | Path | None) -> Path:
+    """A profile file from a path or the name of a bundled profile (default: the reference robot)."""
+    if name_or_path is None:
+        name_or_path = DEFAULT_PROFILE
+    path = Path(name_or_path)
+    if path.exists() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
+        return path
+    bundled = bundled_profiles()
+    if str(name_or_path) in bundled:
+        return bundled[str(name_or_path)]
+    names = ", ".join(bundled) or "none"
+    raise BadInput(f"--profile: no file {str(name_or_path)!r} and no bundled profile of that name (bundled: {names})")
+
+
+def load(name_or_path: str | Path | None = None) -> Profile:
+    """Resolve and read a profile (see :func:`resolve_profile`)."""
+    return read_profile(resolve_profile(name_or_path))

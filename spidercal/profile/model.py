@@ -1,0 +1,315 @@
+"""The profile as Python objects: robot geometry, calibration, gait parameters.
+
+A profile is what the YAML file says, nothing derived: a limit left out of the
+file stays ``None`` here and means "the edge of the servo's usable travel"
+(see :meth:`Profile.limits`). Numbers written as expressions keep their text
+(:class:`Expr`) so that saving writes ``0.34pi-0.1`` back, not 0.96814...
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import BadInput
+from ..kinematics import JOINTS, LEGS, LegGeometry
+
+
+class Expr(float):
+    """A float that remembers how it was written, e.g. ``Expr(0.968, "0.34pi-0.1")``.
+
+    It compares and computes like the float it is; arithmetic on it gives plain
+    floats, so a changed value naturally loses its old text.
+    """
+
+    def __new__(cls, value: float, text: str):
+        obj = super().__new__(cls, value)
+        obj.text = text
+        return obj
+
+    def __getnewargs__(self):
+        return (float(self), self.text)
+
+    def __repr__(self) -> str:
+        return f"Expr({float(self)!r}, {self.text!r})"
+
+
+SERVO_KEYS = ("model", "center_us", "us_per_rad", "range", "travel", "max_speed", "spline_teeth")
+
+
+@dataclass
+class ServoSpec:
+    """A servo type. Angles rad, pulses µs, speed rad/s.
+
+    ``range`` is the usable travel either side of the pulse centre (thesis:
+    ±0.34π found in practice); ``travel`` the nominal full travel from the data
+    sheet (145° for the SH-0255MG) — past ±travel/2 the servo hits its stop.
+    """
+
+    model: str = "generic"
+    center_us: float = 1500.0
+    us_per_rad: float = 636.62
+    range: float = Expr(0.34 * math.pi, "0.34pi")
+    travel: float = Expr(math.radians(145.0), "145deg")
+    max_speed: float = 6.54
+    spline_teeth: int = 25
+
+    @property
+    def half_tooth(self) -> float:
+        """Half the angle between two spline teeth, rad: the most a horn can be off."""
+        return math.pi / self.spline_teeth
+
+
+#: per controller type: (factory pulse range µs, channels, default baud)
+CONTROLLER_DEFAULTS: dict[str, tuple[tuple[float, float], int, int]] = {
+    # Maestro channels are clamped to 992–2000 µs until configured otherwise.
+    "maestro": ((992.0, 2000.0), 12, 115200),
+    "ssc32": ((500.0, 2500.0), 32, 9600),
+}
+
+
+@dataclass
+class Controller:
+    type: str = "maestro"
+    baud: int | None = None
+    min_us: float | None = None
+    max_us: float | None = None
+    channels: int | None = None
+
+    @property
+    def pulse_range(self) -> tuple[float, float]:
+        lo, hi = CONTROLLER_DEFAULTS.get(self.type, ((500.0, 2500.0), 32, 9600))[0]
+        return (lo if self.min_us is None else self.min_us, hi if self.max_us is None else self.max_us)
+
+    @property
+    def channel_count(self) -> int:
+        return self.channels if self.channels is not None else CONTROLLER_DEFAULTS.get(self.type, (0, 32, 0))[1]
+
+    @property
+    def baudrate(self) -> int:
+        return self.baud if self.baud is not None else CONTROLLER_DEFAULTS.get(self.type, (0, 0, 9600))[2]
+
+
+@dataclass
+class Body:
+    height: float  # H: ground to the lowest point of the body, cm
+    com: tuple[float, float, float]  # centre of mass in the body frame, cm
+
+
+@dataclass
+class Gait:
+    step_height: float  # h, cm
+    r_off: float  # inner radius of the reach sector, cm
+    r_reach: float  # radial depth of the sector, cm
+    phi_op: float = Expr(math.pi / 2, "90deg")  # angular width of the sector
+    stability_margin: float = 1.0  # cm
+    rate_hz: float = 50.0
+
+
+@dataclass
+class Joint:
+    channel: int
+    offset: float
+    direction: int
+    assembly_offset: float = 0.0
+    negative_limit: float | None = None
+    positive_limit: float | None = None
+    servo: dict[str, Any] = field(default_factory=dict)  # overrides of the profile's servo
+
+
+@dataclass
+class Leg:
+    mount: tuple[float, float, float]
+    d1: float
+    d2: float
+    d3: float
+    d3x: float
+    joints: list[Joint]
+
+    @property
+    def geometry(self) -> LegGeometry:
+        return LegGeometry(tuple(float(v) for v in self.mount), float(self.d1), float(self.d2), float(self.d3), float(self.d3x))
+
+
+@dataclass
+class HistoryEntry:
+    """One recorded change: when (ISO 8601, UTC), what (key path), old and new value."""
+
+    when: str
+    what: str
+    old: Any
+    new: Any
+    note: str | None = None
+
+
+@dataclass
+class Calibration:
+    """All twelve joints as ``(4, 3)`` arrays: leg (``LEGS`` order) × joint (1, 2, 3)."""
+
+    channel: np.ndarray
+    offset: np.ndarray
+    direction: np.ndarray
+    assembly_offset: np.ndarray
+    lower: np.ndarray  # effective negative limit, q, rad
+    upper: np.ndarray  # effective positive limit, q, rad
+    center_us: np.ndarray
+    us_per_rad: np.ndarray
+    max_speed: np.ndarray
+    range: np.ndarray
+    travel: np.ndarray
+
+
+@dataclass
+class Profile:
+    name: str
+    servo: ServoSpec
+    controller: Controller
+    body: Body
+    gait: Gait
+    legs: dict[str, Leg]
+    history: list[HistoryEntry] = field(default_factory=list)
+    description: str | None = None
+    version: int = 1
+    # where it came from; not part of the profile's value
+    source: Path | None = field(default=None, compare=False, repr=False)
+    lines: dict = field(default_factory=dict, compare=False, repr=False)
+    digest: str | None = field(default=None, compare=False, repr=False)
+
+    # --- per-joint views -------------------------------------------------
+    def joint(self, leg: str, joint: int) -> Joint:
+        return self.legs[leg].joints[joint - 1]
+
+    def servo_for(self, leg: str, joint: int) -> ServoSpec:
+        """The servo of one joint: the profile's servo with the joint's overrides."""
+        return replace(self.servo, **self.joint(leg, joint).servo)
+
+    def limits(self, leg: str, joint: int) -> tuple[float, float]:
+        """Effective ``(negative_limit, positive_limit)`` in q, rad.
+
+        A limit left out of the file is the edge of the servo's usable travel:
+        σ = ±range, i.e. q = assembly_offset ± range. Both edges are symmetric
+        about the assembly offset, so the direction does not matter here.
+        """
+        j = self.joint(leg, joint)
+        rng = self.servo_for(leg, joint).range
+        lo = j.negative_limit if j.negative_limit is not None else j.assembly_offset - rng
+        hi = j.positive_limit if j.positive_limit is not None else j.assembly_offset + rng
+        return float(lo), float(hi)
+
+    def calibration(self) -> Calibration:
+        """The calibration chain's parameters as ``(4, 3)`` arrays (needs all 12 joints)."""
+        cols: dict[str, list[list[float]]] = {k: [] for k in Calibration.__dataclass_fields__}
+        for leg in LEGS:
+            rows: dict[str, list[float]] = {k: [] for k in cols}
+            for j in JOINTS:
+                joint = self.joint(leg, j)
+                servo = self.servo_for(leg, j)
+                lo, hi = self.limits(leg, j)
+                rows["channel"].append(joint.channel)
+                rows["offset"].append(joint.offset)
+                rows["direction"].append(joint.direction)
+                rows["assembly_offset"].append(joint.assembly_offset)
+                rows["lower"].append(lo)
+                rows["upper"].append(hi)
+                rows["center_us"].append(servo.center_us)
+                rows["us_per_rad"].append(servo.us_per_rad)
+                rows["max_speed"].append(servo.max_speed)
+                rows["range"].append(servo.range)
+                rows["travel"].append(servo.travel)
+            for k in cols:
+                cols[k].append(rows[k])
+        arrays = {k: np.asarray(v, dtype=int if k in ("channel", "direction") else float) for k, v in cols.items()}
+        return Calibration(**arrays)
+
+    # --- recorded changes ------------------------------------------------
+    def record(self, what: str, new: Any, note: str | None = None, when: datetime | None = None) -> HistoryEntry:
+        """Set the value at key path ``what`` (``legs.RF.joints[1].assembly_offset``),
+        and append what changed to ``history``. Returns the entry."""
+        target, key = _resolve(self, what)
+        old = _get(target, key)
+        _set(target, key, new)
+        stamp = (when or datetime.now(timezone.utc)).astimezone(timezone.utc)
+        entry = HistoryEntry(
+            when=stamp.replace(microsecond=0).isoformat().replace("+00:00", "Z"),
+            what=what,
+            old=_plain(old),
+            new=_plain(new),
+            note=note,
+        )
+        self.history.append(entry)
+        return entry
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Expr):
+        return value.text
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+_PATH_PART = re.compile(r"([A-Za-z_][A-Za-z_0-9]*)|\[(\d+)\]")
+
+
+def _resolve(profile: Profile, what: str):
+    parts: list[Any] = []
+    for m in _PATH_PART.finditer(what):
+        parts.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
+    if not parts:
+        raise KeyError(what)
+    obj: Any = profile
+    for part in parts[:-1]:
+        obj = _get(obj, part)
+    return obj, parts[-1]
+
+
+def _get(obj: Any, key: Any) -> Any:
+    if isinstance(obj, (dict, list)):
+        return obj[key]
+    if isinstance(key, str) and hasattr(obj, key):
+        return getattr(obj, key)
+    raise KeyError(key)
+
+
+def _set(obj: Any, key: Any, value: Any) -> None:
+    if isinstance(obj, (dict, list)):
+        obj[key] = value
+    elif isinstance(key, str) and hasattr(obj, key):
+        setattr(obj, key, value)
+    else:
+        raise KeyError(key)
+
+
+# --- servo names: RB.2, rb2, RB2, rb.femur ----------------------------------
+
+JOINT_NAMES = {"1": 1, "2": 2, "3": 3, "coxa": 1, "yaw": 1, "femur": 2, "pitch": 2, "tibia": 3, "knee": 3}
+JOINT_LABELS = {1: "hip yaw (coxa)", 2: "hip pitch (femur)", 3: "knee (tibia)"}
+_SERVO = re.compile(r"^\s*(rf|rb|lf|lb)\s*[._-]?\s*([a-z0-9]+)\s*$", re.IGNORECASE)
+
+
+def parse_servo(text: str) -> tuple[str, int]:
+    """``"rb.femur"`` → ``("RB", 2)``; raise :class:`BadInput` naming the servo."""
+    m = _SERVO.match(text)
+    if m and m.group(2).lower() in JOINT_NAMES:
+        return m.group(1).upper(), JOINT_NAMES[m.group(2).lower()]
+    raise BadInput(
+        f"unknown servo {text!r}: write LEG.JOINT with LEG one of RF, RB, LF, LB and JOINT 1, 2, 3 "
+        "(or coxa, femur, tibia), e.g. RB.2"
+    )
+
+
+def parse_leg(text: str) -> str:
+    leg = text.strip().upper()
+    if leg not in LEGS:
+        raise BadInput(f"unknown leg {text!r}: legs are RF, RB, LF, LB")
+    return leg
+
+
+def servo_name(leg: str, joint: int) -> str:
+    return f"{leg}.{joint}"

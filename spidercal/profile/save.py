@@ -1,0 +1,264 @@
+"""Write a profile: one canonical layout, atomically, with a backup.
+
+Layout: keys in a fixed order, one joint per block, each with a comment naming
+the servo; units in comments; numbers written as they were read (``0.34pi-0.1``
+stays an expression). ``parse_profile(dump_profile(p)) == p`` for every profile.
+
+Writing (:func:`save_profile`) never leaves a half-written file:
+
+1. the new text is checked by parsing it back;
+2. it is written to a temporary file beside the target and fsync'ed;
+3. the current file, if any, is copied to ``NAME.yaml.bak`` (through a
+   temporary file and a rename as well);
+4. the temporary file is renamed over the target (atomic on POSIX) and the
+   folder is fsync'ed.
+
+A kill at any point leaves either the old file or the new one, whole.
+If the file changed on disk since it was loaded, nothing is written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..errors import Refused
+from ..kinematics import LEGS
+from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
+
+HEADER = (
+    "# spidercal profile (format 1). Units: cm, rad (expressions allowed: 0.25pi, 45deg, 20mm),\n"
+    "# pulses in µs, speeds in rad/s. Check it with `spidercal validate FILE`.\n"
+)
+
+
+def _number(value: Any) -> str:
+    if isinstance(value, Expr):
+        return _scalar(value.text)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if value == int(value) and abs(value) < 1e15:
+            return f"{value:.1f}"
+        text = repr(value)
+        if "e" in text and "." not in text:  # PyYAML reads 1e-05 as text; 1.0e-05 as a float
+            mantissa, exp = text.split("e")
+            text = f"{mantissa}.0e{exp}"
+        return text
+    return _scalar(value)
+
+
+def _scalar(value: Any) -> str:
+    """A YAML scalar that reads back as exactly ``value`` (plain when safe, else JSON-quoted)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return _number(value)
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        if value and "\n" not in value and value == value.strip():
+            try:
+                if yaml.safe_load(f"k: {value}") == {"k": value} and yaml.safe_load(f"[{value}]") == [value]:
+                    return value
+            except yaml.YAMLError:
+                pass
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_scalar(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_scalar(k)}: {_scalar(v)}" for k, v in value.items()) + "}"
+    raise TypeError(f"cannot write {type(value).__name__} into a profile")
+
+
+def _vector(values) -> str:
+    return "[" + ", ".join(_number(v) for v in values) + "]"
+
+
+class _Writer:
+    def __init__(self):
+        self.rows: list[str] = []
+
+    def key(self, indent: int, key: str, value: str | None = None, comment: str | None = None) -> None:
+        line = " " * indent + f"{key}:" + (f" {value}" if value is not None else "")
+        if comment:
+            line = f"{line:<34} # {comment}"
+        self.rows.append(line)
+
+    def text(self) -> str:
+        return "\n".join(self.rows) + "\n"
+
+
+def dump_profile(profile: Profile) -> str:
+    """The canonical text of ``profile``."""
+    w = _Writer()
+    w.rows.append(HEADER.rstrip("\n"))
+    w.key(0, "spidercal", str(profile.version), "file-format version")
+    w.key(0, "name", _scalar(profile.name))
+    if profile.description:
+        w.rows.append("description: |")
+        w.rows.extend(("  " + line).rstrip() for line in profile.description.rstrip("\n").split("\n"))
+
+    s = profile.servo
+    w.key(0, "servo", None, "defaults for every joint; a joint may override any of them")
+    servo_comments = {
+        "model": None,
+        "center_us": "µs at the servo's pulse centre (σ = 0)",
+        "us_per_rad": "µs per rad of servo angle",
+        "range": "usable travel either side of centre",
+        "travel": "nominal full travel (data sheet): the hard stop",
+        "max_speed": "rad/s",
+        "spline_teeth": "teeth on the output spline (re-seating steps)",
+    }
+    for key in SERVO_KEYS:
+        w.key(2, key, _scalar(getattr(s, key)), servo_comments[key])
+
+    c = profile.controller
+    w.key(0, "controller")
+    w.key(2, "type", _scalar(c.type), "maestro | ssc32")
+    for key, comment in (
+        ("baud", None),
+        ("min_us", "pulse range the controller is configured for, µs"),
+        ("max_us", None),
+        ("channels", None),
+    ):
+        value = getattr(c, key)
+        if value is not None:
+            w.key(2, key, _scalar(value), comment)
+
+    b = profile.body
+    w.key(0, "body")
+    w.key(2, "height", _number(b.height), "H: ground to the body's lowest point, cm")
+    w.key(2, "com", _vector(b.com), "centre of mass in the body frame, cm")
+
+    g = profile.gait
+    w.key(0, "gait")
+    for key, comment in (
+        ("step_height", "h: foot lift during a swing, cm"),
+        ("r_off", "inner radius of the reach sector, cm"),
+        ("r_reach", "radial depth of the sector, cm"),
+        ("phi_op", "angular width of the sector"),
+        ("stability_margin", "required static stability margin, cm"),
+        ("rate_hz", "control ticks per second"),
+    ):
+        w.key(2, key, _number(getattr(g, key)), comment)
+
+    w.key(0, "legs")
+    for leg_name in LEGS:
+        if leg_name not in profile.legs:
+            continue
+        leg = profile.legs[leg_name]
+        w.key(2, leg_name)
+        w.key(4, "mount", _vector(leg.mount), "joint 1 axis at joint 2's height, cm")
+        for key in ("d1", "d2", "d3", "d3x"):
+            w.key(4, key, _number(getattr(leg, key)))
+        w.key(4, "joints", None, "1 hip yaw, 2 hip pitch, 3 knee")
+        for j, joint in enumerate(leg.joints, start=1):
+            label = f"{leg_name}.{j} {JOINT_LABELS.get(j, '')}".rstrip()
+            w.rows.append(f"{'      - channel: ' + str(joint.channel):<34} # {label}")
+            w.key(8, "offset", _number(joint.offset), "θ = offset + q")
+            w.key(8, "direction", str(joint.direction))
+            w.key(8, "assembly_offset", _number(joint.assembly_offset), "q at the servo's pulse centre")
+            if joint.negative_limit is not None:
+                w.key(8, "negative_limit", _number(joint.negative_limit))
+            if joint.positive_limit is not None:
+                w.key(8, "positive_limit", _number(joint.positive_limit))
+            for key in SERVO_KEYS:
+                if key in joint.servo:
+                    w.key(8, key, _scalar(joint.servo[key]), "this joint's own servo")
+
+    if profile.history:
+        w.key(0, "history", None, "what recording changed: when, what, old, new")
+        for entry in profile.history:
+            w.rows.append(f"  - when: {_scalar(entry.when)}")
+            w.key(4, "what", _scalar(entry.what))
+            w.key(4, "old", _scalar(entry.old))
+            w.key(4, "new", _scalar(entry.new))
+            if entry.note is not None:
+                w.key(4, "note", _scalar(entry.note))
+    else:
+        w.key(0, "history", "[]", "what recording changed: when, what, old, new")
+    return w.text()
+
+
+def backup_path(path: Path) -> Path:
+    return path.with_name(path.name + ".bak")
+
+
+def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_changed: bool = False) -> Path:
+    """Write ``profile`` atomically to ``path`` (default: where it was read from).
+
+    Keeps the previous file as ``PATH.bak``. Raises :class:`Refused` when the
+    file changed on disk since ``profile`` was read from it (someone else's
+    edits would be lost), unless ``overwrite_changed``.
+    Returns the path written. Updates ``profile.source`` and ``profile.digest``.
+    """
+    from .load import parse_profile
+
+    target = Path(path) if path is not None else profile.source
+    if target is None:
+        raise ValueError("save_profile needs a path for a profile that was not read from a file")
+    text = dump_profile(profile)
+    # Never write what we could not read back.
+    check = parse_profile(text, str(target))
+    if check != profile:  # pragma: no cover - a bug in the writer, not the user's doing
+        raise RuntimeError(f"internal error: the canonical text of {profile.name!r} does not read back the same")
+    data = text.encode("utf-8")
+
+    if target.exists() and not overwrite_changed and profile.source is not None and profile.digest is not None:
+        if Path(profile.source).resolve() == target.resolve():
+            current = hashlib.sha256(target.read_bytes()).hexdigest()
+            if current != profile.digest:
+                raise Refused(
+                    f"{target}: changed on disk since it was read; not overwriting it. "
+                    "Nothing was saved: read it again and repeat the change."
+                )
+
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.exists():
+        _atomic_write(backup_path(target), target.read_bytes(), folder, like=target)
+    _atomic_write(target, data, folder, like=target if target.exists() else None)
+    profile.source = target
+    profile.digest = hashlib.sha256(data).hexdigest()
+    return target
+
+
+def _atomic_write(target: Path, data: bytes, folder: Path, like: Path | None) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if like is not None and like.exists():
+            os.chmod(tmp, like.stat().st_mode & 0o7777)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_dir(folder)
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. not permitted on some filesystems
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+

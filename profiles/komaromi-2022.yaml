@@ -26,7 +26,7 @@ description: |
   - spline_teeth 25 is an assumption: count your servo's spline.
 servo:                             # defaults for every joint; a joint may override any of them
   model: Savox SH-0255MG
-  center_us: 1500.0                # µs at the servo's pulse centre (σ = 0)
+  center_us: 1500                  # µs at the servo's pulse centre (σ = 0)
   us_per_rad: 636.62               # µs per rad of servo angle
   range: 0.34pi                    # usable travel either side of centre
   travel: 145deg                   # nominal full travel (data sheet): the hard stop
@@ -35,8 +35,8 @@ servo:                             # defaults for every joint; a joint may overr
 controller:
   type: maestro                    # maestro | ssc32
   baud: 115200
-  min_us: 800.0                    # pulse range the controller is configured for, µs
-  max_us: 2200.0
+  min_us: 800                      # pulse range the controller is configured for, µs
+  max_us: 2200
   channels: 12
 body:
   height: 6.0                      # H: ground to the body's lowest point, cm

@@ -114,46 +114,79 @@ class IKSolution:
         return bool(np.all(self.reachable))
 
 
-def inverse(leg: LegGeometry, foot: np.ndarray, hip_zero: float = 0.0) -> IKSolution:
+def inverse(
+    leg: LegGeometry,
+    foot: np.ndarray,
+    hip_zero: float = 0.0,
+    hip_range: tuple[float, float] | None = None,
+) -> IKSolution:
     """Closed-form inverse kinematics, vectorised over targets.
 
     ``foot`` has shape ``(..., 3)`` (cm, body frame). ``hip_zero`` is the
-    kinematic angle of joint 1 at its zero (the joint's ``offset``): θ1 is
+    kinematic angle of joint 1 at its zero (the joint's ``offset``); θ1 is
     returned within ``hip_zero ± π`` so that it never wraps through ±π in the
     middle of a leg's working range (the back legs work around ±180°).
 
     Joint 1: seen from above, the tip lies at ``R·u + d3x·u⊥`` from the hip
-    axis, with ``u = (sin θ1, cos θ1)``; so its distance is ``ρ = √(R² + d3x²)``
-    and its bearing ``atan2(x, z) = θ1 + atan2(d3x, R)``.
+    axis, with ``u = (sin θ1, cos θ1)`` and ``u⊥ = (cos θ1, −sin θ1)``; so its
+    distance is ``ρ = √(R² + d3x²)`` and its bearing
+    ``atan2(x, z) = θ1 + atan2(d3x, R)``. That leaves two leg planes: ``R ≥ 0``
+    (the leg points toward the foot) and ``R < 0`` (it points away, the knee
+    folded back past the hip axis), apart in θ1 by ``π − 2·atan(|d3x|/|R|)``.
+    The one whose θ1 lies in ``hip_range`` (kinematic θ1 limits; default
+    ``hip_zero ± π/2``) is taken, reachable or not; if both do — only possible
+    for a foot within ``|d3x|`` of the hip axis, tucked under the hip — the
+    ``R ≥ 0`` one unless only the other reaches; if neither, the one nearer
+    the range.
+
     Joints 2–3: a planar two-link arm in the leg plane from joint 2 to the tip,
     ``(R − d1, down)``; the knee-down branch (θ3 > 0) is taken.
     """
     foot = np.asarray(foot, dtype=float)
     rel = foot - leg.mount_array
     px, py, pz = rel[..., 0], rel[..., 1], rel[..., 2]
-    reason = np.zeros(px.shape, dtype=np.int8)
 
     rho2 = px * px + pz * pz
     radial2 = rho2 - leg.d3x * leg.d3x
-    reason[radial2 < 0.0] = REACH_INSIDE_D3X
-    radial = np.sqrt(np.maximum(radial2, 0.0))
-    theta1 = np.arctan2(px, pz) - np.arctan2(leg.d3x, radial)
-    theta1 = hip_zero + np.mod(theta1 - hip_zero + np.pi, 2.0 * np.pi) - np.pi
-
-    # Planar two-link: from joint 2 the tip is at (u, down).
-    u = radial - leg.d1
+    inside = radial2 < 0.0
+    root = np.sqrt(np.maximum(radial2, 0.0))
+    bearing = np.arctan2(px, pz)
     down = -py
-    dist2 = u * u + down * down
-    cos3 = (dist2 - leg.d2**2 - leg.d3**2) / (2.0 * leg.d2 * leg.d3)
+
+    def branch(radial):
+        theta1 = bearing - np.arctan2(leg.d3x, radial)
+        theta1 = hip_zero + np.mod(theta1 - hip_zero + np.pi, 2.0 * np.pi) - np.pi
+        u = radial - leg.d1
+        dist2 = u * u + down * down
+        cos3 = (dist2 - leg.d2**2 - leg.d3**2) / (2.0 * leg.d2 * leg.d3)
+        theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
+        theta2 = np.arctan2(down, u) - np.arctan2(leg.d3 * np.sin(theta3), leg.d2 + leg.d3 * np.cos(theta3))
+        return theta1, theta2, theta3, cos3
+
+    ahead = branch(root)
+    behind = branch(-root)
     # Tolerate rounding right at full extension / full fold.
     eps = 1e-12
-    ok = reason == REACH_OK
-    reason[ok & (cos3 > 1.0 + eps)] = REACH_TOO_FAR
-    reason[ok & (cos3 < -1.0 - eps)] = REACH_TOO_CLOSE
-    theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
-    theta2 = np.arctan2(down, u) - np.arctan2(leg.d3 * np.sin(theta3), leg.d2 + leg.d3 * np.cos(theta3))
 
-    theta = np.stack([theta1, theta2, theta3], axis=-1)
+    def planar_ok(cos3):
+        return (cos3 <= 1.0 + eps) & (cos3 >= -1.0 - eps)
+
+    lo, hi = hip_range if hip_range is not None else (hip_zero - np.pi / 2, hip_zero + np.pi / 2)
+
+    def outside(theta1):
+        return np.maximum(lo - theta1, 0.0) + np.maximum(theta1 - hi, 0.0)
+
+    # Joint 1's range decides; only between two in-range planes does reachability.
+    ok_ahead, ok_behind = planar_ok(ahead[3]), planar_ok(behind[3])
+    out_ahead, out_behind = outside(ahead[0]), outside(behind[0])
+    use_ahead = (out_ahead < out_behind) | ((out_ahead == out_behind) & (ok_ahead | ~ok_behind))
+    theta = np.stack([np.where(use_ahead, a, b) for a, b in zip(ahead[:3], behind[:3])], axis=-1)
+    cos3 = np.where(use_ahead, ahead[3], behind[3])
+
+    reason = np.zeros(px.shape, dtype=np.int8)
+    reason[cos3 > 1.0 + eps] = REACH_TOO_FAR
+    reason[cos3 < -1.0 - eps] = REACH_TOO_CLOSE
+    reason[inside] = REACH_INSIDE_D3X
     reachable = reason == REACH_OK
     theta[~reachable] = np.nan
     return IKSolution(theta=theta, reachable=reachable, reason=reason)

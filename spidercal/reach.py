@@ -148,7 +148,7 @@ def analyse_leg(profile: Profile, leg: str, points: np.ndarray) -> LegReach:
     geo = profile.legs[leg].geometry
     offsets = np.array([float(profile.joint(leg, j).offset) for j in JOINTS])
     lower, upper = np.array([profile.limits(leg, j) for j in JOINTS]).T
-    sol = inverse(geo, points, hip_zero=offsets[0])
+    sol = inverse(geo, points, hip_zero=offsets[0], hip_range=profile.hip_range(leg))
     q = sol.theta - offsets
     # room to each limit, (N, 6): joints 1-3 to their negative, then positive limits
     room = np.concatenate([q - lower, upper - q], axis=1)
@@ -232,7 +232,7 @@ def largest_sector(profile: Profile, leg: str, step: float = 0.01, n_y: int = 41
     y = np.linspace(sector.ground_y, sector.swing_top_y, n_y)
     R, Y = np.meshgrid(radii, y, indexing="ij")
     pts = sector.foot(sector.centre_bearing, R.ravel(), Y.ravel())
-    sol = inverse(d.geometry, pts, hip_zero=offsets[0])
+    sol = inverse(d.geometry, pts, hip_zero=offsets[0], hip_range=profile.hip_range(leg))
     q = sol.theta - offsets
     with np.errstate(invalid="ignore"):
         ok = (q[:, 1:] >= lower[1:] - LIMIT_TOLERANCE) & (q[:, 1:] <= upper[1:] + LIMIT_TOLERANCE)

@@ -107,7 +107,7 @@ def ik(
     foot = np.array([length(v, name) for v, name in ((x, "X"), (y, "Y"), (z, "Z"))])
     p = load(profile)
     require_structure(p)
-    sol = inverse(p.legs[leg].geometry, foot, hip_zero=float(p.joint(leg, 1).offset))
+    sol = inverse(p.legs[leg].geometry, foot, hip_zero=float(p.joint(leg, 1).offset), hip_range=p.hip_range(leg))
     if not sol.all_reachable:
         raise Unreachable(f"{leg} cannot reach ({foot[0]:+.2f}, {foot[1]:+.2f}, {foot[2]:+.2f}) cm: {REACH_REASONS[int(sol.reason)]}")
     theta = sol.theta

@@ -66,6 +66,10 @@ def validate(
         out = console()
         for report in reports:
             out.print(render_report(report, strict))
+            # FILE:LINE lines stay whole (no wrapping), for editors and grep
+            for line in render_findings(report):
+                out.print(line, soft_wrap=True)
+            out.print()
         if len(reports) > 1 or skipped:
             out.print(render_summary(reports, strict, skipped))
     raise typer.Exit(code)
@@ -198,7 +202,7 @@ def _where(report, f) -> str:
 
 
 def render_report(report, strict: bool = False):
-    """A rich renderable: one profile's verdict, per-check marks, reach and stance tables, findings."""
+    """A rich renderable: one profile's verdict, per-check marks, reach and stance tables."""
     from rich.console import Group
     from rich.table import Table
     from rich.text import Text
@@ -271,14 +275,20 @@ def render_report(report, strict: bool = False):
         parts.append(Text("  stance: feet at their sector centres, one leg lifted", style="dim"))
         parts.append(table)
 
-    for f in report.findings:
-        style = "red" if f.severity == "error" else "yellow"
-        line = Text("  ")
-        line.append(f.severity, style=style)
-        line.append(f" {_where(report, f)}{f.message}")
-        parts.append(line)
-    parts.append(Text(""))
     return Group(*parts)
+
+
+def render_findings(report) -> list:
+    """One line per finding: ``  error FILE:LINE: path: message``."""
+    from rich.text import Text
+
+    lines = []
+    for f in report.findings:
+        line = Text("  ")
+        line.append(f.severity, style="red" if f.severity == "error" else "yellow")
+        line.append(f" {_where(report, f)}{f.message}")
+        lines.append(line)
+    return lines
 
 
 def render_summary(reports, strict: bool, skipped: list[Path]):

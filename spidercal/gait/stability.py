@@ -12,6 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross2(a, b):
+    """z of the cross product of 2-D vectors (broadcasting): > 0 when b is left of a."""
+    a = np.asarray(a)
+    b = np.asarray(b)
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
 def support_margin(triangle: np.ndarray, com: np.ndarray) -> np.ndarray:
     """Signed margin (cm) of ``com`` (shape ``(..., 2)``) over ``triangle`` (``(..., 3, 2)``)."""
     tri = np.asarray(triangle, dtype=float)
@@ -20,11 +27,11 @@ def support_margin(triangle: np.ndarray, com: np.ndarray) -> np.ndarray:
     b = np.roll(tri, -1, axis=-2)
     edge = b - a
     # orientation so that "inside" is to the left of every edge
-    area2 = np.cross(edge[..., 0, :], tri[..., 2, :] - tri[..., 0, :])
+    area2 = cross2(edge[..., 0, :], tri[..., 2, :] - tri[..., 0, :])
     sign = np.where(area2 >= 0, 1.0, -1.0)[..., None]
     length = np.linalg.norm(edge, axis=-1)
     rel = p[..., None, :] - a
-    signed = sign * np.cross(edge, rel) / np.where(length > 0, length, 1.0)  # + inside, per edge
+    signed = sign * cross2(edge, rel) / np.where(length > 0, length, 1.0)  # + inside, per edge
     inside = np.all(signed >= 0, axis=-1)
     # distance to each edge segment, for the outside case
     t = np.clip(np.sum(rel * edge, axis=-1) / np.where(length > 0, length**2, 1.0), 0.0, 1.0)
@@ -45,9 +52,13 @@ def shift_for_margin(triangle: np.ndarray, com: np.ndarray, margin: float) -> np
     p = np.asarray(com, dtype=float)
     if support_margin(tri, p) >= margin:
         return np.zeros(2)
-    area2 = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    area2 = cross2(tri[1] - tri[0], tri[2] - tri[0])
     if area2 < 0:
         tri = tri[::-1]
+    # No point lies further inside a triangle than its incentre, at the inradius.
+    perimeter = sum(np.linalg.norm(tri[(i + 1) % 3] - tri[i]) for i in range(3))
+    if perimeter == 0 or margin > abs(area2) / perimeter + 1e-12:
+        return None
     # inward normals and moved edge lines n·x = c
     lines = []
     for i in range(3):
@@ -63,9 +74,6 @@ def shift_for_margin(triangle: np.ndarray, com: np.ndarray, margin: float) -> np
             return None
         corners.append(np.linalg.solve(m, np.array([c1, c2])))
     inner = np.array(corners)
-    # the shrunk triangle keeps its orientation only if it still exists
-    if np.cross(inner[1] - inner[0], inner[2] - inner[0]) <= 0:
-        return None
     best = None
     for i in range(3):
         a, b = inner[i], inner[(i + 1) % 3]

@@ -202,6 +202,12 @@ class Profile:
         hi = j.positive_limit if j.positive_limit is not None else j.assembly_offset + rng
         return float(lo), float(hi)
 
+    def hip_range(self, leg: str) -> tuple[float, float]:
+        """Joint 1's limits as kinematic angles θ1, for choosing the IK branch."""
+        lo, hi = self.limits(leg, 1)
+        offset = float(self.joint(leg, 1).offset)
+        return offset + lo, offset + hi
+
     def calibration(self) -> Calibration:
         """The calibration chain's parameters as ``(4, 3)`` arrays (needs all 12 joints)."""
         cols: dict[str, list[list[float]]] = {k: [] for k in Calibration.__dataclass_fields__}

@@ -47,7 +47,8 @@ def _number(value: Any) -> str:
         return str(value)
     if isinstance(value, float):
         if value == int(value) and abs(value) < 1e15:
-            return f"{value:.1f}"
+            # 1500 µs reads better than 1500.0; small whole numbers keep the point
+            return str(int(value)) if abs(value) >= 100 else f"{value:.1f}"
         text = repr(value)
         if "e" in text and "." not in text:  # PyYAML reads 1e-05 as text; 1.0e-05 as a float
             mantissa, exp = text.split("e")

@@ -1,0 +1,201 @@
+"""The validator's verdicts: the reference robot passes; each kind of mistake fails, naming where."""
+
+import math
+
+import pytest
+
+from spidercal.profile import parse_profile
+from spidercal.validation import validate_profile
+
+from .conftest import edit, line_of
+
+
+def check(text):
+    return validate_profile(parse_profile(text, "robot.yaml"), "robot.yaml")
+
+
+def messages(report, severity=None, check_name=None):
+    return [
+        f.message
+        for f in report.findings
+        if (severity is None or f.severity == severity) and (check_name is None or f.check == check_name)
+    ]
+
+
+def test_reference_profile_is_valid_with_full_coverage(reference_text):
+    report = check(reference_text)
+    assert report.status() == "valid"
+    assert report.errors == []
+    assert set(report.reach) == {"RF", "RB", "LF", "LB"}
+    for leg, r in report.reach.items():
+        assert r.coverage == 100.0, leg
+        assert r.failing_points == 0
+        # room left on joints 2 and 3 for drift: at least 5° each way
+        for servo, (neg, pos) in r.margins.items():
+            if not servo.endswith(".1"):
+                assert min(neg, pos) > math.radians(5), servo
+    assert report.checks_run == ["structure", "travel", "geometry", "reach", "stance"]
+
+
+def test_reference_profile_warnings_are_the_real_ones(reference_text):
+    report = check(reference_text)
+    warnings = {f.check: f for f in report.warnings}
+    assert set(warnings) == {"geometry", "stance"}
+    # RB.1's horn is 12° off: more than half of a 25-tooth spline (7.2°)
+    assert "RB.1 assembly_offset -0.210" in warnings["geometry"].message
+    assert warnings["geometry"].line == line_of(reference_text, "assembly_offset: -0.21")
+    assert "re-seat the horn" in warnings["geometry"].message
+    # a rectangle of feet leaves the CoM on a diagonal: the gait must shift the body
+    assert "neutral stance" in warnings["stance"].message
+    assert report.status(strict=True) == "invalid"
+
+
+def test_missing_leg(reference_text):
+    start = reference_text.index("  LB:\n")
+    end = reference_text.index("history:")
+    report = check(reference_text[:start] + reference_text[end:])
+    assert report.status() == "invalid"
+    assert any("leg LB is missing" in m for m in messages(report, "error", "structure"))
+    assert report.checks_run == ["structure"]  # the geometry checks need all four legs
+
+
+def test_duplicate_channel_names_both_servos(reference_text):
+    text = edit(reference_text, "- channel: 5 ", "- channel: 4 ")
+    report = check(text)
+    (finding,) = report.errors
+    assert finding.message == "RB.3 uses channel 4, already used by RB.2"
+    assert finding.path == "legs.RB.joints[2].channel"
+    assert finding.line == line_of(text, "- channel: 4 ", occurrence=2)
+
+
+def test_direction_must_be_plus_or_minus_one(reference_text):
+    text = reference_text.replace("direction: -1", "direction: 2", 1)
+    report = check(text)
+    (finding,) = report.errors
+    assert finding.message == "RF.1: direction must be +1 or -1, got 2"
+    assert finding.line == line_of(text, "direction: 2")
+
+
+def test_thesis_table_1_with_rows_swapped_fails_naming_the_legs(reference_text):
+    # The thesis prints RB at (-5.2462, +7.4962) and LF at (+5.2462, -7.4962).
+    text = reference_text
+    rb = "    mount: [5.2462, 1.285, -7.4962]"
+    lf = "    mount: [-5.2462, 1.285, 7.4962]"
+    text = text.replace(rb, "@RB@").replace(lf, rb).replace("@RB@", lf)
+    report = check(text)
+    geometry = [f for f in report.errors if f.check == "geometry"]
+    assert len(geometry) == 2
+    rb_msg = next(f for f in geometry if f.path == "legs.RB.mount")
+    lf_msg = next(f for f in geometry if f.path == "legs.LF.mount")
+    assert "RB mount (x -5.2462, z +7.4962) lies in LF's quadrant" in rb_msg.message
+    assert "the RB and LF mounts look swapped" in rb_msg.message
+    assert "the LF and RB mounts look swapped" in lf_msg.message
+    assert rb_msg.line == line_of(text, lf.strip())  # RB's block now holds LF's numbers
+    assert report.status() == "invalid"
+
+
+def test_hip_zero_pointing_out_of_the_quadrant(reference_text):
+    text = edit(reference_text, "offset: 0.25pi ", "offset: -0.25pi ")
+    report = check(text)
+    msgs = messages(report, "error", "geometry")
+    assert len(msgs) == 1 and msgs[0].startswith("RF.1 zero (offset -45.0°) points the leg at (x -0.71, z +0.71)")
+
+
+def test_limits_must_straddle_the_zero(reference_text):
+    text = edit(reference_text, "negative_limit: -0.25pi", "negative_limit: 0.1")
+    report = check(text)
+    assert messages(report, "error") == ["RF.1: negative_limit +0.1000 rad must be below 0 (the joint's zero)"]
+
+
+def test_limit_past_usable_range_warns_and_past_nominal_travel_fails(reference_text):
+    warn = check(edit(reference_text, "positive_limit: 0.34pi+0.02", "positive_limit: 0.34pi+0.05"))
+    (w,) = messages(warn, "warning", "travel")
+    assert w == "RF.2 positive_limit +1.1181 rad puts the servo at σ = -62.9°, 1.7° past its usable range ±61.2°"
+    assert warn.status() == "valid"
+    fail = check(edit(reference_text, "positive_limit: 0.34pi+0.02", "positive_limit: 1.32"))
+    errors = messages(fail, "error", "travel")
+    assert any("past its nominal travel ±72.5°: it would drive the servo into its stop" in m for m in errors)
+    assert fail.status() == "invalid"
+
+
+def test_pulses_outside_the_controller_range(reference_text):
+    # the factory Maestro setting (992–2000 µs) cannot give the thesis's ±0.34π
+    text = edit(reference_text, "min_us: 800", "min_us: 992")
+    text = edit(text, "max_us: 2200", "max_us: 2000")
+    report = check(text)
+    errors = messages(report, "error", "travel")
+    assert errors and all("outside the controller's 992–2000 µs" in m for m in errors)
+    assert any(m.startswith("RF.2 negative_limit -1.0481 rad (default) needs a 2180 µs pulse") for m in errors)
+
+
+def test_channel_beyond_the_controller(reference_text):
+    report = check(edit(reference_text, "- channel: 11 ", "- channel: 12 "))
+    assert messages(report, "error") == ["LB.3: channel 12 does not exist on a 12-channel maestro"]
+
+
+def test_sector_too_large_is_not_reachable(reference_text):
+    report = check(edit(reference_text, "r_reach: 9.0", "r_reach: 11.0"))
+    assert report.status() == "invalid"
+    reach = [f for f in report.errors if f.check == "reach"]
+    assert {f.message.split()[0] for f in reach} == {"RF", "RB", "LF", "LB"}
+    lf = report.reach["LF"]
+    assert lf.coverage < 100.0
+    assert lf.worst_joint == "LF.2" and lf.worst_limit == "reach"
+    assert "beyond the leg's full extension" in lf.worst_reason
+
+
+def test_tighter_knee_limit_shows_where_and_which_limit(reference_text):
+    text = edit(reference_text, "positive_limit: 0.34pi-0.2", "positive_limit: 0.34pi-0.35")
+    report = check(text)
+    lb = report.reach["LB"]
+    assert 0 < lb.coverage < 100
+    assert lb.worst_joint == "LB.3" and lb.worst_limit == "positive_limit"
+    assert lb.worst_margin < 0
+    assert "is past positive_limit" in lb.worst_reason
+    assert all(report.reach[leg].coverage == 100.0 for leg in ("RF", "RB", "LF"))
+
+
+def test_swing_height_counts(reference_text):
+    # a 5 cm lift takes the feet where the knees cannot follow
+    report = check(edit(reference_text, "step_height: 2.0", "step_height: 5.0"))
+    assert report.status() == "invalid"
+    assert any(r.coverage < 100 for r in report.reach.values())
+
+
+def test_stance_far_outside_cannot_be_fixed_by_a_shift(reference_text):
+    report = check(edit(reference_text, "com: [0.0, 3.0, -1.5]", "com: [0.0, 3.0, -14.0]"))
+    (w,) = messages(report, "warning", "stance")
+    assert "no body shift within the sectors gives it" in w
+    assert report.status() == "valid"  # a warning: the gait will refuse later, not the validator
+
+
+def test_phi_op_wider_than_the_quadrant(reference_text):
+    report = check(edit(reference_text, "phi_op: 90deg", "phi_op: 120deg"))
+    assert messages(report, "error") == [
+        "phi_op 120.0° must be above 0° and at most 90°: a leg's sector stays within its quadrant"
+    ]
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("d2: 7.5", "d2: -7.5", "RF d2 must be positive, got -7.5"),
+        ("height: 6.0", "height: 0", "body height must be positive, got 0"),
+        ("rate_hz: 50", "rate_hz: 0", "rate_hz must be positive, got 0"),
+        ("us_per_rad: 636.62", "us_per_rad: -636.62", "servo us_per_rad must be positive, got -636.62"),
+    ],
+)
+def test_non_positive_quantities(reference_text, old, new, expected):
+    report = check(edit(reference_text, old, new))
+    assert expected in messages(report, "error", "structure")
+
+
+def test_joint_servo_override_is_checked_and_used(reference_text):
+    # a joint with its own, wider servo: its range widens the default limits
+    text = edit(reference_text, "        assembly_offset: 0.02     ", "        range: 0.4pi\n        assembly_offset: 0.02     ", 1)
+    p = parse_profile(text, "robot.yaml")
+    assert p.servo_for("RF", 2).range == pytest.approx(0.4 * math.pi)
+    lo, _ = p.limits("RF", 2)
+    assert lo == pytest.approx(0.02 - 0.4 * math.pi)
+    report = validate_profile(p, "robot.yaml")
+    assert any("needs a" in m and "RF.2" in m for m in messages(report, "error", "travel"))

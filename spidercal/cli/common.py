@@ -22,7 +22,10 @@ def console(stderr: bool = False):
     """A rich console; plain text when the output is not a terminal."""
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False, soft_wrap=False, width=None if sys.stdout.isatty() else 100)
+    # markup off: paths and messages may hold [brackets]; styling is built with Text
+    return Console(
+        stderr=stderr, highlight=False, markup=False, emoji=False, width=None if sys.stdout.isatty() else 100
+    )
 
 
 def quantity(text: str, dimension: str, option: str, default_unit: str) -> float:

@@ -65,6 +65,7 @@ def validate(
     else:
         out = console()
         for report in reports:
+            out.print(render_header(report, strict), soft_wrap=True)
             out.print(render_report(report, strict))
             # FILE:LINE lines stay whole (no wrapping), for editors and grep
             for line in render_findings(report):
@@ -201,13 +202,10 @@ def _where(report, f) -> str:
     return f"{place}: {f.path}: " if f.path else f"{place}: "
 
 
-def render_report(report, strict: bool = False):
-    """A rich renderable: one profile's verdict, per-check marks, reach and stance tables."""
-    from rich.console import Group
-    from rich.table import Table
+def render_header(report, strict: bool = False):
+    """``NAME  FILE  STATUS (n errors, m warnings)``."""
     from rich.text import Text
 
-    parts = []
     status = report.status(strict)
     head = Text()
     head.append(report.name or Path(report.file).name, style="bold")
@@ -220,7 +218,16 @@ def render_report(report, strict: bool = False):
         counts.append(f"{len(report.warnings)} warning{'s' * (len(report.warnings) != 1)}")
     if counts:
         head.append(f" ({', '.join(counts)})")
-    parts.append(head)
+    return head
+
+
+def render_report(report, strict: bool = False):
+    """A rich renderable: per-check marks, the reach and the stance tables."""
+    from rich.console import Group
+    from rich.table import Table
+    from rich.text import Text
+
+    parts = []
 
     if not report.unreadable:
         marks = Text("  ")

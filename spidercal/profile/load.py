@@ -33,7 +33,7 @@ from .model import (
     ServoSpec,
 )
 from .yamltree import Path as KeyPath
-from .yamltree import format_path, load_tree
+from .yamltree import REJECTED, format_path, load_tree
 
 FORMAT_VERSION = 1
 
@@ -43,9 +43,10 @@ _MISSING = object()
 class _Reader:
     """Turns the plain tree into model values, noting problems with their lines."""
 
-    def __init__(self, filename: str, lines: dict[KeyPath, int]):
+    def __init__(self, filename: str, lines: dict[KeyPath, int], data: Any = None):
         self.filename = filename
         self.lines = lines
+        self.data = data
         self.problems: list[Problem] = []
 
     # --- reporting -------------------------------------------------------
@@ -57,7 +58,18 @@ class _Reader:
         return self.lines.get((), None)
 
     def problem(self, path: KeyPath, message: str) -> None:
+        if self.value_at(path) is REJECTED:
+            return  # its tag was refused already; nothing more to say about it
         self.problems.append(Problem(self.filename, self.line(path), format_path(path), message))
+
+    def value_at(self, path: KeyPath) -> Any:
+        node = self.data
+        for part in path:
+            try:
+                node = node[part]
+            except (KeyError, IndexError, TypeError):
+                return None
+        return node
 
     # --- structure -------------------------------------------------------
     def mapping(self, value: Any, path: KeyPath, fields: dict[str, Any], what: str) -> dict[str, Any] | None:
@@ -109,10 +121,15 @@ class _Reader:
                     self.problem(path, f"{value!r} is {'an' if q.dimension == ANGLE else 'a'} {q.dimension}, expected {name}{example}")
                     return None
                 return Expr(q.value, value.strip())
-            if not math.isfinite(value):
+            try:
+                number = float(value)
+            except OverflowError:  # a YAML integer with hundreds of digits
+                self.problem(path, f"expected {name}{example}, got a number too large to use")
+                return None
+            if not math.isfinite(number):
                 self.problem(path, f"expected {name}{example}, got {value!r} (NaN and infinities are not allowed)")
                 return None
-            return float(value)
+            return number
 
         return convert
 
@@ -163,11 +180,11 @@ def _kind(value: Any) -> str:
 def parse_profile(text: str, filename: str) -> Profile:
     """Parse profile text; raise :class:`ProfileError` with every problem found."""
     data, lines, problems = load_tree(text, filename)
-    r = _Reader(filename, lines)
+    r = _Reader(filename, lines, data)
     r.problems.extend(problems)
     if data is None and not problems:
         r.problem((), "the file is empty; a profile starts with 'spidercal: 1'")
-    if data is None:
+    if data is None or data is REJECTED:
         raise ProfileError(r.problems)
     if not isinstance(data, dict):
         r.problem((), f"expected a profile (a mapping starting with 'spidercal: 1'), got {_kind(data)}")
@@ -273,8 +290,8 @@ def parse_profile(text: str, filename: str) -> Profile:
         entry_fields = {
             "when": (_timestamp(r), _MISSING),
             "what": (r.text, _MISSING),
-            "old": (lambda v, p: v, None),
-            "new": (lambda v, p: v, None),
+            "old": (_recorded_value(r), None),
+            "new": (_recorded_value(r), None),
             "note": (r.text, None),
         }
         for i, raw in enumerate(value):
@@ -348,6 +365,31 @@ def _choice(r: _Reader, options: tuple[str, ...]):
             r.problem(path, f"expected one of {', '.join(options)}, got {_kind(value)}{hint}")
             return None
         return value
+
+    return convert
+
+
+def _recorded_value(r: _Reader):
+    """A history entry's old or new value: plain data that a profile can hold and write back."""
+
+    def convert(value: Any, path: KeyPath):
+        if isinstance(value, (datetime, date)):
+            return value.isoformat()
+        if value is None or isinstance(value, (bool, str)):
+            return value
+        if isinstance(value, int):
+            return value
+        if isinstance(value, float):
+            if math.isfinite(value):
+                return value
+            r.problem(path, f"a recorded value must be a finite number, text or a list of them, got {value!r}")
+            return None
+        if isinstance(value, list):
+            return [convert(v, path + (i,)) for i, v in enumerate(value)]
+        if isinstance(value, dict):
+            return {str(k): convert(v, path + (k,)) for k, v in value.items()}
+        r.problem(path, f"a recorded value must be a number, text or a list of them, got {_kind(value)}")
+        return None
 
     return convert
 

@@ -20,7 +20,7 @@ If the file changed on disk since it was loaded, nothing is written.
 from __future__ import annotations
 
 import hashlib
-import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -46,6 +46,8 @@ def _number(value: Any) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"cannot write {value!r} into a profile: numbers must be finite")
         if value == int(value) and abs(value) < 1e15:
             # 1500 µs reads better than 1500.0; small whole numbers keep the point
             return str(int(value)) if abs(value) >= 100 else f"{value:.1f}"
@@ -72,12 +74,65 @@ def _scalar(value: Any) -> str:
                     return value
             except yaml.YAMLError:
                 pass
-        return json.dumps(value, ensure_ascii=False)
+        return _quote(value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_scalar(v) for v in value) + "]"
     if isinstance(value, dict):
         return "{" + ", ".join(f"{_scalar(k)}: {_scalar(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"cannot write {type(value).__name__} into a profile")
+
+
+# What YAML lets stand raw in a double-quoted scalar: printable characters, less
+# the ones it treats as line breaks (NEL, LS, PS). Everything else is escaped.
+def _yaml_printable(ch: str) -> bool:
+    c = ord(ch)
+    if ch in "\x85\u2028\u2029":
+        return False
+    return (
+        c == 0x09
+        or 0x20 <= c <= 0x7E
+        or 0xA0 <= c <= 0xD7FF
+        or 0xE000 <= c <= 0xFFFD
+        or 0x10000 <= c <= 0x10FFFF
+    )
+
+
+def _quote(value: str) -> str:
+    """A double-quoted YAML scalar holding exactly ``value``."""
+    out = ['"']
+    for ch in value:
+        if ch == '"':
+            out.append('\\"')
+        elif ch == "\\":
+            out.append("\\\\")
+        elif ch == "\n":
+            out.append("\\n")
+        elif _yaml_printable(ch):
+            out.append(ch)
+        elif ord(ch) <= 0xFF:
+            out.append(f"\\x{ord(ch):02x}")
+        elif ord(ch) <= 0xFFFF:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(f"\\U{ord(ch):08x}")
+    out.append('"')
+    return "".join(out)
+
+
+def _block(key: str, text: str) -> list[str]:
+    """``key: |`` with ``text`` as a literal block, if YAML reads it back exactly; else quoted."""
+    chomp = "+" if text.endswith("\n\n") else ("" if text.endswith("\n") else "-")
+    lines = text[:-1].split("\n") if text.endswith("\n") else text.split("\n")
+    if chomp == "+":
+        lines = text.split("\n")[:-1]
+    indent = "2" if lines and lines[0].startswith(" ") else ""
+    rows = [f"{key}: |{indent}{chomp}"] + [("  " + line) if line else "" for line in lines]
+    try:
+        if yaml.safe_load("\n".join(rows) + "\n") == {key: text}:
+            return rows
+    except yaml.YAMLError:
+        pass
+    return [f"{key}: {_quote(text)}"]
 
 
 def _vector(values) -> str:
@@ -105,8 +160,7 @@ def dump_profile(profile: Profile) -> str:
     w.key(0, "spidercal", str(profile.version), "file-format version")
     w.key(0, "name", _scalar(profile.name))
     if profile.description:
-        w.rows.append("description: |")
-        w.rows.extend(("  " + line).rstrip() for line in profile.description.rstrip("\n").split("\n"))
+        w.rows.extend(_block("description", profile.description))
 
     s = profile.servo
     w.key(0, "servo", None, "defaults for every joint; a joint may override any of them")
@@ -241,6 +295,8 @@ def _atomic_write(target: Path, data: bytes, folder: Path, like: Path | None) ->
             os.fsync(fh.fileno())
         if like is not None and like.exists():
             os.chmod(tmp, like.stat().st_mode & 0o7777)
+        else:  # a new file: the mode any other program would give it, not mkstemp's 0600
+            os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except BaseException:
         try:
@@ -249,6 +305,12 @@ def _atomic_write(target: Path, data: bytes, folder: Path, like: Path | None) ->
             pass
         raise
     _fsync_dir(folder)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _fsync_dir(folder: Path) -> None:

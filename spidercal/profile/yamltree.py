@@ -30,18 +30,31 @@ def format_path(path: Path) -> str:
     return text
 
 
+class Rejected:
+    """Stands for a collection whose tag was refused; its problem is already reported."""
+
+    def __repr__(self) -> str:
+        return "<rejected>"
+
+
+REJECTED = Rejected()
+
+
 def load_tree(text: str, filename: str) -> tuple[Any, dict[Path, int], list[Problem]]:
     """Parse ``text``; return ``(data, lines, problems)``.
+
+    A collection with a tag that is not allowed (``!!python/object``, ``!!set``)
+    is reported once and stands as :data:`REJECTED` in ``data``.
 
     ``data`` is None when the YAML cannot be parsed at all (the syntax error is
     the one problem). Duplicate keys are problems but parsing goes on, so that
     every problem of the file is reported at once.
     """
-    loader = yaml.SafeLoader(text)
     try:
+        loader = yaml.SafeLoader(text)
         node = loader.get_single_node()
     except yaml.YAMLError as exc:
-        return None, {}, [_yaml_problem(exc, filename)]
+        return None, {}, [_yaml_problem(exc, filename, text)]
     lines: dict[Path, int] = {}
     problems: list[Problem] = []
     if node is None:
@@ -49,23 +62,46 @@ def load_tree(text: str, filename: str) -> tuple[Any, dict[Path, int], list[Prob
     try:
         data = _walk(loader, node, (), lines, problems, filename)
     except yaml.YAMLError as exc:
-        return None, lines, problems + [_yaml_problem(exc, filename)]
+        return None, lines, problems + [_yaml_problem(exc, filename, text)]
     finally:
         loader.dispose()
     return data, lines, problems
 
 
-def _yaml_problem(exc: yaml.YAMLError, filename: str) -> Problem:
+def _yaml_problem(exc: yaml.YAMLError, filename: str, text: str) -> Problem:
+    if isinstance(exc, yaml.reader.ReaderError):
+        # a character YAML does not allow (NUL, ESC, form feed, ...): no mark, a position
+        line = text[: exc.position].count("\n") + 1
+        code = ord(exc.character) if isinstance(exc.character, str) else exc.character
+        return Problem(filename, line, "", f"YAML syntax error: character U+{code:04X} is not allowed in YAML text")
     mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
     line = mark.line + 1 if mark is not None else None
     what = getattr(exc, "problem", None) or str(exc)
     context = getattr(exc, "context", None)
+    context_mark = getattr(exc, "context_mark", None)
+    if context and context_mark is not None and context_mark is not mark and context_mark.line + 1 != line:
+        # where the unclosed bracket or quote began, not only where YAML noticed
+        context = f"{context} that starts at line {context_mark.line + 1}"
     message = f"YAML syntax error: {what}" + (f" ({context})" if context else "")
     return Problem(filename, line, "", message)
 
 
+_PLAIN_TAGS = {
+    yaml.MappingNode: "tag:yaml.org,2002:map",
+    yaml.SequenceNode: "tag:yaml.org,2002:seq",
+}
+
+
 def _walk(loader, node, path: Path, lines, problems, filename):
     lines.setdefault(path, node.start_mark.line + 1)
+    expected = _PLAIN_TAGS.get(type(node))
+    if expected is not None and node.tag != expected:
+        # tags on scalars are the safe constructor's to refuse; on collections we
+        # walk by hand, so refuse them here (!!python/object, !!set, !!omap, ...)
+        problems.append(
+            Problem(filename, node.start_mark.line + 1, format_path(path), f"the tag {node.tag!r} is not allowed in a profile")
+        )
+        return REJECTED
     if isinstance(node, yaml.MappingNode):
         # Report equal keys among the mapping's own entries, before merging.
         seen: dict[Any, int] = {}

@@ -62,6 +62,9 @@ class _Reader:
             return  # its tag was refused already; nothing more to say about it
         self.problems.append(Problem(self.filename, self.line(path), format_path(path), message))
 
+    def sorted(self) -> list[Problem]:
+        return sorted(self.problems, key=lambda p: p.line or 0)
+
     def value_at(self, path: KeyPath) -> Any:
         node = self.data
         for part in path:
@@ -86,7 +89,9 @@ class _Reader:
             if key not in fields:
                 self.unknown(path, key, list(fields))
         for key, (convert, default) in fields.items():
-            if key in value:
+            if key in value and value[key] is None and default is None:
+                out[key] = None  # an optional key left empty: as if it were not there
+            elif key in value:
                 out[key] = convert(value[key], path + (key,))
             elif default is _MISSING:
                 self.problem(path, f"missing required key {key!r}")
@@ -121,6 +126,13 @@ class _Reader:
                     self.problem(path, f"{value!r} is {'an' if q.dimension == ANGLE else 'a'} {q.dimension}, expected {name}{example}")
                     return None
                 return Expr(q.value, value.strip())
+            if isinstance(value, int):
+                # keep how it was written (1500, not 1500.0) for saving it back
+                try:
+                    return Expr(float(value), str(value))
+                except OverflowError:  # a YAML integer with hundreds of digits
+                    self.problem(path, f"expected {name}{example}, got a number too large to use")
+                    return None
             try:
                 number = float(value)
             except OverflowError:  # a YAML integer with hundreds of digits
@@ -185,26 +197,26 @@ def parse_profile(text: str, filename: str) -> Profile:
     if data is None and not problems:
         r.problem((), "the file is empty; a profile starts with 'spidercal: 1'")
     if data is None or data is REJECTED:
-        raise ProfileError(r.problems)
+        raise ProfileError(r.sorted())
     if not isinstance(data, dict):
         r.problem((), f"expected a profile (a mapping starting with 'spidercal: 1'), got {_kind(data)}")
-        raise ProfileError(r.problems)
+        raise ProfileError(r.sorted())
 
     # The version key comes first: a newer format is not worth reading further.
     version = data.get("spidercal", _MISSING)
     if version is _MISSING:
         r.problem((), "not a spidercal profile: the version key 'spidercal: 1' is missing")
-        raise ProfileError(r.problems)
+        raise ProfileError(r.sorted())
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
         r.problem(("spidercal",), f"the format version must be a whole number like 1, got {_kind(version)}")
-        raise ProfileError(r.problems)
+        raise ProfileError(r.sorted())
     if version > FORMAT_VERSION:
         r.problem(
             ("spidercal",),
             f"this profile is format {version}, newer than this spidercal understands ({FORMAT_VERSION}); "
             "please update spidercal",
         )
-        raise ProfileError(r.problems)
+        raise ProfileError(r.sorted())
 
     angle, length, number = r.quantity(ANGLE), r.quantity(LENGTH), r.quantity(None)
     servo_fields: dict[str, Any] = {
@@ -347,7 +359,7 @@ def parse_profile(text: str, filename: str) -> Profile:
     }
     fields = r.mapping(data, (), top_fields, "profile settings")
     if r.problems or fields is None:
-        raise ProfileError(sorted(r.problems, key=lambda p: (p.line or 0)))
+        raise ProfileError(r.sorted())
     fields["version"] = fields.pop("spidercal")
     return Profile(**fields, lines=lines)
 

@@ -40,6 +40,13 @@ HEADER = (
 
 def _number(value: Any) -> str:
     if isinstance(value, Expr):
+        # as it was written: 1500 stays 1500, 0.34pi-0.1 stays an expression
+        try:
+            plain = yaml.safe_load(f"k: {value.text}")["k"]
+        except (yaml.YAMLError, TypeError):
+            plain = None
+        if isinstance(plain, (int, float)) and not isinstance(plain, bool) and plain == float(value):
+            return value.text
         return _scalar(value.text)
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -49,8 +56,7 @@ def _number(value: Any) -> str:
         if not math.isfinite(value):
             raise ValueError(f"cannot write {value!r} into a profile: numbers must be finite")
         if value == int(value) and abs(value) < 1e15:
-            # 1500 µs reads better than 1500.0; small whole numbers keep the point
-            return str(int(value)) if abs(value) >= 100 else f"{value:.1f}"
+            return f"{value:.1f}"
         text = repr(value)
         if "e" in text and "." not in text:  # PyYAML reads 1e-05 as text; 1.0e-05 as a float
             mantissa, exp = text.split("e")
@@ -159,7 +165,7 @@ def dump_profile(profile: Profile) -> str:
     w.rows.append(HEADER.rstrip("\n"))
     w.key(0, "spidercal", str(profile.version), "file-format version")
     w.key(0, "name", _scalar(profile.name))
-    if profile.description:
+    if profile.description is not None:
         w.rows.extend(_block("description", profile.description))
 
     s = profile.servo
@@ -261,6 +267,9 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
     target = Path(path) if path is not None else profile.source
     if target is None:
         raise ValueError("save_profile needs a path for a profile that was not read from a file")
+    if target.is_symlink():
+        # write the file the link points to, and keep the link
+        target = Path(os.path.realpath(target))
     text = dump_profile(profile)
     # Never write what we could not read back.
     check = parse_profile(text, str(target))

@@ -174,7 +174,8 @@ def inverse(
     lo, hi = hip_range if hip_range is not None else (hip_zero - np.pi / 2, hip_zero + np.pi / 2)
 
     def outside(theta1):
-        return np.maximum(lo - theta1, 0.0) + np.maximum(theta1 - hi, 0.0)
+        # a hair's tolerance: a foot on the sector edge sits exactly on the limit
+        return np.maximum(lo - theta1 - 1e-9, 0.0) + np.maximum(theta1 - hi - 1e-9, 0.0)
 
     # Joint 1's range decides; only between two in-range planes does reachability.
     ok_ahead, ok_behind = planar_ok(ahead[3]), planar_ok(behind[3])

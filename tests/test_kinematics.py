@@ -96,11 +96,23 @@ def test_fk_at_the_zero_pose_points_each_leg_into_its_quadrant():
         assert y < 0  # the foot is below the body
 
 
-def _ambiguous(geo, theta):
-    """True where two joint solutions within joint 1's range reach the same foot:
-    the leg plane folded back (R < 0) with the foot within |d3x| of the hip's plane."""
-    radial = geo.d1 + geo.d2 * np.cos(theta[..., 1]) + geo.d3 * np.cos(theta[..., 1] + theta[..., 2])
-    return (radial < 0) & (np.abs(radial) < abs(geo.d3x))
+def _ambiguous(geo, theta, hip_range):
+    """True where a second joint solution within joint 1's range reaches the same foot.
+
+    Seen from above the foot is R·u + d3x·u⊥ from the hip axis; the other leg plane
+    has R' = −R and θ1' = θ1 + atan2(d3x, R) − atan2(d3x, −R). It is a second answer
+    when θ1' is within joint 1's range and the folded two-link arm reaches with R'.
+    """
+    t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
+    radial = geo.d1 + geo.d2 * np.cos(t2) + geo.d3 * np.cos(t2 + t3)
+    down = geo.d2 * np.sin(t2) + geo.d3 * np.sin(t2 + t3)
+    alt = t1 + np.arctan2(geo.d3x, radial) - np.arctan2(geo.d3x, -radial)
+    alt = t1 + np.mod(alt - t1 + np.pi, 2 * np.pi) - np.pi
+    lo, hi = hip_range
+    in_range = (alt >= lo - 1e-6) & (alt <= hi + 1e-6)
+    dist = np.hypot(-radial - geo.d1, down)
+    reaches = (dist <= geo.d2 + geo.d3 + 1e-9) & (dist >= abs(geo.d2 - geo.d3) - 1e-9)
+    return in_range & reaches
 
 
 @pytest.mark.parametrize("leg", LEGS)
@@ -114,12 +126,21 @@ def test_ik_round_trip_over_the_joint_ranges(leg, data):
     assert sol.all_reachable
     # the foot always comes back; the angles too wherever the solution is unique
     assert np.abs(forward(geo, sol.theta) - foot).max() < 1e-9
-    if not _ambiguous(geo, t):
+    if not _ambiguous(geo, t, PROFILE.hip_range(leg)):
         assert np.abs(sol.theta - t).max() < 1e-9
 
 
+def test_ik_at_the_edge_of_joint_1_keeps_the_leg_plane_pointing_at_the_foot():
+    # found by hypothesis: θ1 exactly on RF.1's negative limit, knee folded so that the
+    # leg plane's reach R is just above |d3x|; rounding put θ1 a hair outside the range
+    geo = PROFILE.legs["RF"].geometry
+    t = np.array([0.0, 0.5, 2.125])
+    sol = inverse(geo, forward(geo, t), hip_zero=math.pi / 4, hip_range=PROFILE.hip_range("RF"))
+    assert np.abs(sol.theta - t).max() < 1e-9
+
+
 @pytest.mark.parametrize("leg", LEGS)
-def test_ik_vectorised_round_trip_a_million_targets(leg):
+def test_ik_vectorised_round_trip_many_targets(leg):
     rng = np.random.default_rng(42)
     ranges = np.array(joint_ranges(leg))
     theta = rng.uniform(ranges[:, 0], ranges[:, 1], size=(200_000, 3))
@@ -127,7 +148,8 @@ def test_ik_vectorised_round_trip_a_million_targets(leg):
     foot = forward(geo, theta)
     sol = inverse(geo, foot, hip_zero=float(PROFILE.joint(leg, 1).offset), hip_range=PROFILE.hip_range(leg))
     assert sol.reachable.all()
-    unique = ~_ambiguous(geo, theta)
+    unique = ~_ambiguous(geo, theta, PROFILE.hip_range(leg))
+    assert unique.mean() > 0.95
     assert np.abs(sol.theta - theta)[unique].max() < 1e-9
     assert np.abs(forward(geo, sol.theta) - foot).max() < 1e-9
 

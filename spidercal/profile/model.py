@@ -234,6 +234,16 @@ class Profile:
         return Calibration(**arrays)
 
     # --- recorded changes ------------------------------------------------
+    def get(self, what: str) -> Any:
+        """The value at key path ``what`` (``legs.RF.joints[1].assembly_offset``)."""
+        target, key = _resolve(self, what)
+        return _get(target, key)
+
+    def set(self, what: str, value: Any) -> None:
+        """Set the value at key path ``what`` without a history entry (for undo)."""
+        target, key = _resolve(self, what)
+        _set(target, key, value)
+
     def record(self, what: str, new: Any, note: str | None = None, when: datetime | None = None) -> HistoryEntry:
         """Set the value at key path ``what`` (``legs.RF.joints[1].assembly_offset``),
         and append what changed to ``history``. Returns the entry."""

@@ -1,0 +1,172 @@
+"""The dry-run backend: simulated servos, with the same checks as hardware.
+
+Each channel's pulse moves toward its target at the channel's speed (or, with
+no speed set, at a hobby servo's own pace: 0.16 s per 60°, about 4170 µs/s) —
+so a `jog` followed by `record` finds the servo where a real one would be.
+Every frame sent is kept in :attr:`DryRunBackend.frames`.
+
+**State file.** Between invocations the servo state lives in a JSON file,
+``$SPIDERCAL_STATE`` or ``--state``, else ``$XDG_STATE_HOME/spidercal/dry-run.json``
+(``~/.local/state/spidercal/dry-run.json``)::
+
+    {
+      "spidercal_dry_run": 1,             format version
+      "saved_at": 1765665000.25,          time.time() when written
+      "channels": {                       only channels that were ever driven
+        "2": {"target": 1500.0,           µs; 0 = pulses off
+              "position": 1480.0,         µs at saved_at; null while off
+              "speed": 250.0}             µs/s; 0 = the servo's own pace
+      }
+    }
+
+When it is read again the simulation carries on from ``saved_at``. Delete the
+file to start from "all servos off".
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+from ..errors import DeviceError
+from .base import Backend
+
+#: a servo's own pace when no speed is set: 60° in 0.16 s at 1000 µs per 90°
+FREE_SPEED_US = (1000.0 / 90.0) * 60.0 / 0.16
+
+
+def default_state_path() -> Path:
+    if os.environ.get("SPIDERCAL_STATE"):
+        return Path(os.environ["SPIDERCAL_STATE"])
+    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+    return Path(base) / "spidercal" / "dry-run.json"
+
+
+@dataclass
+class SimulatedServo:
+    target: float = 0.0  # µs, 0 = off
+    position: float | None = None  # µs, None while off
+    speed: float = 0.0  # µs/s, 0 = free
+
+
+@dataclass
+class Frame:
+    t: float  # clock time, s
+    targets: dict[int, float]  # µs per channel
+
+
+class DryRunBackend(Backend):
+    name = "dry-run"
+
+    def __init__(self, channels: int = 32, state: str | Path | None = None, clock=time.time, persist: bool = True):
+        super().__init__(channels)
+        self.state_path = Path(state) if state is not None else default_state_path()
+        self.clock = clock
+        self.persist = persist
+        self.servos: dict[int, SimulatedServo] = {}
+        self.frames: list[Frame] = []
+        self._now = clock()
+
+    # --- lifecycle -------------------------------------------------------
+    def connect(self) -> str:
+        self._now = self.clock()
+        if self.persist and self.state_path.exists():
+            self._load()
+        self.connected = True
+        where = str(self.state_path) if self.persist else "memory only"
+        return f"dry-run: {self.channels} simulated channels, state in {where}"
+
+    def close(self) -> None:
+        if self.connected and self.persist:
+            self._advance()
+            self._save()
+        super().close()
+
+    def _load(self) -> None:
+        try:
+            doc = json.loads(self.state_path.read_text(encoding="utf-8"))
+            if doc.get("spidercal_dry_run") != 1:
+                raise ValueError("not a format-1 dry-run state file")
+            saved_at = float(doc["saved_at"])
+            for key, ch in doc["channels"].items():
+                pos = ch.get("position")
+                self.servos[int(key)] = SimulatedServo(
+                    float(ch["target"]), None if pos is None else float(pos), float(ch.get("speed", 0.0))
+                )
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise DeviceError(
+                f"{self.state_path}: unreadable dry-run state ({exc}); delete it to start with all servos off"
+            ) from None
+        self._now = saved_at
+        self._advance()
+
+    def _save(self) -> None:
+        doc = {
+            "spidercal_dry_run": 1,
+            "saved_at": self._now,
+            "channels": {
+                str(ch): {"target": s.target, "position": s.position, "speed": s.speed}
+                for ch, s in sorted(self.servos.items())
+            },
+        }
+        self.state_path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".dry-run.", suffix=".tmp", dir=self.state_path.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                json.dump(doc, fh, indent=1)
+                fh.write("\n")
+            os.replace(tmp, self.state_path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+            raise
+
+    # --- the simulation --------------------------------------------------
+    def _advance(self) -> None:
+        now = self.clock()
+        dt = max(0.0, now - self._now)
+        self._now = max(now, self._now)
+        for s in self.servos.values():
+            if s.target == 0.0 or s.position is None:
+                continue
+            step = (s.speed or FREE_SPEED_US) * dt
+            delta = s.target - s.position
+            s.position = s.target if abs(delta) <= step else s.position + step * (1 if delta > 0 else -1)
+
+    def _servo(self, ch: int) -> SimulatedServo:
+        if not 0 <= ch < self.channels:
+            raise DeviceError(f"channel {ch} does not exist on the {self.channels}-channel dry-run controller")
+        return self.servos.setdefault(ch, SimulatedServo())
+
+    # --- commands --------------------------------------------------------
+    def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
+        self._advance()
+        self.frames.append(Frame(self._now, dict(targets)))
+        for ch, us in targets.items():
+            s = self._servo(ch)
+            if us == 0:
+                s.target, s.position = 0.0, None
+                continue
+            if s.position is None:
+                # a servo that was off jumps to its first target: nobody knows where it was
+                s.position = float(us)
+            s.target = float(us)
+
+    def set_speed(self, channel: int, us_per_s: float) -> None:
+        self._advance()
+        self._servo(channel).speed = max(0.0, float(us_per_s))
+
+    def positions(self, channels: Iterable[int]) -> dict[int, float | None]:
+        self._advance()
+        return {ch: self._servo(ch).position for ch in channels}
+
+    def moving(self) -> bool:
+        self._advance()
+        return any(s.position is not None and s.position != s.target for s in self.servos.values())

@@ -1,0 +1,504 @@
+"""Virtual servo controllers: a Pololu Maestro and a Lynxmotion SSC-32 (SPEC §4).
+
+Each emulator is a byte-in, byte-out machine: :meth:`feed` takes whatever bytes
+arrived (any chunking; the parser keeps its state between calls) and returns the
+reply bytes. Servo motion is computed from an injectable ``clock`` (seconds,
+``time.monotonic`` by default), so tests can drive time by hand. :func:`serve_pty`
+puts an emulator behind a pseudo-terminal, so the real serial code (pyserial) can
+talk to it exactly as to a USB controller.
+
+Units: pulse widths are stored in quarter-microseconds (the Maestro's own unit,
+``qus`` below); the SSC-32 speaks whole microseconds at its edge. Library code:
+nothing here prints; what happens is described to the optional ``log(text)``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import select
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+Clock = Callable[[], float]
+Log = Callable[[str], None]
+
+# Maestro speed unit: 0.25 µs per 10 ms = 25 µs/s = 100 quarter-µs per second.
+QUS_PER_S_PER_SPEED_UNIT = 100.0
+# Even "unlimited" speed moves at a hobby servo's pace: 0.16 s per 60° at
+# 1000 µs per 90° → 666.7 µs in 0.16 s ≈ 4167 µs/s.
+HOBBY_SERVO_US_PER_S = (1000.0 / 90.0) * 60.0 / 0.16
+
+PROTOCOL_ERROR = 0x0010  # Maestro error bit 4: serial protocol error
+
+
+def us_to_qus(us: float) -> int:
+    """Microseconds → quarter-microseconds (rounded)."""
+    return round(us * 4)
+
+
+def speed_units_from_us_per_s(us_per_s: float) -> float:
+    """A rate in µs/s → Maestro speed units (0.25 µs per 10 ms)."""
+    return us_per_s * 4 / QUS_PER_S_PER_SPEED_UNIT
+
+
+class Emulator(Protocol):
+    """Anything :func:`serve_pty` can serve."""
+
+    def feed(self, data: bytes) -> bytes: ...
+
+
+@dataclass
+class ServoChannel:
+    """One servo output.
+
+    ``target`` is the commanded pulse width (int, quarter-µs; 0 = off) and
+    ``position`` the pulse width being sent now (float, quarter-µs; 0 = off).
+    ``speed`` is in Maestro units (0.25 µs per 10 ms; 0 = unlimited, which still
+    moves at :data:`HOBBY_SERVO_US_PER_S`); ``acceleration`` is stored but does not
+    shape the motion. Non-zero targets are clamped to ``[min_target, max_target]``
+    (quarter-µs).
+    """
+
+    min_target: int
+    max_target: int
+    target: int = 0
+    position: float = 0.0
+    speed: float = 0.0
+    acceleration: int = 0
+
+    @property
+    def rate(self) -> float:
+        """Current slew rate, quarter-µs per second."""
+        if self.speed > 0:
+            return self.speed * QUS_PER_S_PER_SPEED_UNIT
+        return HOBBY_SERVO_US_PER_S * 4
+
+    @property
+    def moving(self) -> bool:
+        return self.position != self.target
+
+    def set_target(self, target: int) -> int:
+        """Command a pulse width (quarter-µs; 0 = off); returns the target after clamping.
+
+        A channel that was off starts pulsing at the target at once.
+        """
+        if target == 0:
+            self.target, self.position = 0, 0.0
+            return 0
+        self.target = min(max(target, self.min_target), self.max_target)
+        if self.position == 0:
+            self.position = float(self.target)
+        return self.target
+
+    def stop(self) -> None:
+        """Hold where the pulse width is now."""
+        self.target = round(self.position)
+        self.position = float(self.target)
+
+    def advance(self, dt: float) -> None:
+        """Move ``position`` toward ``target`` for ``dt`` seconds at :attr:`rate`."""
+        if dt <= 0 or not self.moving:
+            return
+        step = self.rate * dt
+        gap = self.target - self.position
+        self.position = float(self.target) if abs(gap) <= step else self.position + math.copysign(step, gap)
+
+
+class _Clocked:
+    """Shared bookkeeping: channels, a clock, a log, a lock for use from a pty thread."""
+
+    def __init__(self, channels: list[ServoChannel], clock: Clock, log: Log | None):
+        self.channels_state = channels
+        self._clock = clock
+        self._log = log
+        self._last = clock()
+        self._lock = threading.RLock()
+
+    def _note(self, text: str) -> None:
+        if self._log is not None:
+            self._log(text)
+
+    def _update(self) -> None:
+        now = self._clock()
+        dt, self._last = now - self._last, now
+        for channel in self.channels_state:
+            channel.advance(dt)
+
+    def position_us(self, ch: int) -> float:
+        """Pulse width being sent on ``ch`` now, µs (0 = off)."""
+        with self._lock:
+            self._update()
+            return self.channels_state[ch].position / 4
+
+    def target_us(self, ch: int) -> float:
+        """Target of ``ch`` after clamping, µs (0 = off)."""
+        with self._lock:
+            return self.channels_state[ch].target / 4
+
+    @property
+    def moving(self) -> bool:
+        """True while any servo has not reached its target."""
+        with self._lock:
+            self._update()
+            return any(c.moving for c in self.channels_state)
+
+
+# ---------------------------------------------------------------------------------------
+# Pololu Maestro
+
+# command byte -> (name, number of data bytes; None = Set Multiple Targets, variable)
+_MAESTRO_COMMANDS: dict[int, tuple[str, int | None]] = {
+    0x84: ("set target", 3),
+    0x87: ("set speed", 3),
+    0x89: ("set acceleration", 3),
+    0x90: ("get position", 1),
+    0x93: ("get moving state", 0),
+    0x9F: ("set multiple targets", None),
+    0xA1: ("get errors", 0),
+    0xA2: ("go home", 0),
+}
+_POLOLU_START = 0xAA
+
+
+class MaestroEmulator(_Clocked):
+    """A Pololu Maestro (Micro 6, Mini 12/18/24) speaking the compact and Pololu protocols.
+
+    ``channels`` is 6, 12, 18 or 24; ``device_number`` (0–127) is the address that
+    Pololu-protocol packets must carry; ``min_us``/``max_us`` clamp every non-zero
+    target (the factory default is 992–2000 µs). Every channel is off at start.
+    Malformed input sets the serial-protocol-error bit (0x0010) in :attr:`errors`,
+    which Get Errors reports and clears. Raises ``ValueError`` for an impossible
+    ``channels`` or ``device_number``.
+    """
+
+    def __init__(
+        self,
+        channels: int = 12,
+        device_number: int = 12,
+        clock: Clock = time.monotonic,
+        log: Log | None = None,
+        min_us: float = 992.0,
+        max_us: float = 2000.0,
+    ):
+        if channels not in (6, 12, 18, 24):
+            raise ValueError(f"a Maestro has 6, 12, 18 or 24 channels, not {channels}")
+        if not 0 <= device_number <= 127:
+            raise ValueError(f"Maestro device number must be 0-127, not {device_number}")
+        low, high = us_to_qus(min_us), us_to_qus(max_us)
+        super().__init__([ServoChannel(low, high) for _ in range(channels)], clock, log)
+        self.device_number = device_number
+        self.errors = 0
+        self._reset_parser()
+
+    # parser state: a command byte with its data so far, or the Pololu header so far
+    def _reset_parser(self) -> None:
+        self._command: int | None = None
+        self._data = bytearray()
+        self._device: int | None = None  # None = compact protocol
+        self._pololu_stage = 0  # 1: device number expected, 2: command expected
+        self._skipping = False  # after an unknown command: drop its data bytes
+
+    def _protocol_error(self, text: str) -> None:
+        self.errors |= PROTOCOL_ERROR
+        self._note(f"protocol error: {text}")
+
+    def feed(self, data: bytes) -> bytes:
+        """Consume serial bytes (any chunking); return the reply bytes they ask for."""
+        reply = bytearray()
+        with self._lock:
+            for byte in data:
+                self._feed_byte(byte, reply)
+        return bytes(reply)
+
+    def _feed_byte(self, byte: int, reply: bytearray) -> None:
+        if byte & 0x80:
+            if self._command is not None or self._pololu_stage:
+                what = _MAESTRO_COMMANDS[self._command][0] if self._command is not None else "Pololu header"
+                self._protocol_error(f"data byte expected, got 0x{byte:02X}; partial {what} dropped")
+            self._reset_parser()
+            if byte == _POLOLU_START:
+                self._pololu_stage = 1
+            else:
+                self._begin(byte, reply)
+            return
+        if self._pololu_stage == 1:
+            self._device, self._pololu_stage = byte, 2
+        elif self._pololu_stage == 2:
+            self._pololu_stage = 0
+            self._begin(byte | 0x80, reply)
+        elif self._command is not None:
+            self._data.append(byte)
+            if len(self._data) == self._expected_length():
+                self._finish(reply)
+        elif not self._skipping:
+            self._protocol_error(f"data byte 0x{byte:02X} without a command")
+            self._skipping = True
+
+    def _begin(self, command: int, reply: bytearray) -> None:
+        for_us = self._device is None or self._device == self.device_number
+        known = command in _MAESTRO_COMMANDS and not (command == 0x9F and len(self.channels_state) < 12)
+        if not known:
+            self._skipping = True
+            if for_us:
+                extra = " (Micro Maestro has no Set Multiple Targets)" if command == 0x9F else ""
+                self._protocol_error(f"unknown command 0x{command:02X}{extra}")
+            return
+        self._command = command
+        if self._expected_length() == 0:
+            self._finish(reply)
+
+    def _expected_length(self) -> int:
+        assert self._command is not None
+        length = _MAESTRO_COMMANDS[self._command][1]
+        if length is not None:
+            return length
+        # Set Multiple Targets: n, first channel, then n × (lo hi)
+        return 2 + 2 * self._data[0] if self._data else 1
+
+    def _finish(self, reply: bytearray) -> None:
+        command, data, device = self._command, bytes(self._data), self._device
+        self._reset_parser()
+        assert command is not None
+        name = _MAESTRO_COMMANDS[command][0]
+        if device is not None and device != self.device_number:
+            self._note(f"ignored {name}: addressed to device {device}, this is device {self.device_number}")
+            return
+        self._update()
+        self._execute(command, name, data, reply)
+
+    def _channel(self, ch: int, name: str) -> ServoChannel | None:
+        if ch >= len(self.channels_state):
+            self._protocol_error(f"{name}: channel {ch} does not exist ({len(self.channels_state)} channels)")
+            return None
+        return self.channels_state[ch]
+
+    def _execute(self, command: int, name: str, data: bytes, reply: bytearray) -> None:
+        if command in (0x84, 0x87, 0x89):
+            channel = self._channel(data[0], name)
+            if channel is None:
+                return
+            value = data[1] | data[2] << 7
+            if command == 0x84:
+                self._set_target(data[0], channel, value)
+            elif command == 0x87:
+                channel.speed = value
+                self._note(f"set speed ch {data[0]} = {value} ({value * 0.25:g} µs per 10 ms)")
+            else:
+                channel.acceleration = value
+                self._note(f"set acceleration ch {data[0]} = {value}")
+        elif command == 0x9F:
+            count, first = data[0], data[1]
+            if first + count > len(self.channels_state):
+                self._protocol_error(f"{name}: channels {first}..{first + count - 1} do not all exist")
+                return
+            self._note(f"set multiple targets: {count} from ch {first}")
+            for i in range(count):
+                value = data[2 + 2 * i] | data[3 + 2 * i] << 7
+                self._set_target(first + i, self.channels_state[first + i], value)
+        elif command == 0x90:
+            channel = self._channel(data[0], name)
+            if channel is None:
+                return
+            position = round(channel.position)
+            reply += bytes((position & 0xFF, position >> 8 & 0xFF))
+            self._note(f"get position ch {data[0]} -> {position / 4:.2f} µs")
+        elif command == 0x93:
+            moving = any(c.moving for c in self.channels_state)
+            reply.append(1 if moving else 0)
+            self._note(f"get moving state -> {int(moving)}")
+        elif command == 0xA1:
+            errors, self.errors = self.errors, 0
+            reply += bytes((errors & 0xFF, errors >> 8 & 0xFF))
+            self._note(f"get errors -> 0x{errors:04X}")
+        elif command == 0xA2:
+            for channel in self.channels_state:
+                channel.set_target(0)
+            self._note("go home: every channel off")
+
+    def _set_target(self, ch: int, channel: ServoChannel, value: int) -> None:
+        got = channel.set_target(value)
+        if value == 0:
+            self._note(f"set target ch {ch} = 0 (off)")
+        elif got != value:
+            self._note(f"set target ch {ch} = {value / 4:.2f} µs, clamped to {got / 4:.2f} µs")
+        else:
+            self._note(f"set target ch {ch} = {value / 4:.2f} µs")
+
+
+# ---------------------------------------------------------------------------------------
+# Lynxmotion SSC-32
+
+_SERVO = r"#\s*(\d+)\s*P\s*(\d+)\s*(?:S\s*(\d+)\s*)?"
+_GROUP_MOVE = re.compile(rf"(?P<servos>(?:{_SERVO})+)(?:T\s*(?P<time>\d+))?\s*")
+_QUERY_PULSE = re.compile(r"(?:QP\s*\d+\s*)+")
+_STOP = re.compile(r"STOP\s*(\d+)\s*")
+SSC32_CHANNELS = 32
+SSC32_MIN_US, SSC32_MAX_US = 500, 2500
+
+
+class Ssc32Emulator(_Clocked):
+    """A Lynxmotion SSC-32/SSC-32U: 32 channels, ASCII lines ending in CR.
+
+    Pulse widths are 500–2500 µs (clamped; ``P0`` turns a channel off); ``S`` is a
+    servo's speed in µs/s and ``T`` the time in ms for the whole group, whose
+    servos all arrive together (with both, the slower wins). Lines that cannot be
+    understood are ignored and logged. ``version`` is what ``VER`` answers.
+    """
+
+    def __init__(self, clock: Clock = time.monotonic, log: Log | None = None, version: str = "SSC32-V2.50USB"):
+        low, high = us_to_qus(SSC32_MIN_US), us_to_qus(SSC32_MAX_US)
+        super().__init__([ServoChannel(low, high) for _ in range(SSC32_CHANNELS)], clock, log)
+        self.version = version
+        self._line = bytearray()
+
+    def feed(self, data: bytes) -> bytes:
+        """Consume serial bytes (any chunking); return the replies of every finished line."""
+        reply = bytearray()
+        with self._lock:
+            for byte in data:
+                if byte == 0x0D:
+                    line, self._line = self._line.decode("ascii", errors="replace"), bytearray()
+                    self._update()
+                    reply += self._execute(line.strip().upper())
+                elif byte != 0x0A:
+                    self._line.append(byte)
+        return bytes(reply)
+
+    def _execute(self, line: str) -> bytes:
+        if not line:
+            return b""
+        if line == "VER":
+            self._note(f"version -> {self.version}")
+            return self.version.encode("ascii") + b"\r"
+        if line == "Q":
+            moving = any(c.moving for c in self.channels_state)
+            self._note(f"query movement -> {'moving' if moving else 'done'}")
+            return b"+" if moving else b"."
+        if _QUERY_PULSE.fullmatch(line):
+            return self._query_pulses([int(ch) for ch in re.findall(r"\d+", line)])
+        if m := _STOP.fullmatch(line):
+            ch = int(m.group(1))
+            if ch < SSC32_CHANNELS:
+                self.channels_state[ch].stop()
+                self._note(f"stop ch {ch} at {self.channels_state[ch].position / 4:.0f} µs")
+                return b""
+        elif m := _GROUP_MOVE.fullmatch(line):
+            servos = [(int(ch), int(pw), int(s) if s else None) for ch, pw, s in re.findall(_SERVO, m["servos"])]
+            if all(ch < SSC32_CHANNELS for ch, _, _ in servos):
+                self._group_move(servos, int(m["time"]) if m["time"] else None)
+                return b""
+        self._note(f"ignored line {line!r}")
+        return b""
+
+    def _query_pulses(self, channels: list[int]) -> bytes:
+        out = bytearray()
+        for ch in channels:
+            if ch >= SSC32_CHANNELS:
+                self._note(f"ignored QP{ch}: no such channel")
+                continue
+            us = self.channels_state[ch].position / 4
+            out.append(math.floor(us / 10 + 0.5))
+            self._note(f"query pulse width ch {ch} -> {us:.0f} µs")
+        return bytes(out)
+
+    def _group_move(self, servos: list[tuple[int, int, int | None]], time_ms: int | None) -> None:
+        """Start a group move: (channel, µs, speed µs/s or None) for each servo, time in ms."""
+        distances: dict[int, float] = {}
+        for ch, us, _ in servos:
+            channel = self.channels_state[ch]
+            channel.set_target(us_to_qus(us))
+            distances[ch] = abs(channel.target - channel.position) / 4  # µs
+        # the group lasts as long as its slowest member, and at least T
+        duration = (time_ms or 0) / 1000
+        for ch, _, speed in servos:
+            if speed:
+                duration = max(duration, distances[ch] / speed)
+        for ch, _, speed in servos:
+            rate = distances[ch] / duration if duration > 0 else 0.0  # 0: the servo's own pace
+            self.channels_state[ch].speed = speed_units_from_us_per_s(rate)
+        moves = " ".join(f"#{ch}P{self.channels_state[ch].target / 4:.0f}" for ch, _, _ in servos)
+        self._note(f"group move {moves} in {duration:.3f} s" if duration else f"group move {moves}")
+
+
+# ---------------------------------------------------------------------------------------
+# Pseudo-terminal server
+
+
+def serve_pty(
+    emulator: Emulator,
+    on_ready: Callable[[str], None],
+    stop_event: threading.Event,
+    log: Log | None = None,
+) -> None:
+    """Serve ``emulator`` on a new pseudo-terminal until ``stop_event`` is set.
+
+    Calls ``on_ready(path)`` with the slave's device path (e.g. ``/dev/pts/7``) once
+    clients may open it. The slave fd stays open here, so a client can close and
+    reopen the port. POSIX only; raises ``OSError`` if no pty can be made.
+    """
+    import pty
+    import tty
+
+    master, slave = pty.openpty()
+    try:
+        tty.setraw(slave)
+        path = os.ttyname(slave)
+        if log:
+            log(f"pty ready at {path}")
+        on_ready(path)
+        while not stop_event.is_set():
+            readable, _, _ = select.select([master], [], [], 0.005)
+            if not readable:
+                continue
+            try:
+                data = os.read(master, 4096)
+            except OSError:  # EIO while no client has the slave open on some systems
+                continue
+            if log:
+                log(f"rx {data.hex(' ')}")
+            reply = emulator.feed(data)
+            if reply and log:
+                log(f"tx {reply.hex(' ')}")
+            while reply:
+                reply = reply[os.write(master, reply) :]
+    finally:
+        os.close(slave)
+        os.close(master)
+
+
+def start_pty_thread(emulator: Emulator, log: Log | None = None) -> tuple[str, Callable[[], None]]:
+    """Run :func:`serve_pty` in a daemon thread; return ``(slave path, stop)``.
+
+    ``stop()`` ends the server and waits (up to 2 s) for it to close the pty.
+    Raises ``OSError`` when the server could not start.
+    """
+    ready = threading.Event()
+    stop_event = threading.Event()
+    outcome: dict[str, object] = {}
+
+    def on_ready(path: str) -> None:
+        outcome["path"] = path
+        ready.set()
+
+    def run() -> None:
+        try:
+            serve_pty(emulator, on_ready, stop_event, log)
+        except BaseException as exc:  # handed to the caller below
+            outcome["error"] = exc
+            ready.set()
+
+    thread = threading.Thread(target=run, name=f"pty-{type(emulator).__name__}", daemon=True)
+    thread.start()
+    if not ready.wait(5.0) or "path" not in outcome:
+        stop_event.set()
+        raise OSError(f"emulator pty did not start: {outcome.get('error', 'timed out')}")
+
+    def stop() -> None:
+        stop_event.set()
+        thread.join(2.0)
+
+    return str(outcome["path"]), stop

@@ -1,0 +1,187 @@
+"""Pololu Maestro servo controllers (Micro Maestro 6, Mini Maestro 12/18/24).
+
+Serial protocol (Pololu's manual, "Serial Servo Commands"), SPEC §4:
+
+- compact protocol: a command byte (top bit set), then data bytes (top bit clear);
+- Pololu protocol: ``0xAA``, the device number, the command byte with its top
+  bit cleared, then the same data — for several devices on one line.
+
+Targets travel in quarter-microseconds as two 7-bit bytes, low first::
+
+    Set Target 1500 µs on channel 2   →  84 02 70 2E      (6000 = 0x2E·128 + 0x70)
+
+Get Position answers two plain bytes (low first, quarter-µs); Get Moving State
+one byte; Get Errors two bytes (and clears them).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+from ..errors import DeviceError
+from .base import Backend
+from .serialport import open_port, read_exactly, write_all
+
+SET_TARGET = 0x84
+SET_MULTIPLE_TARGETS = 0x9F
+SET_SPEED = 0x87
+SET_ACCELERATION = 0x89
+GET_POSITION = 0x90
+GET_MOVING_STATE = 0x93
+GET_ERRORS = 0xA1
+GO_HOME = 0xA2
+POLOLU_START = 0xAA
+
+MAX_QUARTER_US = 0x3FFF  # 14 bits: 4095.75 µs
+# Set Speed: 0.25 µs per 10 ms → 1 unit = 25 µs/s; Set Acceleration: 0.25 µs per 10 ms per 80 ms
+SPEED_UNIT = 25.0  # µs/s
+ACCEL_UNIT = 312.5  # µs/s²
+
+
+def quarter_us(us: float) -> int:
+    q = int(round(us * 4))
+    if not 0 <= q <= MAX_QUARTER_US:
+        raise ValueError(f"{us} µs is outside what a Maestro target can hold (0–4095.75 µs)")
+    return q
+
+
+def seven_bit(value: int) -> bytes:
+    """Two data bytes, low 7 bits first."""
+    return bytes((value & 0x7F, (value >> 7) & 0x7F))
+
+
+def set_target(channel: int, us: float) -> bytes:
+    return bytes((SET_TARGET, channel)) + seven_bit(quarter_us(us))
+
+
+def set_multiple_targets(first: int, values: list[float]) -> bytes:
+    out = bytearray((SET_MULTIPLE_TARGETS, len(values), first))
+    for us in values:
+        out += seven_bit(quarter_us(us))
+    return bytes(out)
+
+
+def set_speed(channel: int, us_per_s: float) -> bytes:
+    """0 = no limit. Rounded down (never faster than asked), at least 1 unit when limited."""
+    units = 0 if us_per_s <= 0 else max(1, min(MAX_QUARTER_US, math.floor(us_per_s / SPEED_UNIT)))
+    return bytes((SET_SPEED, channel)) + seven_bit(units)
+
+
+def set_acceleration(channel: int, us_per_s2: float) -> bytes:
+    units = 0 if us_per_s2 <= 0 else max(1, min(255, math.floor(us_per_s2 / ACCEL_UNIT)))
+    return bytes((SET_ACCELERATION, channel)) + seven_bit(units)
+
+
+def pololu(command: bytes, device_number: int) -> bytes:
+    """The same command in the Pololu protocol: 0xAA, device, command & 0x7F, data."""
+    return bytes((POLOLU_START, device_number, command[0] & 0x7F)) + command[1:]
+
+
+class MaestroBackend(Backend):
+    name = "maestro"
+
+    def __init__(self, port: str, channels: int = 12, baud: int = 115200, device_number: int | None = None):
+        if channels not in (6, 12, 18, 24):
+            raise ValueError(f"a Maestro has 6, 12, 18 or 24 channels, not {channels}")
+        if device_number is not None and not 0 <= device_number <= 127:
+            raise ValueError(f"--device-number must be 0–127, got {device_number}")
+        super().__init__(channels)
+        self.url = port
+        self.baud = baud
+        self.device_number = device_number
+        self.port = None
+
+    @property
+    def protocol(self) -> str:
+        return "compact" if self.device_number is None else f"Pololu protocol, device {self.device_number}"
+
+    def _send(self, command: bytes, what: str) -> None:
+        if self.device_number is not None:
+            command = pololu(command, self.device_number)
+        write_all(self.port, command, what)
+
+    def connect(self) -> str:
+        self.port = open_port(self.url, self.baud)
+        try:
+            self.port.reset_input_buffer()
+            errors = self.errors()  # any Maestro answers Get Errors
+        except DeviceError as exc:
+            self.port.close()
+            self.port = None
+            raise DeviceError(f"{exc} — no Maestro answered Get Errors on {self.url} ({self.protocol}, {self.baud} baud)") from None
+        self.connected = True
+        state = "no errors" if errors == 0 else f"error bits 0x{errors:04X} (cleared)"
+        return f"Pololu Maestro on {self.url}: {self.channels} channels, {self.protocol}, {self.baud} baud, {state}"
+
+    def close(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.close()
+            finally:
+                self.port = None
+        super().close()
+
+    def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
+        # Contiguous runs go out as Set Multiple Targets on a Mini Maestro (12+ channels).
+        items = sorted(targets.items())
+        run: list[tuple[int, float]] = []
+
+        def flush() -> None:
+            if not run:
+                return
+            if len(run) > 1 and self.channels >= 12:
+                self._send(set_multiple_targets(run[0][0], [us for _, us in run]), f"targets for channels {run[0][0]}–{run[-1][0]}")
+            else:
+                for ch, us in run:
+                    self._send(set_target(ch, us), f"a target for channel {ch}")
+            run.clear()
+
+        for ch, us in items:
+            self._check_channel(ch)
+            if run and ch != run[-1][0] + 1:
+                flush()
+            run.append((ch, us))
+        flush()
+
+    def set_speed(self, channel: int, us_per_s: float) -> None:
+        self._check_channel(channel)
+        self._send(set_speed(channel, us_per_s), f"a speed for channel {channel}")
+
+    def set_acceleration(self, channel: int, us_per_s2: float) -> None:
+        self._check_channel(channel)
+        self._send(set_acceleration(channel, us_per_s2), f"an acceleration for channel {channel}")
+
+    def positions(self, channels: Iterable[int]) -> dict[int, float | None]:
+        out: dict[int, float | None] = {}
+        for ch in channels:
+            self._check_channel(ch)
+            self._send(bytes((GET_POSITION, ch)), f"Get Position for channel {ch}")
+            lo, hi = read_exactly(self.port, 2, f"Get Position for channel {ch}")
+            q = lo | (hi << 8)
+            if q > MAX_QUARTER_US:
+                raise DeviceError(f"{self.url}: garbled answer to Get Position for channel {ch}: {lo:02X} {hi:02X}")
+            out[ch] = None if q == 0 else q / 4.0
+        return out
+
+    def moving(self) -> bool:
+        self._send(bytes((GET_MOVING_STATE,)), "Get Moving State")
+        (state,) = read_exactly(self.port, 1, "Get Moving State")
+        if state not in (0, 1):
+            raise DeviceError(f"{self.url}: garbled answer to Get Moving State: {state:02X}")
+        return state == 1
+
+    def errors(self) -> int:
+        self._send(bytes((GET_ERRORS,)), "Get Errors")
+        lo, hi = read_exactly(self.port, 2, "Get Errors")
+        value = lo | (hi << 8)
+        if value >> 9:  # the Maestro defines bits 0–8 only
+            raise DeviceError(f"{self.url}: garbled answer to Get Errors: {lo:02X} {hi:02X}")
+        return value
+
+    def home(self) -> None:
+        self._send(bytes((GO_HOME,)), "Go Home")
+
+    def _check_channel(self, ch: int) -> None:
+        if not 0 <= ch < self.channels:
+            raise DeviceError(f"channel {ch} does not exist on a {self.channels}-channel Maestro")

@@ -1,0 +1,83 @@
+"""Opening serial ports the same way for every backend, and saying clearly why one won't open.
+
+Ports go through :func:`serial.serial_for_url`, so ``/dev/ttyACM0``, ``COM3``,
+``loop://``, ``socket://host:port`` and pseudo-terminals all work; the port is
+opened exclusively (a second spidercal, or another program, cannot write to the
+same controller at the same time) with a read and a write timeout.
+"""
+
+from __future__ import annotations
+
+import errno
+
+from ..errors import DeviceError, DeviceTimeout
+
+READ_TIMEOUT = 0.2  # s: every reply of both controllers is a few bytes
+WRITE_TIMEOUT = 1.0  # s
+
+
+def open_port(url: str, baudrate: int, read_timeout: float = READ_TIMEOUT, write_timeout: float = WRITE_TIMEOUT):
+    """Open ``url`` with pyserial; raise :class:`DeviceError` (exit 3) with the reason."""
+    import serial
+
+    if not url:
+        raise DeviceError("no port given: use --port (spidercal ports lists them)")
+    try:
+        port = serial.serial_for_url(
+            url,
+            baudrate=baudrate,
+            timeout=read_timeout,
+            write_timeout=write_timeout,
+            exclusive=True,
+            do_not_open=True,
+        )
+        port.open()
+    except serial.SerialException as exc:
+        raise DeviceError(describe_open_error(url, exc)) from None
+    except ValueError as exc:  # a malformed URL or a baud rate the port refuses
+        raise DeviceError(f"{url}: cannot open: {exc}") from None
+    return port
+
+
+def describe_open_error(url: str, exc: Exception) -> str:
+    code = getattr(exc, "errno", None)
+    text = str(exc)
+    if code in (errno.ENOENT, errno.ENXIO, errno.ENODEV) or "No such file" in text or "could not open port" in text and "No such" in text:
+        return f"{url}: no such port (is the controller plugged in? `spidercal ports` lists what is there)"
+    if code in (errno.EACCES, errno.EPERM) or "Permission denied" in text:
+        return f"{url}: permission denied (on Linux add yourself to the 'dialout' group, then log in again)"
+    if code in (errno.EBUSY, errno.EAGAIN, errno.EWOULDBLOCK) or "exclusively lock" in text or "busy" in text.lower():
+        return f"{url}: port is busy: another program (or another spidercal) has it open"
+    return f"{url}: cannot open: {text}"
+
+
+def read_exactly(port, count: int, what: str) -> bytes:
+    """Read ``count`` bytes or raise: :class:`DeviceTimeout` when fewer arrive in time."""
+    import serial
+
+    try:
+        data = port.read(count)
+    except serial.SerialException as exc:
+        raise DeviceError(f"{port.name}: lost the controller while reading {what}: {exc}") from None
+    except OSError as exc:
+        raise DeviceError(f"{port.name}: lost the controller while reading {what}: {exc.strerror or exc}") from None
+    if len(data) != count:
+        raise DeviceTimeout(
+            f"{port.name}: no answer to {what} ({len(data)} of {count} bytes in {port.timeout:g} s): "
+            "is it the right port, baud rate and protocol?"
+        )
+    return data
+
+
+def write_all(port, data: bytes, what: str) -> None:
+    import serial
+
+    try:
+        port.write(data)
+        port.flush()
+    except serial.SerialTimeoutException:
+        raise DeviceTimeout(f"{port.name}: the controller did not take {what} in time (write timeout)") from None
+    except serial.SerialException as exc:
+        raise DeviceError(f"{port.name}: lost the controller while sending {what}: {exc}") from None
+    except OSError as exc:
+        raise DeviceError(f"{port.name}: lost the controller while sending {what}: {exc.strerror or exc}") from None

@@ -1,0 +1,107 @@
+"""Lynxmotion SSC-32 / SSC-32U: ASCII commands, each ending with a carriage return.
+
+- group move ``#<ch>P<µs>[S<µs/s>]…[T<ms>]\\r``, e.g. ``#5P1600#10P750T2500\\r``;
+  all servos of a group arrive together; 500–2500 µs; ``P0`` turns pulses off;
+- ``Q\\r`` → ``.`` when the move is done, ``+`` while moving;
+- ``QP <ch>\\r`` → one byte, the pulse width / 10 µs; several in one line;
+- ``VER\\r`` → the firmware's version text; ``STOP <ch>\\r``.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from ..errors import DeviceError, DeviceTimeout
+from .base import Backend
+from .serialport import open_port, read_exactly, write_all
+
+MIN_US, MAX_US = 500, 2500
+
+
+def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None, duration: float | None = None) -> bytes:
+    """``#<ch>P<µs>[S<µs/s>]…[T<ms>]\\r`` for a frame (0 µs = pulses off)."""
+    speeds = speeds or {}
+    parts = []
+    for ch, us in sorted(targets.items()):
+        pw = int(round(us))
+        if pw != 0 and not MIN_US <= pw <= MAX_US:
+            raise ValueError(f"{us} µs is outside the SSC-32's {MIN_US}–{MAX_US} µs")
+        text = f"#{ch}P{pw}"
+        if pw and speeds.get(ch):
+            text += f"S{max(1, int(speeds[ch]))}"
+        parts.append(text)
+    if duration is not None and duration > 0:
+        parts.append(f"T{int(round(duration * 1000))}")
+    return ("".join(parts) + "\r").encode("ascii")
+
+
+class Ssc32Backend(Backend):
+    name = "ssc32"
+
+    def __init__(self, port: str, channels: int = 32, baud: int = 9600):
+        if baud not in (9600, 38400, 115200):
+            raise ValueError(f"the SSC-32 runs at 9600, 38400 or 115200 baud, not {baud}")
+        super().__init__(channels)
+        self.url = port
+        self.baud = baud
+        self.port = None
+        self.speeds: dict[int, float] = {}
+        self.version = ""
+
+    def connect(self) -> str:
+        self.port = open_port(self.url, self.baud)
+        try:
+            self.port.reset_input_buffer()
+            write_all(self.port, b"VER\r", "VER")
+            reply = self.port.read_until(b"\r", 64)
+        except DeviceError:
+            self.port.close()
+            self.port = None
+            raise
+        text = reply.rstrip(b"\r\n").decode("ascii", "replace").strip()
+        if not reply.endswith(b"\r") or not text or not text.isprintable():
+            self.port.close()
+            self.port = None
+            raise DeviceTimeout(f"{self.url}: no SSC-32 answered VER ({self.baud} baud): got {reply!r}")
+        self.version = text
+        self.connected = True
+        return f"Lynxmotion SSC-32 on {self.url}: {text}, {self.baud} baud"
+
+    def close(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.close()
+            finally:
+                self.port = None
+        super().close()
+
+    def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
+        for ch in targets:
+            self._check_channel(ch)
+        if targets:
+            write_all(self.port, group_move(targets, self.speeds, duration), "a group move")
+
+    def set_speed(self, channel: int, us_per_s: float) -> None:
+        self._check_channel(channel)
+        self.speeds[channel] = max(0.0, us_per_s)
+
+    def positions(self, channels: Iterable[int]) -> dict[int, float | None]:
+        channels = list(channels)
+        for ch in channels:
+            self._check_channel(ch)
+        if not channels:
+            return {}
+        write_all(self.port, (" ".join(f"QP {ch}" for ch in channels) + "\r").encode("ascii"), "QP")
+        data = read_exactly(self.port, len(channels), "QP")
+        return {ch: (None if b == 0 else b * 10.0) for ch, b in zip(channels, data)}
+
+    def moving(self) -> bool:
+        write_all(self.port, b"Q\r", "Q")
+        reply = read_exactly(self.port, 1, "Q")
+        if reply not in (b".", b"+"):
+            raise DeviceError(f"{self.url}: garbled answer to Q: {reply!r}")
+        return reply == b"+"
+
+    def _check_channel(self, ch: int) -> None:
+        if not 0 <= ch < self.channels:
+            raise DeviceError(f"channel {ch} does not exist on a {self.channels}-channel SSC-32")

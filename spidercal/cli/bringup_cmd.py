@@ -1,0 +1,364 @@
+"""Bring-up commands: ports, emulate, jog, record, stand, home, relax."""
+
+from __future__ import annotations
+
+import math
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from . import app
+from .common import angle, console, profile_option
+
+BACKEND_HELP = "dry-run (simulated servos, the default), maestro or ssc32."
+_NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
+
+
+def backend_option():
+    return typer.Option("dry-run", "--backend", "-b", help=BACKEND_HELP, metavar="BACKEND")
+
+
+def port_option():
+    return typer.Option(None, "--port", help="Serial port or URL: /dev/ttyACM0, COM3, socket://host:port, a pty.")
+
+
+def baud_option():
+    return typer.Option(None, "--baud", help="Baud rate. Default: the profile's controller.baud.")
+
+
+def device_option():
+    return typer.Option(None, "--device-number", help="Maestro: use the Pololu protocol with this device number.")
+
+
+def state_option():
+    return typer.Option(None, "--state", help="dry-run: the state file (default ~/.local/state/spidercal/dry-run.json).")
+
+
+def open_rig(profile, backend: str, port, baud, device_number, state, realtime: bool = True):
+    from ..backends import backend_for
+    from ..rig import Rig
+
+    return Rig(profile, backend_for(backend, profile, port, baud, device_number, state), realtime=realtime)
+
+
+def load_for_motion(profile_name):
+    """A profile that passes validation (errors refuse; warnings allowed)."""
+    from ..errors import Problem, ProfileInvalid
+    from ..profile import load
+    from ..validation import validate_profile
+
+    p = load(profile_name)
+    report = validate_profile(p)
+    if report.errors:
+        raise ProfileInvalid(
+            [Problem(report.file, f.line, f.path, f.message) for f in report.errors],
+            hint=f"nothing moved; run `spidercal validate {report.file}`",
+        )
+    return p
+
+
+def require_writable(profile) -> None:
+    from ..errors import Refused
+    from ..profile import bundled_dir
+
+    source = Path(profile.source).resolve()
+    if bundled_dir().resolve() in source.parents:
+        raise Refused(
+            f"{profile.name} is a bundled profile and is never written; make your own first: "
+            f"spidercal profile new myspider --from {profile.name}, then --profile myspider.yaml"
+        )
+
+
+@app.command("ports")
+def ports() -> None:
+    """List serial ports, marking known servo controllers (Pololu Maestro: USB vendor 0x1FFB)."""
+    from ..ports import list_ports
+
+    out = console()
+    found = list_ports()
+    if not found:
+        out.print("no serial ports found (is the controller plugged in, and its USB cable a data cable?)")
+        return
+    for p in found:
+        mark = f"  <- {p.controller}" if p.controller else ""
+        out.print(f"{p.device}  {p.description}  {p.vid_pid}{mark}")
+
+
+class Emulated(str, Enum):
+    maestro = "maestro"
+    ssc32 = "ssc32"
+
+
+@app.command("emulate")
+def emulate(
+    kind: Emulated = typer.Argument(..., help="maestro or ssc32."),
+    channels: int = typer.Option(12, "--channels", help="Maestro: 12, 18 or 24 (Mini Maestro), or 6 (Micro)."),
+    device_number: int = typer.Option(12, "--device-number", help="Maestro: its Pololu-protocol device number."),
+    min_us: float = typer.Option(992.0, "--min-us", help="Maestro: channel minimum, µs (factory 992)."),
+    max_us: float = typer.Option(2000.0, "--max-us", help="Maestro: channel maximum, µs (factory 2000)."),
+    log: Optional[Path] = typer.Option(None, "--log", help="Write every decoded command to this file."),
+) -> None:
+    """A virtual servo controller on a pseudo-terminal: prints its device path and
+    serves until Ctrl-C. Rehearse bring-up with it: --backend maestro --port PATH."""
+    import threading
+    import time as _time
+
+    from ..backends import emulators
+    from ..errors import BadInput
+
+    log_file = open(log, "a", encoding="utf-8") if log else None
+
+    def write_log(text: str) -> None:
+        if log_file:
+            log_file.write(f"{_time.strftime('%H:%M:%S')} {text}\n")
+            log_file.flush()
+
+    try:
+        if kind is Emulated.maestro:
+            if channels not in (6, 12, 18, 24):
+                raise BadInput(f"--channels: a Maestro has 6, 12, 18 or 24 channels, not {channels}")
+            emu = emulators.MaestroEmulator(channels=channels, device_number=device_number, log=write_log, min_us=min_us, max_us=max_us)
+        else:
+            emu = emulators.Ssc32Emulator(log=write_log)
+        stop = threading.Event()
+        out = console()
+
+        def ready(path: str) -> None:
+            name = "Pololu Maestro" if kind is Emulated.maestro else "SSC-32"
+            out.print(f"{path}", soft_wrap=True)
+            out.print(f"emulating a {name} on {path}; connect with: --backend {kind.value} --port {path}  (Ctrl-C stops)", style="dim", soft_wrap=True)
+            sys.stdout.flush()
+
+        emulators.serve_pty(emu, ready, stop)
+    finally:
+        if log_file:
+            log_file.close()
+
+
+@app.command("jog", context_settings=_NUMBERS)
+def jog(
+    servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2 (rf2, rb.femur work too)."),
+    to: Optional[str] = typer.Option(None, "--to", help="Move to this joint angle q (rad, or 10deg) and exit."),
+    by: Optional[str] = typer.Option(None, "--by", help="Move by this much (q, rad) and exit."),
+    us: Optional[float] = typer.Option(None, "--us", help="Move to this pulse width (µs) and exit."),
+    speed: float = typer.Option(1.0, "--speed", help="Slew limit, rad/s (never above servo.max_speed)."),
+    profile: Optional[str] = profile_option(),
+    backend: str = backend_option(),
+    port: Optional[str] = port_option(),
+    baud: Optional[int] = baud_option(),
+    device_number: Optional[int] = device_option(),
+    state: Optional[str] = state_option(),
+) -> None:
+    """Jog one servo. With --to, --by or --us: move and exit. Without: a live view
+    of the servo with keys to nudge it and record zero, limits and direction."""
+    from ..errors import BadInput, Refused
+    from ..profile import parse_servo
+
+    leg, joint = parse_servo(servo)
+    given = [name for name, v in (("--to", to), ("--by", by), ("--us", us)) if v is not None]
+    if len(given) > 1:
+        raise BadInput(f"{' and '.join(given)}: give one target, not several")
+    if not math.isfinite(speed) or speed <= 0:
+        raise BadInput(f"--speed: must be a positive number of rad/s, got {speed}")
+    p = load_for_motion(profile)
+    if not given:
+        from .jog_view import run_jog_view
+
+        run_jog_view(p, (leg, joint), open_rig(p, backend, port, baud, device_number, state), speed)
+        return
+    rig = open_rig(p, backend, port, baud, device_number, state)
+    out = console()
+    with rig:
+        current = rig.commanded[(leg, joint)]
+        if to is not None:
+            target = angle(to, "--to")
+        elif by is not None:
+            if current is None:
+                raise Refused(f"{leg}.{joint} is off (no pulses), so 'by' has nothing to add to: use --to or --us first")
+            target = current + angle(by, "--by")
+        else:
+            if not math.isfinite(us):
+                raise BadInput(f"--us: {us} is not a pulse width")
+            target = rig.gate.check_pulse((leg, joint), us)
+        rig.move({(leg, joint): target}, speed_limit=speed)
+        spec = rig.gate.joints[(leg, joint)]
+        out.print(
+            f"{leg}.{joint} at q {target:+.4f} rad (σ {spec.sigma(target):+.4f} rad, {spec.us(target):.1f} µs) "
+            f"on {rig.identity}"
+        )
+
+
+class Record(str, Enum):
+    zero = "zero"
+    negative_limit = "negative-limit"
+    positive_limit = "positive-limit"
+    direction = "direction"
+
+
+def record_value(profile, leg: str, joint: int, what: "Record", us: float | None) -> tuple[str, float | int]:
+    """The key path and new value a record sets; ``us`` is the servo's pulse now.
+
+    zero: this pulse becomes q = 0, i.e. ``assembly_offset = −direction·σ``;
+    limits: the q of this pulse under the current calibration;
+    direction: flipped.
+    """
+    from ..errors import Refused
+
+    base = f"legs.{leg}.joints[{joint - 1}]"
+    jt = profile.joint(leg, joint)
+    if what is Record.direction:
+        return f"{base}.direction", -jt.direction
+    if us is None:
+        raise Refused(f"{leg}.{joint} is off (no pulses): move it to the position first (jog), then record")
+    servo = profile.servo_for(leg, joint)
+    sigma = (us - servo.center_us) / servo.us_per_rad
+    if abs(sigma) > servo.travel / 2 + 1e-9:
+        raise Refused(f"{leg}.{joint}: {us:.1f} µs is past the servo's nominal travel; nothing recorded")
+    if what is Record.zero:
+        return f"{base}.assembly_offset", round(-jt.direction * sigma, 4) + 0.0
+    q = round(jt.direction * sigma + float(jt.assembly_offset), 4) + 0.0
+    if what is Record.negative_limit and not q < 0:
+        raise Refused(f"{leg}.{joint}: q {q:+.4f} rad is not below the joint's zero: a negative limit must be")
+    if what is Record.positive_limit and not q > 0:
+        raise Refused(f"{leg}.{joint}: q {q:+.4f} rad is not above the joint's zero: a positive limit must be")
+    key = "negative_limit" if what is Record.negative_limit else "positive_limit"
+    return f"{base}.{key}", q
+
+
+@app.command("record", context_settings=_NUMBERS)
+def record(
+    servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2."),
+    what: Record = typer.Argument(..., help="zero, negative-limit, positive-limit or direction."),
+    at: Optional[str] = typer.Option(None, "--at", help="Record at this joint angle q (rad, current calibration) instead of where the servo is."),
+    at_us: Optional[float] = typer.Option(None, "--at-us", help="Record at this pulse width (µs) instead of where the servo is."),
+    profile: Optional[str] = profile_option(),
+    backend: str = backend_option(),
+    port: Optional[str] = port_option(),
+    baud: Optional[int] = baud_option(),
+    device_number: Optional[int] = device_option(),
+    state: Optional[str] = state_option(),
+) -> None:
+    """Record a servo's zero (sets assembly_offset), a limit, or flip its direction,
+    at its current position; saved atomically with a backup and a history entry."""
+    from ..errors import BadInput
+    from ..profile import load, parse_servo, save_profile
+    from ..profile.save import backup_path
+
+    leg, joint = parse_servo(servo)
+    if at is not None and at_us is not None:
+        raise BadInput("--at and --at-us: give one, not both")
+    p = load(profile)
+    require_writable(p)
+    from ..validation import require_structure
+
+    require_structure(p)
+    source = f"via {backend}"
+    if what is Record.direction:
+        us = None
+    elif at is not None:
+        from ..safety import SafetyGate
+
+        spec = SafetyGate(p).joints[(leg, joint)]
+        us = spec.us(angle(at, "--at"))
+        source = f"--at {at}"
+    elif at_us is not None:
+        us, source = at_us, f"--at-us {at_us:g}"
+    else:
+        rig = open_rig(p, backend, port, baud, device_number, state)
+        with rig:
+            us = rig.pulse_of((leg, joint))
+        source = f"at {us:.2f} µs via {backend}" if us is not None else source
+    key, value = record_value(p, leg, joint, what, us)
+    entry = p.record(key, value, note=f"spidercal record {leg}.{joint} {what.value} {source}")
+    path = save_profile(p)
+    out = console()
+    out.print(f"{leg}.{joint} {key.rsplit('.', 1)[1]}: {entry.old} -> {entry.new}; saved {path} (previous version in {backup_path(path)})")
+    report_after_change(p, out)
+
+
+def report_after_change(profile, out) -> None:
+    """What a recorded change did to the profile's validity, so nobody finds out mid-walk."""
+    from ..validation import validate_profile
+
+    report = validate_profile(profile)
+    for f in report.errors:
+        out.print(f"now invalid: {profile.source}:{f.line}: {f.path}: {f.message}", style="red", soft_wrap=True)
+    if report.errors:
+        out.print("fix these (record the limits again, or edit them) before moving the robot", style="red")
+
+
+def _pose_command(pose: str, profile, speed, backend, port, baud, device_number, state) -> None:
+    from ..errors import Unreachable
+    from ..kinematics import JOINTS, LEGS, inverse
+    from ..reach import sectors
+
+    p = load_for_motion(profile)
+    if pose == "home":
+        target = {(leg, j): 0.0 for leg in LEGS for j in JOINTS}
+    else:
+        target = {}
+        for leg, sec in sectors(p).items():
+            x, z = sec.centre
+            sol = inverse(p.legs[leg].geometry, [x, sec.ground_y, z], float(p.joint(leg, 1).offset), p.hip_range(leg))
+            if not sol.all_reachable:
+                raise Unreachable(f"{leg} cannot reach its sector centre; nothing moved")
+            for j in JOINTS:
+                target[(leg, j)] = float(sol.theta[j - 1]) - float(p.joint(leg, j).offset)
+    rig = open_rig(p, backend, port, baud, device_number, state)
+    with rig:
+        frames = rig.move(target, speed_limit=speed)
+    console().print(f"{pose}: all twelve servos in place ({frames} frames) on {rig.identity}")
+
+
+@app.command("stand")
+def stand(
+    speed: float = typer.Option(1.0, "--speed", help="rad/s, never above servo.max_speed."),
+    profile: Optional[str] = profile_option(),
+    backend: str = backend_option(),
+    port: Optional[str] = port_option(),
+    baud: Optional[int] = baud_option(),
+    device_number: Optional[int] = device_option(),
+    state: Optional[str] = state_option(),
+) -> None:
+    """Stand: every foot at its sector centre on the ground (the neutral stance)."""
+    _pose_command("stand", profile, speed, backend, port, baud, device_number, state)
+
+
+@app.command("home")
+def home(
+    speed: float = typer.Option(1.0, "--speed", help="rad/s, never above servo.max_speed."),
+    profile: Optional[str] = profile_option(),
+    backend: str = backend_option(),
+    port: Optional[str] = port_option(),
+    baud: Optional[int] = baud_option(),
+    device_number: Optional[int] = device_option(),
+    state: Optional[str] = state_option(),
+) -> None:
+    """Home: every joint at q = 0, its zero (the pose to check a calibration by eye)."""
+    _pose_command("home", profile, speed, backend, port, baud, device_number, state)
+
+
+@app.command("relax")
+def relax(
+    servos: Optional[List[str]] = typer.Argument(None, metavar="[SERVO]...", help="Servos to relax (default: all)."),
+    profile: Optional[str] = profile_option(),
+    backend: str = backend_option(),
+    port: Optional[str] = port_option(),
+    baud: Optional[int] = baud_option(),
+    device_number: Optional[int] = device_option(),
+    state: Optional[str] = state_option(),
+) -> None:
+    """Pulses off: the servos go limp (the robot will sink if it is standing)."""
+    from ..profile import load, parse_servo
+    from ..validation import require_structure
+
+    p = load(profile)
+    require_structure(p)
+    chosen = [parse_servo(s) for s in servos] if servos else None
+    rig = open_rig(p, backend, port, baud, device_number, state)
+    with rig:
+        rig.relax(chosen)
+    console().print(f"relaxed {'all servos' if chosen is None else ', '.join(f'{l}.{j}' for l, j in chosen)} on {rig.identity}")

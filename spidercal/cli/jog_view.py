@@ -1,0 +1,302 @@
+"""The live jog view: one servo on screen, keys to move it and record its calibration.
+
+The view is a pure function of :class:`JogSession` (:func:`build_view`), shown
+with rich's ``Live`` and redrawn after each key. Records (zero, limits,
+direction) change the profile in memory at once — the view and the safety
+gate use them right away — and are written only by ``s`` (atomically, with a
+backup and history). ``q`` asks before dropping unsaved records.
+
+While this view is open a servo may be nudged past its recorded limits (that
+is how a limit is found), but never past the servo's nominal travel, and
+never faster than the slew limit. ``space`` relaxes the servo (pulses off);
+Ctrl-C stops at once and leaves the servos held where they are.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import BadInput, Refused, SpidercalError
+from ..profile.model import JOINT_LABELS, Profile
+from ..rig import ALL_SERVOS, Rig
+from ..safety import Servo
+
+STEPS = (0.001, 0.01, 0.1)  # rad
+
+KEYS_HELP = (
+    "←/→ h/l nudge   ↑/↓ k/j step ×10 ÷10   0 joint zero   c servo centre   z record zero here\n"
+    "[ / ] record negative / positive limit here   d flip direction   Tab / Shift-Tab next / previous servo\n"
+    "space relax (pulses off)   u undo last record   s save   ? help   q quit"
+)
+
+
+@dataclass
+class Change:
+    path: str  # key path in the profile
+    old: Any  # the value object before (Expr kept, for undo)
+    history_index: int  # where its history entry sits
+    text: str  # for the screen
+
+
+@dataclass
+class JogSession:
+    profile: Profile
+    rig: Rig
+    servo: Servo
+    speed: float
+    step: float = 0.01
+    message: str = ""
+    unsaved: list[Change] = field(default_factory=list)
+    show_help: bool = False
+    confirm_quit: bool = False
+    done: bool = False
+
+    # --- what the keys do ------------------------------------------------
+    @property
+    def q(self) -> float | None:
+        return self.rig.commanded[self.servo]
+
+    @property
+    def name(self) -> str:
+        return f"{self.servo[0]}.{self.servo[1]}"
+
+    def move_to(self, q: float) -> None:
+        self.rig.move({self.servo: q}, speed_limit=self.speed, recording_limits=True)
+
+    def nudge(self, sign: int) -> None:
+        if self.q is None:
+            raise Refused(f"{self.name} is off: press 0 (joint zero) or c (servo centre) to power it")
+        self.move_to(self.q + sign * self.step)
+
+    def record(self, key: str, value: Any, label: str) -> None:
+        leg, joint = self.servo
+        path = f"legs.{leg}.joints[{joint - 1}].{key}"
+        old = self.profile.get(path)
+        index = len(self.profile.history)
+        entry = self.profile.record(path, value, note=f"spidercal jog {self.name}: {label}")
+        self.rig.recalibrate(self.profile)
+        self.unsaved.append(Change(path, old, index, f"{self.name} {key} {entry.old} → {entry.new}"))
+        self.message = f"recorded {self.name} {key} = {entry.new} (unsaved: s saves)"
+
+    def record_here(self, what: str) -> None:
+        from .bringup_cmd import Record, record_value
+
+        q = self.q
+        if what != "direction" and q is None:
+            raise Refused(f"{self.name} is off: move it to the position first")
+        us = None if q is None else self.rig.gate.joints[self.servo].us(q)
+        key, value = record_value(self.profile, *self.servo, Record(what), us)
+        self.record(key.rsplit(".", 1)[1], value, what)
+
+    def undo(self) -> None:
+        if not self.unsaved:
+            self.message = "nothing to undo"
+            return
+        change = self.unsaved.pop()
+        self.profile.set(change.path, change.old)
+        del self.profile.history[change.history_index :]
+        self.rig.recalibrate(self.profile)
+        self.message = f"undone: {change.text}"
+
+    def save(self) -> None:
+        from ..profile import save_profile
+
+        path = save_profile(self.profile)
+        count = len(self.unsaved)
+        self.unsaved.clear()
+        self.message = f"saved {count} record{'s' * (count != 1)} to {path} (backup: {path.name}.bak)"
+
+    def switch(self, delta: int) -> None:
+        i = ALL_SERVOS.index(self.servo)
+        self.servo = ALL_SERVOS[(i + delta) % len(ALL_SERVOS)]
+        self.message = f"now jogging {self.name}"
+
+    def handle(self, key: str) -> None:
+        """One key press. Refusals become the message line; device errors propagate."""
+        if self.confirm_quit and key != "q":
+            self.confirm_quit = False
+        try:
+            self._handle(key)
+        except Refused as exc:
+            self.message = str(exc)
+
+    def _handle(self, key: str) -> None:
+        spec = self.rig.gate.joints[self.servo]
+        if key in ("right", "l"):
+            self.nudge(+1)
+        elif key in ("left", "h"):
+            self.nudge(-1)
+        elif key in ("up", "k"):
+            self.step = min(STEPS[-1], round(self.step * 10, 6))
+            self.message = f"step {self.step:g} rad"
+        elif key in ("down", "j"):
+            self.step = max(STEPS[0], round(self.step / 10, 6))
+            self.message = f"step {self.step:g} rad"
+        elif key == "0":
+            self.move_to(0.0)
+        elif key == "c":
+            self.move_to(spec.assembly_offset)  # σ = 0: the servo's pulse centre
+        elif key == "z":
+            self.record_here("zero")
+        elif key == "[":
+            self.record_here("negative-limit")
+        elif key == "]":
+            self.record_here("positive-limit")
+        elif key == "d":
+            self.record_here("direction")
+        elif key == "tab":
+            self.switch(+1)
+        elif key == "shift-tab":
+            self.switch(-1)
+        elif key == " ":
+            self.rig.relax([self.servo])
+            self.message = f"{self.name} relaxed (pulses off)"
+        elif key == "u":
+            self.undo()
+        elif key == "s":
+            self.save()
+        elif key == "?":
+            self.show_help = not self.show_help
+        elif key == "q":
+            if self.unsaved and not self.confirm_quit:
+                self.confirm_quit = True
+                self.message = f"{len(self.unsaved)} unsaved record(s): q again drops them, s saves"
+            else:
+                self.done = True
+
+
+def limits_bar(session: JogSession, width: int = 51) -> str:
+    """The servo's nominal travel as a bar: ``·`` beyond the limits, ``=`` within, ``●`` here."""
+    spec = session.rig.gate.joints[session.servo]
+    half = spec.travel / 2
+    lo_q, hi_q = sorted((spec.assembly_offset - half, spec.assembly_offset + half))
+
+    def col(q: float) -> int:
+        return max(0, min(width - 1, round((q - lo_q) / (hi_q - lo_q) * (width - 1))))
+
+    cells = ["·"] * width
+    for i in range(col(spec.lower), col(spec.upper) + 1):
+        cells[i] = "="
+    cells[col(spec.lower)] = "["
+    cells[col(spec.upper)] = "]"
+    if session.q is not None:
+        cells[col(session.q)] = "●"
+    return "|" + "".join(cells) + "|"
+
+
+def build_view(session: JogSession):
+    """The screen for the current state (pure: renders, never moves)."""
+    from rich.panel import Panel
+    from rich.table import Table
+    from rich.text import Text
+
+    spec = session.rig.gate.joints[session.servo]
+    q = session.q
+    title = Text()
+    title.append(f"{session.name}", style="bold")
+    title.append(f"  {JOINT_LABELS[session.servo[1]]}   channel {spec.channel}   step {session.step:g} rad   slew {session.speed:g} rad/s")
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column()
+    grid.add_column()
+    if q is None:
+        grid.add_row("position", Text("off (pulses off): 0 or c powers it", style="yellow"))
+    else:
+        grid.add_row("position", f"q {q:+.4f} rad ({math.degrees(q):+.1f}°)   σ {spec.sigma(q):+.4f} rad   {spec.us(q):.1f} µs")
+    grid.add_row("limits", f"negative {spec.lower:+.4f}   positive {spec.upper:+.4f} rad   "
+                 f"(travel ±{math.degrees(spec.travel / 2):.1f}° of the servo)")
+    grid.add_row("", limits_bar(session))
+    if q is not None:
+        if q <= spec.lower + 1e-9 or q >= spec.upper - 1e-9:
+            side = "negative" if q <= spec.lower + 1e-9 else "positive"
+            past = q < spec.lower - 1e-9 or q > spec.upper + 1e-9
+            grid.add_row("", Text(f"{'PAST' if past else 'AT'} {side.upper()} LIMIT", style="bold red" if past else "bold yellow"))
+    direction = "+1" if spec.direction > 0 else "-1"
+    assembly = session.profile.joint(*session.servo).assembly_offset
+    grid.add_row("calibration", f"direction {direction}   assembly_offset {float(assembly):+.4f} rad")
+    if session.unsaved:
+        grid.add_row("unsaved", Text(f"{len(session.unsaved)} record(s): " + "; ".join(c.text for c in session.unsaved[-3:]), style="yellow"))
+    else:
+        grid.add_row("unsaved", "none")
+    if session.message:
+        grid.add_row("", Text(session.message, style="cyan"))
+    grid.add_row("keys", KEYS_HELP if session.show_help else "←/→ nudge  ↑/↓ step  0 zero  c centre  z [ ] d record  s save  u undo  ? help  q quit")
+    return Panel(grid, title=title, title_align="left")
+
+
+_SEQUENCES = {
+    "\x1b[C": "right", "\x1b[D": "left", "\x1b[A": "up", "\x1b[B": "down",
+    "\x1bOC": "right", "\x1bOD": "left", "\x1bOA": "up", "\x1bOB": "down",
+    "\x1b[Z": "shift-tab", "\t": "tab",
+}
+
+
+def split_keys(data: str) -> list[str]:
+    """Turn what the terminal sent into key names (escape sequences first)."""
+    keys = []
+    i = 0
+    while i < len(data):
+        for seq, name in _SEQUENCES.items():
+            if data.startswith(seq, i):
+                keys.append(name)
+                i += len(seq)
+                break
+        else:
+            keys.append(data[i])
+            i += 1
+    return keys
+
+
+def run_jog_view(profile: Profile, servo: Servo, rig: Rig, speed: float) -> None:
+    """Run the live view until q; Ctrl-C leaves the servos held and exits 130."""
+    import termios
+    import tty
+
+    from rich.live import Live
+
+    from .common import console
+
+    if not sys.stdin.isatty():
+        raise BadInput("jog: the live view needs a terminal; give --to, --by or --us to move without one")
+    fd = sys.stdin.fileno()
+    saved = termios.tcgetattr(fd)
+    out = console()
+    session = JogSession(profile, rig, servo, speed)
+    with rig:
+        session.message = rig.identity
+        tty.setcbreak(fd)
+        try:
+            with Live(build_view(session), console=out, auto_refresh=False, transient=False) as live:
+                while not session.done:
+                    ready, _, _ = select.select([fd], [], [], 0.25)
+                    if not ready:
+                        continue
+                    data = os.read(fd, 64).decode("utf-8", "replace")
+                    if not data:
+                        break
+                    for key in split_keys(data):
+                        session.handle(key)
+                        if session.done:
+                            break
+                    live.update(build_view(session), refresh=True)
+        except KeyboardInterrupt:
+            _dropped(out, session)
+            raise
+        except SpidercalError:
+            _dropped(out, session)
+            raise
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+    if session.unsaved:
+        _dropped(out, session)
+
+
+def _dropped(out, session: JogSession) -> None:
+    if session.unsaved:
+        out.print(f"{len(session.unsaved)} unsaved record(s) dropped, not written:", style="yellow")
+        for change in session.unsaved:
+            out.print(f"  {change.text}", soft_wrap=True)

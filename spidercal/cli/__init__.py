@@ -51,9 +51,9 @@ def _root(
     """Bring up, calibrate and walk a four-legged, twelve-servo spider robot."""
 
 
-from . import bringup_cmd, kinematics_cmd, profile_cmd, validate_cmd  # noqa: E402  (commands register on `app`)
+from . import bringup_cmd, calibrate_cmd, kinematics_cmd, profile_cmd, validate_cmd  # noqa: E402  (commands register on `app`)
 
-del bringup_cmd, kinematics_cmd, profile_cmd, validate_cmd
+del bringup_cmd, calibrate_cmd, kinematics_cmd, profile_cmd, validate_cmd
 
 
 def _error_line(message: str) -> None:

@@ -206,7 +206,8 @@ def build_view(session: JogSession):
     if q is None:
         grid.add_row("position", Text("off (pulses off): 0 or c powers it", style="yellow"))
     else:
-        grid.add_row("position", f"q {q:+.4f} rad ({math.degrees(q):+.1f}°)   σ {spec.sigma(q):+.4f} rad   {spec.us(q):.1f} µs")
+        shown = 0.0 if abs(q) < 5e-5 else q  # no "-0.0000" for rounding noise
+        grid.add_row("position", f"q {shown:+.4f} rad ({math.degrees(shown):+.1f}°)   σ {spec.sigma(q):+.4f} rad   {spec.us(q):.1f} µs")
     grid.add_row("limits", f"negative {spec.lower:+.4f}   positive {spec.upper:+.4f} rad   "
                  f"(travel ±{math.degrees(spec.travel / 2):.1f}° of the servo)")
     grid.add_row("", limits_bar(session))

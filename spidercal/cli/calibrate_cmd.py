@@ -1,0 +1,218 @@
+"""`spidercal calibrate` — the guided, resumable pass over all twelve servos."""
+
+from __future__ import annotations
+
+import sys
+from typing import List, Optional
+
+import typer
+
+from . import app
+from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, require_writable, state_option
+from .common import angle, console, profile_option
+
+WIGGLE = 0.05  # rad either side of the zero
+NUDGE = 0.10  # rad, for the direction test
+
+CALIBRATE_HELP = """\
+Calibrate servo by servo: channel check (each servo wiggles: did the right joint
+move?), direction test, zero, negative and positive limit. Answers are read line
+by line from the terminal (or from a script on stdin). Progress is kept beside the
+profile after every servo, so an interrupted pass resumes; at the end the changes
+are shown and written in one atomic save, with a backup and history.
+
+While jogging to a zero or a limit, type a move in rad or with a unit (+0.02,
+-3deg, =0.5 to go to q 0.5) and press enter; an empty line records the position.
+"""
+
+
+def _clean(q: float) -> float:
+    """No "-0.0000" for rounding noise."""
+    return 0.0 if abs(q) < 5e-5 else q
+
+
+def _shown(value) -> str:
+    return str(getattr(value, "text", value))
+
+
+class Asker:
+    """Questions on stdout, answers from stdin lines (a person or a script)."""
+
+    def __init__(self, out):
+        self.out = out
+
+    def ask(self, question: str) -> str:
+        self.out.print(question, end=" ", soft_wrap=True)
+        sys.stdout.flush()
+        line = sys.stdin.readline()
+        if not line:
+            raise EOFError
+        answer = line.strip()
+        if not sys.stdin.isatty():
+            self.out.print(answer, soft_wrap=True)  # a scripted answer, shown as if typed
+        return answer
+
+    def yes_no(self, question: str) -> bool:
+        while True:
+            answer = self.ask(f"{question} [y/n]").lower()
+            if answer in ("y", "yes"):
+                return True
+            if answer in ("n", "no"):
+                return False
+            if answer in ("q", "quit"):
+                raise EOFError
+            self.out.print("answer y or n (q quits, keeping the progress)")
+
+
+@app.command("calibrate", help=CALIBRATE_HELP)
+def calibrate(
+    servos: Optional[List[str]] = typer.Option(None, "--servo", help="Only these servos (repeatable). Default: all twelve."),
+    restart: bool = typer.Option(False, "--restart", help="Drop the progress of an earlier, unfinished pass."),
+    speed: float = typer.Option(1.0, "--speed", help="Slew limit while jogging, rad/s."),
+    profile: Optional[str] = profile_option(),
+    backend: str = backend_option(),
+    port: Optional[str] = port_option(),
+    baud: Optional[int] = baud_option(),
+    device_number: Optional[int] = device_option(),
+    state: Optional[str] = state_option(),
+) -> None:
+    from ..calibration import POSITIVE_MEANS, ZERO_MEANS, CalibrationSession, progress_path, servo_order
+    from ..errors import Refused
+    from ..profile import load, parse_servo, read_profile, save_profile
+    from ..profile.model import JOINT_LABELS
+    from ..validation import require_structure
+
+    p = load(profile)
+    require_writable(p)
+    require_structure(p)
+    out = console()
+    asker = Asker(out)
+    path = p.source
+    progress = progress_path(path)
+    session = None if restart else CalibrationSession.load(progress)
+    if session is not None and session.profile_digest != p.digest:
+        raise Refused(f"{path} changed since the calibration in {progress} began; run again with --restart to start over")
+    if session is None:
+        session = CalibrationSession(p.digest)
+    else:
+        out.print(f"resuming: {len(session.done)} servo(s) done ({', '.join(session.done) or 'none'}), {len(session.changes)} change(s) pending")
+    session.apply(p)
+    order = servo_order([parse_servo(s) for s in servos] if servos else None)
+    rig = open_rig(p, backend, port, baud, device_number, state)
+
+    def base(leg, j):
+        return f"legs.{leg}.joints[{j - 1}]"
+
+    def change(what: str, value, note: str) -> None:
+        session.add(what, value, note)
+        p.set(what, value)
+        rig.recalibrate(p)
+
+    def jog_then_record(servo, prompt: str, record_key: str, keep: bool) -> None:
+        from .bringup_cmd import Record, record_value
+
+        leg, j = servo
+        while True:
+            q = rig.commanded[servo]
+            where = "off" if q is None else f"q {_clean(q):+.4f} rad, {rig.gate.joints[servo].us(q):.1f} µs"
+            answer = asker.ask(f"{prompt} [{where}] move (+0.02, -3deg, =0.5), enter records{', k keeps it' if keep else ''}:")
+            if answer == "":
+                us = None if q is None else rig.gate.joints[servo].us(q)
+                key, value = record_value(p, leg, j, Record(record_key), us)
+                change(key, value, f"spidercal calibrate {leg}.{j} {record_key} at {us:.2f} µs")
+                out.print(f"  {leg}.{j} {key.rsplit('.', 1)[1]} = {value}")
+                return
+            if keep and answer.lower() == "k":
+                return
+            if answer.lower() in ("q", "quit"):
+                raise EOFError
+            try:
+                if answer.startswith("="):
+                    target = angle(answer[1:], "move")
+                else:
+                    if q is None:
+                        raise Refused(f"{leg}.{j} is off: give a position with =, e.g. =0")
+                    target = q + angle(answer, "move")
+                rig.move({servo: target}, speed_limit=speed, recording_limits=True)
+            except Exception as exc:  # noqa: BLE001 - a refused move is a message, the pass goes on
+                from ..errors import BadInput
+
+                if not isinstance(exc, (Refused, BadInput)):
+                    raise
+                out.print(f"  {exc}", style="yellow")
+
+    with rig:
+        out.print(f"calibrating {p.name} ({path}) on {rig.identity}")
+        try:
+            for servo in order:
+                leg, j = servo
+                name = f"{leg}.{j}"
+                if name in session.done:
+                    continue
+                spec = rig.gate.joints[servo]
+                out.print(f"\n== {name} {JOINT_LABELS[j]}, channel {spec.channel} ==", style="bold")
+                # 1. channel: wiggle around the zero
+                while True:
+                    for q in (0.0, WIGGLE, -WIGGLE, 0.0):
+                        rig.move({servo: q}, speed_limit=speed, recording_limits=True)
+                    if asker.yes_no(f"[channel] {name} wiggled on channel {rig.gate.joints[servo].channel}. Did the {leg} {JOINT_LABELS[j]} move?"):
+                        break
+                    rig.relax([servo])
+                    answer = asker.ask(f"  which channel is {name} plugged into? (number; enter skips {name})")
+                    if not answer:
+                        break
+                    if not answer.isdigit() or int(answer) >= p.controller.channel_count:
+                        out.print(f"  not a channel of this {p.controller.channel_count}-channel controller", style="yellow")
+                        continue
+                    change(f"{base(leg, j)}.channel", int(answer), f"spidercal calibrate {name}: moved to channel {answer}")
+                # 2. direction: nudge positive
+                rig.move({servo: 0.0}, speed_limit=speed, recording_limits=True)
+                rig.move({servo: NUDGE}, speed_limit=speed, recording_limits=True)
+                if not asker.yes_no(f"[direction] {name} moved +{NUDGE} rad: positive means {POSITIVE_MEANS[j]}. Did it turn that way?"):
+                    change(f"{base(leg, j)}.direction", -p.joint(leg, j).direction, f"spidercal calibrate {name}: direction test")
+                    out.print(f"  {name} direction = {p.joint(leg, j).direction:+d}")
+                rig.move({servo: 0.0}, speed_limit=speed, recording_limits=True)
+                # 3. zero, 4. limits
+                jog_then_record(servo, f"[zero] jog {name} to its zero ({ZERO_MEANS[j]}).", "zero", keep=True)
+                jog_then_record(servo, f"[negative limit] jog {name} to where it must stop on the negative side.", "negative-limit", keep=True)
+                jog_then_record(servo, f"[positive limit] jog {name} to where it must stop on the positive side.", "positive-limit", keep=True)
+                rig.move({servo: 0.0}, speed_limit=speed)
+                session.done.append(name)
+                session.save(progress)
+        except EOFError:
+            session.save(progress)
+            out.print(f"\nstopped; progress kept in {progress}: run the same command again to resume")
+            raise typer.Exit(130)
+
+    # the diff, then one save
+    fresh = read_profile(path)
+    if fresh.digest != session.profile_digest:
+        raise Refused(f"{path} changed on disk during the calibration; nothing written (progress kept in {progress})")
+    real = [c for c in session.changes if fresh.get(c.what) != c.value]
+    if not real:
+        progress.unlink(missing_ok=True)
+        out.print("no changes: the profile already holds these values")
+        return
+    from rich.table import Table
+
+    table = Table(title="changes", box=None, title_justify="left", padding=(0, 2, 0, 0))
+    for col in ("key", "now", "new"):
+        table.add_column(col)
+    for c in real:
+        table.add_row(c.what, _shown(fresh.get(c.what)), _shown(c.value))
+    out.print(table)
+    try:
+        ok = asker.yes_no(f"write these {len(real)} change(s) to {path} (the old file is kept as .bak)?")
+    except EOFError:
+        ok = False
+    if not ok:
+        session.save(progress)
+        out.print(f"nothing written; progress kept in {progress}")
+        raise typer.Exit(1)
+    entries = session.record_into(fresh)
+    written = save_profile(fresh)
+    progress.unlink(missing_ok=True)
+    out.print(f"saved {len(entries)} change(s) to {written}; previous version in {written.name}.bak")
+    from .bringup_cmd import report_after_change
+
+    report_after_change(fresh, out)

@@ -51,7 +51,8 @@ def _root(
     """Bring up, calibrate and walk a four-legged, twelve-servo spider robot."""
 
 
-from . import bringup_cmd, calibrate_cmd, kinematics_cmd, profile_cmd, validate_cmd  # noqa: E402  (commands register on `app`)
+# the commands register on `app`, in the order --help lists them
+from . import validate_cmd, profile_cmd, kinematics_cmd, bringup_cmd, calibrate_cmd  # noqa: E402, I001
 
 del bringup_cmd, calibrate_cmd, kinematics_cmd, profile_cmd, validate_cmd
 

@@ -16,12 +16,11 @@ answers in (so a script can answer them too).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .fileio import atomic_write
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 
@@ -68,11 +67,7 @@ class CalibrationSession:
 
     def save(self, path: Path) -> None:
         doc = {"spidercal_calibrate": 1, **asdict(self)}
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(doc, fh, indent=1)
-            fh.write("\n")
-        os.replace(tmp, path)
+        atomic_write(path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"), like=path)
 
     def add(self, what: str, value: Any, note: str) -> None:
         # a later answer for the same key replaces the earlier one

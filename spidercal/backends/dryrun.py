@@ -27,13 +27,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
 from ..errors import DeviceError
+from ..fileio import atomic_write
 from .base import Backend
 
 #: a servo's own pace when no speed is set: 60° in 0.16 s at 1000 µs per 90°
@@ -115,18 +115,7 @@ class DryRunBackend(Backend):
             },
         }
         self.state_path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".dry-run.", suffix=".tmp", dir=self.state_path.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                json.dump(doc, fh, indent=1)
-                fh.write("\n")
-            os.replace(tmp, self.state_path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
+        atomic_write(self.state_path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"), like=self.state_path)
 
     # --- the simulation --------------------------------------------------
     def _advance(self) -> None:

@@ -20,8 +20,7 @@ import math
 from typing import Iterable
 
 from ..errors import DeviceError
-from .base import Backend
-from .serialport import open_port, read_exactly, write_all
+from .serialport import SerialBackend, read_exactly, write_all
 
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
@@ -78,7 +77,7 @@ def pololu(command: bytes, device_number: int) -> bytes:
     return bytes((POLOLU_START, device_number, command[0] & 0x7F)) + command[1:]
 
 
-class MaestroBackend(Backend):
+class MaestroBackend(SerialBackend):
     name = "maestro"
 
     def __init__(self, port: str, channels: int = 12, baud: int = 115200, device_number: int | None = None):
@@ -86,11 +85,8 @@ class MaestroBackend(Backend):
             raise ValueError(f"a Maestro has 6, 12, 18 or 24 channels, not {channels}")
         if device_number is not None and not 0 <= device_number <= 127:
             raise ValueError(f"--device-number must be 0–127, got {device_number}")
-        super().__init__(channels)
-        self.url = port
-        self.baud = baud
+        super().__init__(port, channels, baud)
         self.device_number = device_number
-        self.port = None
 
     @property
     def protocol(self) -> str:
@@ -102,7 +98,7 @@ class MaestroBackend(Backend):
         write_all(self.port, command, what)
 
     def connect(self) -> str:
-        self.port = open_port(self.url, self.baud)
+        self.open()
         try:
             self.port.reset_input_buffer()
             errors = self.errors()  # any Maestro answers Get Errors
@@ -113,14 +109,6 @@ class MaestroBackend(Backend):
         self.connected = True
         state = "no errors" if errors == 0 else f"error bits 0x{errors:04X} (cleared)"
         return f"Pololu Maestro on {self.url}: {self.channels} channels, {self.protocol}, {self.baud} baud, {state}"
-
-    def close(self) -> None:
-        if self.port is not None:
-            try:
-                self.port.close()
-            finally:
-                self.port = None
-        super().close()
 
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         # Contiguous runs go out as Set Multiple Targets on a Mini Maestro (12+ channels).

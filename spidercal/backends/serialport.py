@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 
 from ..errors import DeviceError, DeviceTimeout
+from .base import Backend
 
 READ_TIMEOUT = 0.2  # s: every reply of both controllers is a few bytes
 WRITE_TIMEOUT = 1.0  # s
@@ -81,3 +82,25 @@ def write_all(port, data: bytes, what: str) -> None:
         raise DeviceError(f"{port.name}: lost the controller while sending {what}: {exc}") from None
     except OSError as exc:
         raise DeviceError(f"{port.name}: lost the controller while sending {what}: {exc.strerror or exc}") from None
+
+
+class SerialBackend(Backend):
+    """A backend on a serial port: opens it with :func:`open_port`, closes it on :meth:`close`."""
+
+    def __init__(self, port: str, channels: int, baud: int):
+        super().__init__(channels)
+        self.url = port
+        self.baud = baud
+        self.port = None
+
+    def open(self):
+        self.port = open_port(self.url, self.baud)
+        return self.port
+
+    def close(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.close()
+            finally:
+                self.port = None
+        super().close()

@@ -12,8 +12,7 @@ from __future__ import annotations
 from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
-from .base import Backend
-from .serialport import open_port, read_exactly, write_all
+from .serialport import SerialBackend, read_exactly, write_all
 
 MIN_US, MAX_US = 500, 2500
 
@@ -35,21 +34,18 @@ def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None
     return ("".join(parts) + "\r").encode("ascii")
 
 
-class Ssc32Backend(Backend):
+class Ssc32Backend(SerialBackend):
     name = "ssc32"
 
     def __init__(self, port: str, channels: int = 32, baud: int = 9600):
         if baud not in (9600, 38400, 115200):
             raise ValueError(f"the SSC-32 runs at 9600, 38400 or 115200 baud, not {baud}")
-        super().__init__(channels)
-        self.url = port
-        self.baud = baud
-        self.port = None
+        super().__init__(port, channels, baud)
         self.speeds: dict[int, float] = {}
         self.version = ""
 
     def connect(self) -> str:
-        self.port = open_port(self.url, self.baud)
+        self.open()
         try:
             self.port.reset_input_buffer()
             write_all(self.port, b"VER\r", "VER")
@@ -66,14 +62,6 @@ class Ssc32Backend(Backend):
         self.version = text
         self.connected = True
         return f"Lynxmotion SSC-32 on {self.url}: {text}, {self.baud} baud"
-
-    def close(self) -> None:
-        if self.port is not None:
-            try:
-                self.port.close()
-            finally:
-                self.port = None
-        super().close()
 
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         for ch in targets:

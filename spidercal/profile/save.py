@@ -22,13 +22,13 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from ..errors import Refused
+from ..fileio import atomic_write
 from ..kinematics import LEGS
 from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
 
@@ -286,51 +286,9 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
                     "Nothing was saved: read it again and repeat the change."
                 )
 
-    folder = target.parent if str(target.parent) else Path(".")
     if target.exists():
-        _atomic_write(backup_path(target), target.read_bytes(), folder, like=target)
-    _atomic_write(target, data, folder, like=target if target.exists() else None)
+        atomic_write(backup_path(target), target.read_bytes(), like=target)
+    atomic_write(target, data, like=target)
     profile.source = target
     profile.digest = hashlib.sha256(data).hexdigest()
     return target
-
-
-def _atomic_write(target: Path, data: bytes, folder: Path, like: Path | None) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if like is not None and like.exists():
-            os.chmod(tmp, like.stat().st_mode & 0o7777)
-        else:  # a new file: the mode any other program would give it, not mkstemp's 0600
-            os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    _fsync_dir(folder)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. not permitted on some filesystems
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-

@@ -26,6 +26,7 @@ file to start from "all servos off".
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -95,9 +96,11 @@ class DryRunBackend(Backend):
             saved_at = float(doc["saved_at"])
             for key, ch in doc["channels"].items():
                 pos = ch.get("position")
-                self.servos[int(key)] = SimulatedServo(
-                    float(ch["target"]), None if pos is None else float(pos), float(ch.get("speed", 0.0))
-                )
+                servo = SimulatedServo(float(ch["target"]), None if pos is None else float(pos), float(ch.get("speed", 0.0)))
+                values = [servo.target, servo.speed] + ([] if servo.position is None else [servo.position])
+                if not all(math.isfinite(v) and v >= 0 for v in values) or not 0 <= int(key) < self.channels:
+                    raise ValueError(f"channel {key} holds impossible values")
+                self.servos[int(key)] = servo
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise DeviceError(
                 f"{self.state_path}: unreadable dry-run state ({exc}); delete it to start with all servos off"
@@ -137,6 +140,10 @@ class DryRunBackend(Backend):
     # --- commands --------------------------------------------------------
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         self._advance()
+        for ch, us in targets.items():  # all or nothing: check the whole frame first
+            self._servo(ch)
+            if not (us == 0 or 0 < us <= 4095.75):
+                raise DeviceError(f"channel {ch}: {us} µs is not a pulse the dry-run controller can give")
         self.frames.append(Frame(self._now, dict(targets)))
         for ch, us in targets.items():
             s = self._servo(ch)

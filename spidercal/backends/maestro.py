@@ -113,6 +113,10 @@ class MaestroBackend(SerialBackend):
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         # Contiguous runs go out as Set Multiple Targets on a Mini Maestro (12+ channels).
         items = sorted(targets.items())
+        for ch, us in items:  # all or nothing: check the whole frame before a byte goes out
+            self._check_channel(ch)
+            if not (isinstance(us, (int, float)) and math.isfinite(us) and 0 <= us * 4 <= MAX_QUARTER_US):
+                raise DeviceError(f"channel {ch}: {us} µs is not a pulse a Maestro can give (0–4095.75 µs)")
         run: list[tuple[int, float]] = []
 
         def flush() -> None:
@@ -126,7 +130,6 @@ class MaestroBackend(SerialBackend):
             run.clear()
 
         for ch, us in items:
-            self._check_channel(ch)
             if run and ch != run[-1][0] + 1:
                 flush()
             run.append((ch, us))

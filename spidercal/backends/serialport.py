@@ -58,16 +58,29 @@ def read_exactly(port, count: int, what: str) -> bytes:
 
     try:
         data = port.read(count)
-    except serial.SerialException as exc:
-        raise DeviceError(f"{port.name}: lost the controller while reading {what}: {exc}") from None
-    except OSError as exc:
-        raise DeviceError(f"{port.name}: lost the controller while reading {what}: {exc.strerror or exc}") from None
+    except _port_errors() as exc:
+        reason = getattr(exc, "strerror", None) or exc
+        raise DeviceError(f"{port.name}: lost the controller while reading {what}: {reason}") from None
     if len(data) != count:
         raise DeviceTimeout(
             f"{port.name}: no answer to {what} ({len(data)} of {count} bytes in {port.timeout:g} s): "
             "is it the right port, baud rate and protocol?"
         )
     return data
+
+
+def _port_errors() -> tuple[type[BaseException], ...]:
+    """What a vanished port can raise: pyserial's errors, OSError, and termios.error (tcdrain)."""
+    import serial
+
+    errors: tuple[type[BaseException], ...] = (serial.SerialException, OSError)
+    try:
+        import termios
+
+        errors += (termios.error,)
+    except ImportError:  # pragma: no cover - Windows
+        pass
+    return errors
 
 
 def write_all(port, data: bytes, what: str) -> None:
@@ -78,10 +91,9 @@ def write_all(port, data: bytes, what: str) -> None:
         port.flush()
     except serial.SerialTimeoutException:
         raise DeviceTimeout(f"{port.name}: the controller did not take {what} in time (write timeout)") from None
-    except serial.SerialException as exc:
-        raise DeviceError(f"{port.name}: lost the controller while sending {what}: {exc}") from None
-    except OSError as exc:
-        raise DeviceError(f"{port.name}: lost the controller while sending {what}: {exc.strerror or exc}") from None
+    except _port_errors() as exc:
+        reason = getattr(exc, "strerror", None) or exc
+        raise DeviceError(f"{port.name}: lost the controller while sending {what}: {reason}") from None
 
 
 class SerialBackend(Backend):

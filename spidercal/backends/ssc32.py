@@ -67,7 +67,11 @@ class Ssc32Backend(SerialBackend):
         for ch in targets:
             self._check_channel(ch)
         if targets:
-            write_all(self.port, group_move(targets, self.speeds, duration), "a group move")
+            try:
+                frame = group_move(targets, self.speeds, duration)
+            except ValueError as exc:
+                raise DeviceError(f"{self.url}: {exc}") from None
+            write_all(self.port, frame, "a group move")
 
     def set_speed(self, channel: int, us_per_s: float) -> None:
         self._check_channel(channel)

@@ -76,8 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in args or os.environ.get("SPIDERCAL_DEBUG") not in (None, "", "0")
     try:
         result = app(args=args, prog_name="spidercal", standalone_mode=False)
+        if result == ExitStatus.INTERRUPTED:  # a Ctrl-C that typer caught and returned
+            sys.stderr.write("spidercal: interrupted\n")
         return int(result or 0) if isinstance(result, int) else 0
     except typer.Exit as exc:
+        if exc.exit_code == ExitStatus.INTERRUPTED:  # typer turns Ctrl-C into Exit(130)
+            sys.stderr.write("spidercal: interrupted\n")
         return exc.exit_code
     except typer.Abort:
         sys.stderr.write("spidercal: interrupted\n")

@@ -186,9 +186,14 @@ def jog(
         rig.move({(leg, joint): target}, speed_limit=speed)
         spec = rig.gate.joints[(leg, joint)]
         out.print(
-            f"{leg}.{joint} at q {target:+.4f} rad (σ {spec.sigma(target):+.4f} rad, {spec.us(target):.1f} µs) "
-            f"on {rig.identity}"
+            f"{leg}.{joint} at q {_clean(target):+.4f} rad (σ {_clean(spec.sigma(target)):+.4f} rad, "
+            f"{spec.us(target):.1f} µs) on {rig.identity}"
         )
+
+
+def _clean(value: float) -> float:
+    """No "-0.0000" for rounding noise."""
+    return 0.0 if abs(value) < 5e-5 else value
 
 
 class Record(str, Enum):

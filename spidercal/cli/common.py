@@ -23,8 +23,15 @@ def console(stderr: bool = False):
     from rich.console import Console
 
     # markup off: paths and messages may hold [brackets]; styling is built with Text
+    # soft_wrap: lines are never hard-wrapped (a long path must stay whole); tables are
+    # laid out for the terminal's width, or 100 columns when writing to a file or pipe
     return Console(
-        stderr=stderr, highlight=False, markup=False, emoji=False, width=None if sys.stdout.isatty() else 100
+        stderr=stderr,
+        highlight=False,
+        markup=False,
+        emoji=False,
+        soft_wrap=True,
+        width=None if sys.stdout.isatty() else 100,
     )
 
 

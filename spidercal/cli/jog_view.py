@@ -105,6 +105,9 @@ class JogSession:
 
     def save(self) -> None:
         from ..profile import save_profile
+        from .bringup_cmd import require_writable
+
+        require_writable(self.profile)
 
         path = save_profile(self.profile)
         count = len(self.unsaved)
@@ -120,6 +123,7 @@ class JogSession:
         """One key press. Refusals become the message line; device errors propagate."""
         if self.confirm_quit and key != "q":
             self.confirm_quit = False
+            self.message = "quit cancelled"
         try:
             self._handle(key)
         except Refused as exc:
@@ -170,6 +174,10 @@ class JogSession:
                 self.done = True
 
 
+def _clean(value: float) -> float:
+    return 0.0 if abs(value) < 5e-5 else value
+
+
 def limits_bar(session: JogSession, width: int = 51) -> str:
     """The servo's nominal travel as a bar: ``·`` beyond the limits, ``=`` within, ``●`` here."""
     spec = session.rig.gate.joints[session.servo]
@@ -207,7 +215,7 @@ def build_view(session: JogSession):
         grid.add_row("position", Text("off (pulses off): 0 or c powers it", style="yellow"))
     else:
         shown = 0.0 if abs(q) < 5e-5 else q  # no "-0.0000" for rounding noise
-        grid.add_row("position", f"q {shown:+.4f} rad ({math.degrees(shown):+.1f}°)   σ {spec.sigma(q):+.4f} rad   {spec.us(q):.1f} µs")
+        grid.add_row("position", f"q {shown:+.4f} rad ({math.degrees(shown):+.1f}°)   σ {_clean(spec.sigma(q)):+.4f} rad   {spec.us(q):.1f} µs")
     grid.add_row("limits", f"negative {spec.lower:+.4f}   positive {spec.upper:+.4f} rad   "
                  f"(travel ±{math.degrees(spec.travel / 2):.1f}° of the servo)")
     grid.add_row("", limits_bar(session))

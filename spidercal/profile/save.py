@@ -270,6 +270,13 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
     if target.is_symlink():
         # write the file the link points to, and keep the link
         target = Path(os.path.realpath(target))
+    from . import bundled_dir
+
+    if bundled_dir().resolve() in target.resolve().parents:
+        raise Refused(
+            f"{target}: a bundled profile is never written; make your own first: "
+            f"spidercal profile new myspider --from {profile.name}"
+        )
     text = dump_profile(profile)
     # Never write what we could not read back.
     check = parse_profile(text, str(target))

@@ -11,7 +11,7 @@ from typing import List, Optional
 import typer
 
 from . import app
-from .common import angle, console, profile_option
+from .common import angle, console, no_negative_zero, profile_option
 
 BACKEND_HELP = "dry-run (simulated servos, the default), maestro or ssc32."
 _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
@@ -186,14 +186,10 @@ def jog(
         rig.move({(leg, joint): target}, speed_limit=speed)
         spec = rig.gate.joints[(leg, joint)]
         out.print(
-            f"{leg}.{joint} at q {_clean(target):+.4f} rad (σ {_clean(spec.sigma(target)):+.4f} rad, "
+            f"{leg}.{joint} at q {no_negative_zero(target):+.4f} rad (σ {no_negative_zero(spec.sigma(target)):+.4f} rad, "
             f"{spec.us(target):.1f} µs) on {rig.identity}"
         )
 
-
-def _clean(value: float) -> float:
-    """No "-0.0000" for rounding noise."""
-    return 0.0 if abs(value) < 5e-5 else value
 
 
 class Record(str, Enum):

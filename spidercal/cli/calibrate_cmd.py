@@ -9,7 +9,7 @@ import typer
 
 from . import app
 from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, require_writable, state_option
-from .common import angle, console, profile_option
+from .common import angle, console, no_negative_zero, profile_option
 
 WIGGLE = 0.05  # rad either side of the zero
 NUDGE = 0.10  # rad, for the direction test
@@ -24,11 +24,6 @@ are shown and written in one atomic save, with a backup and history.
 While jogging to a zero or a limit, type a move in rad or with a unit (+0.02,
 -3deg, =0.5 to go to q 0.5) and press enter; an empty line records the position.
 """
-
-
-def _clean(q: float) -> float:
-    """No "-0.0000" for rounding noise."""
-    return 0.0 if abs(q) < 5e-5 else q
 
 
 def _shown(value) -> str:
@@ -114,7 +109,7 @@ def calibrate(
         leg, j = servo
         while True:
             q = rig.commanded[servo]
-            where = "off" if q is None else f"q {_clean(q):+.4f} rad, {rig.gate.joints[servo].us(q):.1f} µs"
+            where = "off" if q is None else f"q {no_negative_zero(q):+.4f} rad, {rig.gate.joints[servo].us(q):.1f} µs"
             answer = asker.ask(f"{prompt} [{where}] move (+0.02, -3deg, =0.5), enter records{', k keeps it' if keep else ''}:")
             if answer == "":
                 us = None if q is None else rig.gate.joints[servo].us(q)

@@ -57,3 +57,8 @@ def angle(text: str, option: str, default_unit: str = "rad") -> float:
 
 def length(text: str, option: str) -> float:
     return quantity(text, LENGTH, option, "cm")
+
+
+def no_negative_zero(value: float) -> float:
+    """For display: rounding noise around 0 shows as 0.0000, never -0.0000."""
+    return 0.0 if abs(value) < 5e-5 else value

@@ -25,6 +25,7 @@ from ..errors import BadInput, Refused, SpidercalError
 from ..profile.model import JOINT_LABELS, Profile
 from ..rig import ALL_SERVOS, Rig
 from ..safety import Servo
+from .common import no_negative_zero
 
 STEPS = (0.001, 0.01, 0.1)  # rad
 
@@ -174,10 +175,6 @@ class JogSession:
                 self.done = True
 
 
-def _clean(value: float) -> float:
-    return 0.0 if abs(value) < 5e-5 else value
-
-
 def limits_bar(session: JogSession, width: int = 51) -> str:
     """The servo's nominal travel as a bar: ``·`` beyond the limits, ``=`` within, ``●`` here."""
     spec = session.rig.gate.joints[session.servo]
@@ -214,8 +211,8 @@ def build_view(session: JogSession):
     if q is None:
         grid.add_row("position", Text("off (pulses off): 0 or c powers it", style="yellow"))
     else:
-        shown = 0.0 if abs(q) < 5e-5 else q  # no "-0.0000" for rounding noise
-        grid.add_row("position", f"q {shown:+.4f} rad ({math.degrees(shown):+.1f}°)   σ {_clean(spec.sigma(q)):+.4f} rad   {spec.us(q):.1f} µs")
+        shown = no_negative_zero(q)
+        grid.add_row("position", f"q {shown:+.4f} rad ({math.degrees(shown):+.1f}°)   σ {no_negative_zero(spec.sigma(q)):+.4f} rad   {spec.us(q):.1f} µs")
     grid.add_row("limits", f"negative {spec.lower:+.4f}   positive {spec.upper:+.4f} rad   "
                  f"(travel ±{math.degrees(spec.travel / 2):.1f}° of the servo)")
     grid.add_row("", limits_bar(session))

@@ -146,14 +146,13 @@ def step_count(distance: float, turn: float, max_step_cm: float, max_turn: float
     return k, distance / k, turn / k
 
 
-def critical_angle(sector: Sector, mount_xz, com_xz=(0.0, 0.0)) -> float:
+def critical_angle(sector: Sector, com_xz=(0.0, 0.0)) -> float:
     """Eq. (3.4): the bearing of the sector centre C_i seen from the centre of mass.
 
     The thesis writes α_c = atan((dx + C_ir·cos C_iφ) / (dz + C_ir·sin C_iφ)) for the
     CoM at the origin, with C_i relative to the hip; here C_i is the exact foot point
     (tip offset included) and the CoM may sit anywhere. Returns atan2(x, z) in rad.
     """
-    del mount_xz  # C_i already carries the mount: kept in the signature for the thesis's reading
     cx, cz = sector.centre - np.asarray(com_xz, dtype=float)
     return math.atan2(cx, cz)
 
@@ -182,5 +181,5 @@ def step_order(sectors: dict[str, Sector], direction, com_xz=(0.0, 0.0)) -> list
     x, z = _unit(direction)
     heading = math.atan2(x, z)
     rest = [leg for leg in LEGS if leg not in (first, second)]
-    rest.sort(key=lambda leg: _angle_between(heading, critical_angle(sectors[leg], None, com_xz)))
+    rest.sort(key=lambda leg: _angle_between(heading, critical_angle(sectors[leg], com_xz)))
     return [first, second, *rest]

@@ -105,8 +105,8 @@ def test_critical_angle_is_the_thesis_formula_for_a_tip_without_offset():
     phi = math.radians(45)
     thesis = math.atan((geo.mount[0] + r * math.cos(phi)) / (geo.mount[2] + r * math.sin(phi)))
     # spidercal's C_i carries the 0.45 cm tip offset: a fraction of a degree apart
-    assert abs(critical_angle(s, None) - thesis) < math.radians(2)
-    assert critical_angle(SECTORS["LB"], None) == pytest.approx(critical_angle(s, None) - math.pi)
+    assert abs(critical_angle(s) - thesis) < math.radians(2)
+    assert critical_angle(SECTORS["LB"]) == pytest.approx(critical_angle(s) - math.pi)
 
 
 def test_the_thesis_step_orders():

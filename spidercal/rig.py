@@ -23,6 +23,7 @@ import time
 from typing import Callable, Iterable
 
 from .backends.base import Backend
+from .errors import Refused
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
@@ -146,6 +147,37 @@ class Rig:
             self._send(frame)
             for servo, q in frame.items():
                 self.commanded[servo] = q
+
+    def stream(self, q_ticks, progress: Callable[[int], None] | None = None) -> None:
+        """Send precomputed frames (``q_ticks``: (T, 4, 3) rad, legs × joints) at ``rate_hz``.
+
+        The whole sequence is checked first — limits, pulses, and speed from where
+        the servos are now — and every frame goes through the gate again on its way.
+        """
+        frames = [
+            {(leg, j): float(q_ticks[t, i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+            for t in range(len(q_ticks))
+        ]
+        if not frames:
+            return
+        start = {s: q for s, q in self.commanded.items() if q is not None}
+        if len(start) != len(ALL_SERVOS):
+            raise Refused("some servos are off: stand first (spidercal stand), then walk; nothing moved")
+        for servo, q in frames[0].items():
+            self.gate.check_target(servo, q)
+        self.gate.check_frames(frames, start)
+        self._set_speed_backstop(ALL_SERVOS, None)
+        period = 1.0 / self.gate.rate_hz
+        t0 = self.clock()
+        for k, frame in enumerate(frames):
+            if self.realtime:
+                wait = t0 + k * period - self.clock()
+                if wait > 0:
+                    self.sleep(wait)
+            self._send(frame)
+            self.commanded.update(frame)
+            if progress is not None:
+                progress(k)
 
     def relax(self, servos: Iterable[Servo] | None = None) -> None:
         """Pulses off: the servos go limp (nothing is checked: off is always safe)."""

@@ -1,0 +1,153 @@
+"""`spidercal walk --trace`: every promise checked from the trace itself (SPEC §3.3)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from spidercal.kinematics import LEGS, forward
+from spidercal.profile import load
+
+PROFILE = load()
+CAL = PROFILE.calibration()
+RATE = float(PROFILE.gait.rate_hz)
+H = float(PROFILE.body.height)
+
+COMMANDS = {
+    "forward": ("0", "20", "0"),
+    "thesis": ("20", "10", "30"),
+    "sideways left": ("-15cm", "0", "0"),
+    "half turn": ("0", "0", "180"),
+    "full turn left": ("0", "0", "-360"),
+    "back and turn": ("0", "-0.25m", "90deg"),
+}
+
+
+@pytest.fixture(scope="module", params=list(COMMANDS), ids=list(COMMANDS))
+def walked(request, tmp_path_factory):
+    from .. import conftest
+
+    folder = tmp_path_factory.mktemp("walk")
+    dx, dz, phi = COMMANDS[request.param]
+    trace = folder / "trace.jsonl"
+    r = conftest.run_cli(
+        "walk", "--dx", dx, "--dz", dz, "--phi", phi, "--fast", "--trace", str(trace), "--state", str(folder / "state.json")
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = [json.loads(line) for line in trace.read_text().splitlines()]
+    return lines, r.stdout
+
+
+def arr(frame, key):
+    return np.array([frame[key][leg] for leg in LEGS])
+
+
+def test_trace_layout(walked):
+    lines, _ = walked
+    header, frames, summary = lines[0], lines[1:-1], lines[-1]
+    assert header["type"] == "header" and header["profile"] == "komaromi-2022" and header["rate_hz"] == RATE
+    assert set(header["command"]) == {"dx", "dz", "phi"}
+    assert summary["type"] == "summary" and set(summary) == {"type", "steps", "body", "min_margin"}
+    assert frames and all(f["type"] == "frame" for f in frames)
+    keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}
+    assert all(set(f) == keys for f in frames)
+    t = np.array([f["t"] for f in frames])
+    assert np.allclose(np.diff(t), 1 / RATE)  # one frame per tick, no gaps
+
+
+def test_every_tick_agrees_with_kinematics_and_the_calibration_chain(walked):
+    lines, _ = walked
+    for f in lines[1:-1]:
+        theta, q, us, feet = arr(f, "theta"), arr(f, "q"), arr(f, "us"), arr(f, "feet")
+        for i, leg in enumerate(LEGS):
+            assert np.abs(forward(PROFILE.legs[leg].geometry, theta[i]) - feet[i]).max() < 1e-9
+        assert np.abs(theta - CAL.offset - q).max() < 1e-9
+        sigma = CAL.direction * (q - CAL.assembly_offset)
+        assert np.abs(CAL.center_us + CAL.us_per_rad * sigma - us).max() < 1e-6
+        assert (q >= CAL.lower - 1e-9).all() and (q <= CAL.upper + 1e-9).all()
+
+
+def test_no_joint_turns_faster_than_its_servo(walked):
+    lines, _ = walked
+    q = np.array([arr(f, "q") for f in lines[1:-1]])
+    per_tick = np.abs(np.diff(q, axis=0))
+    assert (per_tick <= CAL.max_speed / RATE * (1 + 1e-9)).all()
+
+
+def _world(body, foot):
+    c, s = math.cos(body["yaw"]), math.sin(body["yaw"])
+    x, z = foot[0], foot[2]
+    return np.array([body["x"] + c * x + s * z, body["z"] - s * x + c * z])
+
+
+def test_standing_feet_stay_put_on_the_ground(walked):
+    lines, _ = walked
+    planted = {}
+    for f in lines[1:-1]:
+        for leg in LEGS:
+            foot = f["feet"][leg]
+            if leg in f["stance"]:
+                assert foot[1] == pytest.approx(-H, abs=1e-9)
+                here = _world(f["body"], foot)
+                if leg in planted:
+                    assert np.abs(here - planted[leg]).max() < 1e-6, (f["phase"], leg)
+                planted[leg] = here
+            else:
+                planted.pop(leg, None)
+                assert foot[1] >= -H - 1e-9  # a swinging foot is never below the ground
+
+
+def test_three_feet_down_keeps_the_margin(walked):
+    lines, _ = walked
+    need = float(PROFILE.gait.stability_margin)
+    lifted = [f["margin"] for f in lines[1:-1] if len(f["stance"]) == 3]
+    assert lifted and min(lifted) >= need - 1e-9
+    assert lines[-1]["min_margin"] == pytest.approx(min(lifted))
+
+
+def test_the_walk_ends_at_the_commanded_pose(walked):
+    lines, stdout = walked
+    cmd = lines[0]["command"]
+    end = lines[-1]["body"]
+    last = lines[-2]["body"]
+    for body in (end, last):
+        assert body["x"] == pytest.approx(cmd["dx"], abs=1e-3)
+        assert body["z"] == pytest.approx(cmd["dz"], abs=1e-3)
+        assert body["yaw"] == pytest.approx(cmd["phi"], abs=1e-4)
+    assert "walked" in stdout and "plan:" in stdout
+
+
+def test_impossible_walks_exit_1_and_bad_values_exit_2(cli, write_profile, reference_text, tmp_path):
+    from ..conftest import edit
+
+    far_back = write_profile(edit(reference_text, "com: [0.0, 3.0, -1.5]", "com: [0.0, 3.0, -12.0]"))
+    state = tmp_path / "state.json"
+    r = cli("walk", "--dz", "20", "--fast", "--profile", str(far_back), "--state", str(state))
+    assert r.returncode == 1 and "nothing moved" in r.stderr and "lifting" in r.stderr
+    assert not state.exists()  # refused before connecting: nothing moved
+    for args, message in (
+        (["--dz", "nan"], "--dz"),
+        (["--dx", "3deg"], "--dx: '3deg' is an angle"),
+        (["--phi", "2cm"], "--phi: '2cm' is a length"),
+        (["--dz", "1e9"], "more than one command should ask"),
+    ):
+        r = cli("walk", *args, "--fast", "--state", str(state))
+        assert r.returncode == 2 and message in r.stderr, (args, r.stderr)
+
+
+def test_the_same_walk_streams_to_a_maestro(cli, tmp_path):
+    from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
+
+    emulator = MaestroEmulator(channels=12, min_us=500, max_us=2500)
+    path, stop = start_pty_thread(emulator)
+    try:
+        trace = tmp_path / "trace.jsonl"
+        r = cli("walk", "--dz", "4", "--backend", "maestro", "--port", path, "--trace", str(trace))
+        assert r.returncode == 0, r.stdout + r.stderr
+        last = [json.loads(line) for line in trace.read_text().splitlines()][-2]
+        sent = [emulator.target_us(ch) for ch in range(12)]
+        want = [last["us"][leg][j] for leg in LEGS for j in range(3)]  # channels 0–11 in LEGS order
+        assert sent == pytest.approx(want, abs=0.25)  # quarter-µs resolution
+    finally:
+        stop()

@@ -20,6 +20,9 @@ The plan is printed first (steps, step length, turn per step, swing order,
 expected duration, minimum stability margin); nothing moves if it cannot be
 walked. Values may carry units: 20cm, 0.2m, 15deg, 0.3rad. The robot first
 stands (neutral stance), then walks, and ends standing at the target.
+
+--pose takes the thesis's ROS command instead: position in metres along ROS x
+(forward) and y (left), the heading from the whole quaternion (REP-103).
 """
 
 _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
@@ -30,6 +33,10 @@ def walk(
     dx: str = typer.Option("0", "--dx", help="Move to the right, cm (or 0.2m, 50mm)."),
     dz: str = typer.Option("0", "--dz", help="Move forward, cm."),
     phi: str = typer.Option("0", "--phi", help="Turn, degrees (or 0.5rad); + turns right."),
+    pose: Optional[str] = typer.Option(
+        None, "--pose", help="Instead of --dx/--dz/--phi: a geometry_msgs/Pose as rostopic pub takes it "
+        "('position: {x: 0.2, y: 0, z: 0}, orientation: {x: 0, y: 0, z: 0.38, w: 0.92}'; ROS axes, metres)."
+    ),
     trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run: no real-time pacing."),
     profile: Optional[str] = profile_option(),
@@ -43,8 +50,16 @@ def walk(
     from ..gait.plan import plan_walk
     from ..gait.run import build_ticks, stance_q, write_trace
 
-    x, z = length(dx, "--dx"), length(dz, "--dz")
-    turn = angle(phi, "--phi", default_unit="deg")
+    if pose is not None:
+        from ..gait.pose import parse_pose
+
+        if (dx, dz, phi) != ("0", "0", "0"):
+            raise BadInput("--pose: give either --pose or --dx/--dz/--phi, not both")
+        command = parse_pose(pose)
+        x, z, turn = command.dx, command.dz, command.phi
+    else:
+        x, z = length(dx, "--dx"), length(dz, "--dz")
+        turn = angle(phi, "--phi", default_unit="deg")
     for name, value, limit in (("--dx", x, 10_000.0), ("--dz", z, 10_000.0), ("--phi", turn, 100 * math.pi)):
         if abs(value) > limit:
             raise BadInput(f"{name}: {value:g} is more than one command should ask (at most {limit:g})")

@@ -65,7 +65,11 @@ def parse_pose(text: str) -> WalkCommand:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise BadInput(f"--pose: cannot read {text!r}: {getattr(exc, 'problem', exc)}") from None
+        # 'position: {...}, orientation: {...}' on one line is a flow mapping without its braces
+        try:
+            doc = yaml.safe_load("{" + text + "}")
+        except yaml.YAMLError:
+            raise BadInput(f"--pose: cannot read {text!r}: {getattr(exc, 'problem', exc)}") from None
     if isinstance(doc, list) and len(doc) == 2:  # '[x, y, z]' '[x, y, z, w]' joined by the shell
         position, orientation = doc
     elif isinstance(doc, dict) and set(doc) <= {"position", "orientation"} and "position" in doc:

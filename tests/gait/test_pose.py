@@ -28,6 +28,11 @@ def test_forward_and_left_in_ros_is_forward_and_left_here():
     assert (cmd.dz, cmd.dx, cmd.phi) == pytest.approx((20.0, -10.0, 0.0))
 
 
+def test_one_line_as_typed_in_a_shell():
+    cmd = parse_pose("position: {x: 0.1, y: 0.05, z: 0}, orientation: {x: 0, y: 0, z: 0, w: 1}")
+    assert (cmd.dz, cmd.dx, cmd.phi) == pytest.approx((10.0, -5.0, 0.0))
+
+
 def test_a_left_turn_in_ros_is_a_negative_phi_here():
     # 45° counter-clockwise about ROS z (up): z = sin(22.5°), w = cos(22.5°)
     cmd = parse_pose("{position: {x: 0, y: 0, z: 0}, orientation: {x: 0, y: 0, z: 0.3826834, w: 0.9238795}}")

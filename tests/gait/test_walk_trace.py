@@ -151,3 +151,18 @@ def test_the_same_walk_streams_to_a_maestro(cli, tmp_path):
         assert sent == pytest.approx(want, abs=0.25)  # quarter-µs resolution
     finally:
         stop()
+
+
+def test_walk_pose_is_the_same_walk_as_its_body_frame_command(cli, tmp_path):
+    # ROS: 0.1 m forward, 0.05 m left, 45° left turn  →  dz 10, dx −5, phi −45°
+    trace_pose, trace_cmd = tmp_path / "pose.jsonl", tmp_path / "cmd.jsonl"
+    pose = "position: {x: 0.1, y: 0.05, z: 0}, orientation: {x: 0, y: 0, z: 0.3826834323650898, w: 0.9238795325112867}"
+    r = cli("walk", "--pose", pose, "--fast", "--trace", str(trace_pose), "--state", str(tmp_path / "a.json"))
+    assert r.returncode == 0, r.stderr
+    r = cli("walk", "--dx", "-5", "--dz", "10", "--phi", "-45", "--fast", "--trace", str(trace_cmd), "--state", str(tmp_path / "b.json"))
+    assert r.returncode == 0, r.stderr
+    a = json.loads(trace_pose.read_text().splitlines()[-1])["body"]
+    b = json.loads(trace_cmd.read_text().splitlines()[-1])["body"]
+    assert (a["x"], a["z"], a["yaw"]) == pytest.approx((b["x"], b["z"], b["yaw"]), abs=1e-9)
+    r = cli("walk", "--pose", pose, "--dz", "3", "--fast")
+    assert r.returncode == 2 and "not both" in r.stderr

@@ -38,6 +38,7 @@ def walk(
         "('position: {x: 0.2, y: 0, z: 0}, orientation: {x: 0, y: 0, z: 0.38, w: 0.92}'; ROS axes, metres)."
     ),
     trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run: no real-time pacing."),
     profile: Optional[str] = profile_option(),
     backend: str = backend_option(),
@@ -79,6 +80,10 @@ def walk(
     )
     if trace is not None:
         write_trace(trace, p, plan, ticks)
+    if plot is not None:
+        from ..gait.plot import plot_walk
+
+        plot_walk(plot, p, plan, ticks)
     if not len(ticks.t):
         out.print("nothing to walk")
         return
@@ -103,5 +108,5 @@ def walk(
     out.print(
         f"walked {distance:.1f} cm and {math.degrees(turn):+.1f}° in {ticks.duration:.1f} s "
         f"({speed:.2f} cm/s); body at x {end.x:+.2f} z {end.z:+.2f} cm, yaw {math.degrees(end.yaw):+.1f}° "
-        f"on {rig.identity}" + (f"; trace in {trace}" if trace else "")
+        f"on {rig.identity}" + (f"; trace in {trace}" if trace else "") + (f"; plot in {plot}" if plot else "")
     )

@@ -166,3 +166,20 @@ def test_walk_pose_is_the_same_walk_as_its_body_frame_command(cli, tmp_path):
     assert (a["x"], a["z"], a["yaw"]) == pytest.approx((b["x"], b["z"], b["yaw"]), abs=1e-9)
     r = cli("walk", "--pose", pose, "--dz", "3", "--fast")
     assert r.returncode == 2 and "not both" in r.stderr
+
+
+@pytest.mark.parametrize("name, signature", [("walk.png", b"\x89PNG"), ("walk.svg", b"<?xml")])
+def test_walk_plot(cli, tmp_path, name, signature):
+    out = tmp_path / name
+    r = cli("walk", "--dz", "8", "--phi", "20", "--fast", "--plot", str(out), "--state", str(tmp_path / "s.json"))
+    assert r.returncode == 0, r.stderr
+    data = out.read_bytes()
+    assert data.startswith(signature) and len(data) > 10_000
+    if name.endswith(".svg"):
+        assert b"<svg" in data
+
+
+def test_walk_plot_needs_png_or_svg(cli, tmp_path):
+    r = cli("walk", "--dz", "8", "--fast", "--plot", str(tmp_path / "walk.gif"), "--state", str(tmp_path / "s.json"))
+    assert r.returncode == 2 and "write a .png or an .svg" in r.stderr
+    assert not (tmp_path / "s.json").exists()  # refused before anything moved

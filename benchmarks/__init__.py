@@ -1,0 +1,1 @@
+"""spidercal's benchmarks: `python -m benchmarks` (see benchmarks/README.md)."""

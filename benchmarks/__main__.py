@@ -1,0 +1,239 @@
+"""Run the benchmarks, print a table, write it as JSON.
+
+    python -m benchmarks [--quick] [--json benchmarks/results.json]
+
+Every figure is a median over repeated runs, and every comparison a ratio
+measured in the same run (the machine is shared and noisy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def median_time(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+# --- 1. IK throughput and accuracy ------------------------------------------------------
+
+
+def bench_ik(quick: bool) -> list[dict]:
+    from spidercal.kinematics import forward, inverse
+    from spidercal.profile import load
+
+    p = load()
+    leg = "RF"
+    geo = p.legs[leg].geometry
+    off = np.array([float(p.joint(leg, j).offset) for j in (1, 2, 3)])
+    lo, hi = np.array([p.limits(leg, j) for j in (1, 2, 3)]).T
+    rng = np.random.default_rng(1)
+    rows = []
+    sizes = [1_000, 10_000, 100_000] if quick else [1_000, 10_000, 100_000, 1_000_000]
+    for n in sizes:
+        theta = rng.uniform(lo, hi, size=(n, 3)) + off
+        feet = forward(geo, theta)
+        seconds = median_time(lambda: inverse(geo, feet, off[0], p.hip_range(leg)), 3 if n >= 100_000 else 7)
+        sol = inverse(geo, feet, off[0], p.hip_range(leg))
+        err = float(np.abs(forward(geo, sol.theta) - feet).max())
+        rows.append({"n": n, "solves_per_s": n / seconds, "max_round_trip_cm": err})
+    # ikpy, the numeric solver, on the same kind of targets (a subset: it is slow)
+    try:
+        import ikpy.chain
+        from ikpy.link import OriginLink, URDFLink
+    except ImportError:
+        return rows + [{"ikpy": "not installed: pip install '.[bench]'"}]
+    d = p.legs[leg]
+    links = [
+        OriginLink(),
+        URDFLink("hip_yaw", origin_translation=np.array(d.mount, dtype=float), origin_orientation=np.zeros(3), rotation=np.array([0, 1.0, 0])),
+        URDFLink("hip_pitch", origin_translation=np.array([0, 0, float(d.d1)]), origin_orientation=np.zeros(3), rotation=np.array([1.0, 0, 0])),
+        URDFLink("knee", origin_translation=np.array([0, 0, float(d.d2)]), origin_orientation=np.zeros(3), rotation=np.array([1.0, 0, 0])),
+        URDFLink("tip", origin_translation=np.array([float(d.d3x), 0, float(d.d3)]), origin_orientation=np.zeros(3), rotation=None, joint_type="fixed"),
+    ]
+    chain = ikpy.chain.Chain(links, active_links_mask=[False, True, True, True, False])
+    m = 50 if quick else 200
+    theta = rng.uniform(lo, hi, size=(m, 3)) + off
+    feet = forward(geo, theta)
+    start = np.concatenate([[0.0], off, [0.0]])
+    t0 = time.perf_counter()
+    solved = [chain.inverse_kinematics(target, initial_position=start) for target in feet]
+    ikpy_seconds = time.perf_counter() - t0
+    ikpy_err = max(float(np.abs(chain.forward_kinematics(s)[:3, 3] - target).max()) for s, target in zip(solved, feet))
+    ours = median_time(lambda: inverse(geo, feet, off[0], p.hip_range(leg)), 21)
+    rows.append({"ikpy_n": m, "ikpy_solves_per_s": m / ikpy_seconds, "ikpy_max_error_cm": ikpy_err,
+                 "ratio_same_targets": ikpy_seconds / ours,
+                 "ratio_throughput": rows[-1]["solves_per_s"] / (m / ikpy_seconds)})
+    return rows
+
+
+# --- 2. planning -------------------------------------------------------------------------
+
+
+def bench_planning(quick: bool) -> dict:
+    from spidercal.gait.plan import plan_walk
+    from spidercal.gait.run import build_ticks
+    from spidercal.profile import load
+
+    p = load()
+    result = {}
+
+    def run():
+        plan = plan_walk(p, 0.0, 200.0, math.pi)
+        result["ticks"] = len(build_ticks(p, plan).t)
+
+    seconds = median_time(run, 3 if quick else 5)
+    return {"walk": "2 m forward with a 180° turn at 50 Hz", "ticks": result["ticks"], "seconds": seconds,
+            "ticks_per_s": result["ticks"] / seconds}
+
+
+# --- 3. command latency ------------------------------------------------------------------
+
+
+def bench_latency(quick: bool) -> list[dict]:
+    env = dict(os.environ, SPIDERCAL_STATE=str(Path("/tmp") / f"spidercal-bench-{os.getpid()}.json"))
+    commands = {
+        "python -c pass": [sys.executable, "-c", "pass"],
+        "spidercal --help": [sys.executable, "-m", "spidercal", "--help"],
+        "spidercal validate": [sys.executable, "-m", "spidercal", "validate"],
+        "spidercal walk --fast (dz 10)": [sys.executable, "-m", "spidercal", "walk", "--dz", "10", "--fast"],
+    }
+    repeat = 5 if quick else 15
+    rows = []
+    base = None
+    for name, cmd in commands.items():
+        def once():
+            subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, check=True)
+
+        once()  # warm the file cache
+        seconds = median_time(once, repeat)
+        base = seconds if base is None else base
+        rows.append({"command": name, "median_ms": seconds * 1000, "over_python_ms": (seconds - base) * 1000})
+    return rows
+
+
+# --- 4. streaming into the Maestro emulator ----------------------------------------------
+
+
+def bench_streaming(quick: bool) -> dict:
+    from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
+    from spidercal.backends.maestro import MaestroBackend
+    from spidercal.gait.plan import plan_walk
+    from spidercal.gait.run import build_ticks, stance_q
+    from spidercal.kinematics import JOINTS, LEGS
+    from spidercal.profile import load
+    from spidercal.rig import Rig
+
+    p = load()
+    rx: list[bytes] = []
+    emulator = MaestroEmulator(channels=12, min_us=500, max_us=2500)
+    path, stop = start_pty_thread(emulator, log=lambda line: rx.append(bytes.fromhex(line[3:])) if line.startswith("rx ") else None)
+    try:
+        rig = Rig(p, MaestroBackend(path, channels=12, baud=115200))
+        ticks = build_ticks(p, plan_walk(p, 0.0, 12.0 if quick else 46.0, 0.0))  # ~10 s at full size
+        stamps: list[float] = []
+        with rig:
+            q0 = stance_q(p)
+            rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=6.0)
+            rig.on_frame = lambda frame: stamps.append(time.perf_counter())
+            rx.clear()
+            t0 = time.perf_counter()
+            rig.stream(ticks.q)
+            rig.backend.errors()  # a round trip: everything sent has arrived
+        period = 1.0 / float(p.gait.rate_hz)
+        # against the schedule the first frame set: frame k is due k periods after it
+        # (each stamp is taken once the frame has been written and drained to the port)
+        lateness = np.array([s - (stamps[0] + k * period) for k, s in enumerate(stamps)]) * 1000
+        stream = b"".join(rx)
+        frames_seen = stream.count(bytes([0x9F, 12, 0]))
+        frame_bytes = (len(stream) - 1) / max(1, frames_seen)  # less the final Get Errors
+    finally:
+        stop()
+    return {
+        "frames": len(stamps),
+        "seconds": stamps[-1] - t0 if stamps else 0.0,
+        "achieved_hz": (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0,
+        "lateness_ms": {"p50": float(np.percentile(lateness, 50)), "p99": float(np.percentile(lateness, 99)), "max": float(lateness.max())},
+        "frames_received": frames_seen,
+        "bytes_per_frame": frame_bytes,
+        "link_use": frame_bytes * 10 / 115200 / period,  # 10 bits a byte on the wire
+    }
+
+
+# --- 5. gait speed -----------------------------------------------------------------------
+
+
+def bench_gait() -> list[dict]:
+    from spidercal.gait.plan import plan_walk
+    from spidercal.gait.run import build_ticks
+    from spidercal.profile import load
+
+    p = load()
+    rows = []
+    for name, (dx, dz) in {"forward": (0.0, 50.0), "sideways": (50.0, 0.0), "diagonal": (35.36, 35.36)}.items():
+        ticks = build_ticks(p, plan_walk(p, dx, dz, 0.0))
+        shift = sum(1 for ph in ticks.phase if "shift" in ph) / len(ticks.phase)
+        rows.append({"direction": name, "cm_per_s": math.hypot(dx, dz) / ticks.duration, "shift_share": shift})
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
+    parser.add_argument("--json", default="benchmarks/results.json", help="where to write the table")
+    args = parser.parse_args()
+    results = {
+        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
+        "ik": bench_ik(args.quick),
+        "planning": bench_planning(args.quick),
+        "latency": bench_latency(args.quick),
+        "streaming": bench_streaming(args.quick),
+        "gait": bench_gait(),
+    }
+    print("IK (closed form, vectorised, RF leg, random reachable targets)")
+    for row in results["ik"]:
+        if "n" in row:
+            print(f"  N {row['n']:>9,}  {row['solves_per_s'] / 1e6:8.2f} M solves/s  max round trip {row['max_round_trip_cm']:.1e} cm")
+        elif "ikpy_n" in row:
+            print(f"  ikpy on {row['ikpy_n']} targets: {row['ikpy_solves_per_s']:.0f} solves/s, max error {row['ikpy_max_error_cm']:.1e} cm; "
+                  f"closed form {row['ratio_same_targets']:,.0f}x faster on those targets, "
+                  f"{row['ratio_throughput']:,.0f}x in throughput at the largest N")
+        else:
+            print(f"  ikpy: {row['ikpy']}")
+    pl = results["planning"]
+    print(f"planning: {pl['walk']}: {pl['ticks']} ticks in {pl['seconds'] * 1000:.0f} ms = {pl['ticks_per_s']:,.0f} ticks/s")
+    print("command latency (median)")
+    for row in results["latency"]:
+        print(f"  {row['command']:<32} {row['median_ms']:7.1f} ms  (+{row['over_python_ms']:.1f} ms over python)")
+    st = results["streaming"]
+    print(f"streaming into the Maestro emulator over a pty: {st['frames']} frames in {st['seconds']:.1f} s "
+          f"({st['achieved_hz']:.1f} Hz); lateness p50 {st['lateness_ms']['p50']:.2f} ms, p99 {st['lateness_ms']['p99']:.2f} ms, "
+          f"max {st['lateness_ms']['max']:.2f} ms; {st['frames_received']} frames received, {st['bytes_per_frame']:.0f} bytes each, "
+          f"{st['link_use']:.0%} of a 115200-baud link")
+    print("gait speed (dry-run plan, bundled robot)")
+    for row in results["gait"]:
+        print(f"  {row['direction']:<9} {row['cm_per_s']:5.2f} cm/s  body shifts {row['shift_share']:.0%} of the time")
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    print(f"written to {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -292,22 +292,12 @@ def report_after_change(profile, out) -> None:
 
 
 def _pose_command(pose: str, profile, speed, backend, port, baud, device_number, state) -> None:
-    from ..errors import Unreachable
-    from ..kinematics import JOINTS, LEGS, inverse
-    from ..reach import sectors
+    from ..gait.run import stance_q
+    from ..kinematics import JOINTS, LEGS
 
     p = load_for_motion(profile)
-    if pose == "home":
-        target = {(leg, j): 0.0 for leg in LEGS for j in JOINTS}
-    else:
-        target = {}
-        for leg, sec in sectors(p).items():
-            x, z = sec.centre
-            sol = inverse(p.legs[leg].geometry, [x, sec.ground_y, z], float(p.joint(leg, 1).offset), p.hip_range(leg))
-            if not sol.all_reachable:
-                raise Unreachable(f"{leg} cannot reach its sector centre; nothing moved")
-            for j in JOINTS:
-                target[(leg, j)] = float(sol.theta[j - 1]) - float(p.joint(leg, j).offset)
+    q = stance_q(p) if pose == "stand" else [[0.0] * 3 for _ in LEGS]
+    target = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
     rig = open_rig(p, backend, port, baud, device_number, state)
     with rig:
         frames = rig.move(target, speed_limit=speed)

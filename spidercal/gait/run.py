@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import Refused
-from ..kinematics import JOINTS, LEGS, forward, inverse
+from ..kinematics import JOINTS, LEGS, inverse
 from ..profile.model import Profile
 from .plan import Phase, Plan
 from .stability import support_margin
@@ -222,5 +222,3 @@ def stance_q(profile: Profile) -> np.ndarray:
     feet = np.array([[secs[leg].centre[0], secs[leg].ground_y, secs[leg].centre[1]] for leg in LEGS])[None]
     return (_joint_angles(profile, feet, lambda i: "the neutral stance") - profile.calibration().offset)[0]
 
-
-__all__ = ["Ticks", "build_ticks", "check_ticks", "write_trace", "stance_q", "forward"]

@@ -143,28 +143,25 @@ def inverse(
     ``(R − d1, down)``; the knee-down branch (θ3 > 0) is taken.
     """
     foot = np.asarray(foot, dtype=float)
-    rel = foot - leg.mount_array
-    px, py, pz = rel[..., 0], rel[..., 1], rel[..., 2]
+    shape = foot.shape[:-1]
+    rel = (foot - leg.mount_array).reshape(-1, 3)
+    px, py, pz = rel[:, 0], rel[:, 1], rel[:, 2]
 
-    rho2 = px * px + pz * pz
-    radial2 = rho2 - leg.d3x * leg.d3x
+    radial2 = px * px + pz * pz - leg.d3x * leg.d3x
     inside = radial2 < 0.0
     root = np.sqrt(np.maximum(radial2, 0.0))
     bearing = np.arctan2(px, pz)
     down = -py
 
-    def branch(radial):
+    def branch(radial, bearing, down):
         theta1 = bearing - np.arctan2(leg.d3x, radial)
         theta1 = hip_zero + np.mod(theta1 - hip_zero + np.pi, 2.0 * np.pi) - np.pi
         u = radial - leg.d1
-        dist2 = u * u + down * down
-        cos3 = (dist2 - leg.d2**2 - leg.d3**2) / (2.0 * leg.d2 * leg.d3)
+        cos3 = (u * u + down * down - leg.d2**2 - leg.d3**2) / (2.0 * leg.d2 * leg.d3)
         theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
         theta2 = np.arctan2(down, u) - np.arctan2(leg.d3 * np.sin(theta3), leg.d2 + leg.d3 * np.cos(theta3))
-        return theta1, theta2, theta3, cos3
+        return np.stack([theta1, theta2, theta3], axis=-1), cos3
 
-    ahead = branch(root)
-    behind = branch(-root)
     # Tolerate rounding right at full extension / full fold.
     eps = 1e-12
 
@@ -177,12 +174,20 @@ def inverse(
         # a hair's tolerance: a foot on the sector edge sits exactly on the limit
         return np.maximum(lo - theta1 - 1e-9, 0.0) + np.maximum(theta1 - hi - 1e-9, 0.0)
 
-    # Joint 1's range decides; only between two in-range planes does reachability.
-    ok_ahead, ok_behind = planar_ok(ahead[3]), planar_ok(behind[3])
-    out_ahead, out_behind = outside(ahead[0]), outside(behind[0])
-    use_ahead = (out_ahead < out_behind) | ((out_ahead == out_behind) & (ok_ahead | ~ok_behind))
-    theta = np.stack([np.where(use_ahead, a, b) for a, b in zip(ahead[:3], behind[:3])], axis=-1)
-    cos3 = np.where(use_ahead, ahead[3], behind[3])
+    theta, cos3 = branch(root, bearing, down)
+    # The leg plane toward the foot wins wherever it reaches within joint 1's range;
+    # only the other targets need the folded-back plane, and joint 1's range decides
+    # between the two (reachability only between two in-range planes).
+    out_ahead = outside(theta[:, 0])
+    undecided = np.nonzero(~((out_ahead == 0.0) & planar_ok(cos3)))[0]
+    if undecided.size:
+        alt, alt_cos3 = branch(-root[undecided], bearing[undecided], down[undecided])
+        out_a, out_b = out_ahead[undecided], outside(alt[:, 0])
+        ok_a, ok_b = planar_ok(cos3[undecided]), planar_ok(alt_cos3)
+        use_behind = ~((out_a < out_b) | ((out_a == out_b) & (ok_a | ~ok_b)))
+        pick = undecided[use_behind]
+        theta[pick] = alt[use_behind]
+        cos3[pick] = alt_cos3[use_behind]
 
     reason = np.zeros(px.shape, dtype=np.int8)
     reason[cos3 > 1.0 + eps] = REACH_TOO_FAR
@@ -190,7 +195,7 @@ def inverse(
     reason[inside] = REACH_INSIDE_D3X
     reachable = reason == REACH_OK
     theta[~reachable] = np.nan
-    return IKSolution(theta=theta, reachable=reachable, reason=reason)
+    return IKSolution(theta=theta.reshape(shape + (3,)), reachable=reachable.reshape(shape), reason=reason.reshape(shape))
 
 
 # --- the calibration chain (SPEC §1.4) -------------------------------------

@@ -111,9 +111,9 @@ def _strides_fit(secs: dict[str, Sector], dx: float, dz: float, phi: float, k: i
     half = Pose(0.5 * dx / k, 0.5 * dz / k, 0.5 * phi / k)
     back = Pose(-half.x, -half.z, -half.yaw)
     for s in secs.values():
-        # the foot planted at pose(+½)∘C seen from pose(0), and at pose(−½)∘C
+        # the foot planted at pose(±½)∘C, seen from pose(0) — the world frame itself
         for p in (half, back):
-            if not bool(s.contains(Pose(0, 0, 0).to_body(p.to_world(s.centre)))):
+            if not bool(s.contains(p.to_world(s.centre))):
                 return False
     return True
 

@@ -24,6 +24,18 @@ description: |
   - controller: a Mini Maestro 12 configured for 800-2200 us per channel (the
     factory 992-2000 us would clamp the +-0.34pi range, which needs 820-2180 us).
   - spline_teeth 25 is an assumption: count your servo's spline.
+  - masses are estimates (the thesis weighs nothing): trunk 300 g with the
+    battery, the electronics and the four hip servos; per leg a coxa of
+    28 g and a femur of 26 g (each carrying a ~20 g servo) and an 8 g tibia:
+    548 g in all. Weigh your parts; the gait balances the whole robot's
+    centre of mass, which the legs move.
+  - what the gait may ask: max_accel 300 rad/s2 and max_jerk 20000 rad/s3
+    per joint (the servo's stall torque over its rotor inertia allows about
+    1500 rad/s2 unloaded: a fifth keeps torque in reserve), the body 1.5 m/s2
+    and 30 m/s3 (well inside friction 1, so planted feet do not slide).
+    torque 0.304 N m is the data sheet's 3.1 kg cm; stiffness and rotor
+    inertia are typical of a digital micro servo (used by the physics
+    simulator only).
 servo:                             # defaults for every joint; a joint may override any of them
   model: Savox SH-0255MG
   center_us: 1500                  # µs at the servo's pulse centre (σ = 0)
@@ -31,6 +43,11 @@ servo:                             # defaults for every joint; a joint may overr
   range: 0.34pi                    # usable travel either side of centre
   travel: 145deg                   # nominal full travel (data sheet): the hard stop
   max_speed: 6.54                  # rad/s
+  max_accel: 300                   # rad/s², what the gait may ask of a joint
+  max_jerk: 20000                  # rad/s³
+  torque: 0.304                    # N·m at stall (physics simulator)
+  stiffness: 8.0                   # N·m/rad of position error (physics simulator)
+  rotor_inertia: 2e-4              # kg·m², motor and gears at the output (physics simulator)
   spline_teeth: 25                 # teeth on the output spline (re-seating steps)
 controller:
   type: maestro                    # maestro | ssc32
@@ -40,14 +57,17 @@ controller:
   channels: 12
 body:
   height: 6.0                      # H: ground to the body's lowest point, cm
-  com: [0.0, 3.0, -1.5]            # centre of mass in the body frame, cm
+  com: [0.0, 3.0, -1.5]            # the trunk's centre of mass in the body frame, cm
+  mass: 300                        # g: the trunk with what it carries
 gait:
   step_height: 2.0                 # h: foot lift during a swing, cm
   r_off: 9.0                       # inner radius of the reach sector, cm
   r_reach: 9.0                     # radial depth of the sector, cm
   phi_op: 90deg                    # angular width of the sector
-  stability_margin: 1.0            # required static stability margin, cm
+  stability_margin: 1.0            # CoM and ZMP this far inside the support polygon, cm
   rate_hz: 50.0                    # control ticks per second
+  max_body_accel: 150              # cm/s², the body's horizontal acceleration
+  max_body_jerk: 3000              # cm/s³
 legs:
   RF:
     mount: [5.2462, 1.285, 7.4962] # joint 1 axis at joint 2's height, cm
@@ -55,6 +75,7 @@ legs:
     d2: 7.5
     d3: 10.7593
     d3x: -0.45
+    masses: [28, 26, 8]            # g: coxa, femur, tibia, each with the servo it carries
     joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
       - channel: 0                 # RF.1 hip yaw (coxa)
         offset: 0.25pi             # θ = offset + q
@@ -78,6 +99,7 @@ legs:
     d2: 7.5
     d3: 10.7593
     d3x: 0.45
+    masses: [28, 26, 8]            # g: coxa, femur, tibia, each with the servo it carries
     joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
       - channel: 3                 # RB.1 hip yaw (coxa)
         offset: 0.75pi             # θ = offset + q
@@ -101,6 +123,7 @@ legs:
     d2: 7.5
     d3: 10.7593
     d3x: 0.45
+    masses: [28, 26, 8]            # g: coxa, femur, tibia, each with the servo it carries
     joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
       - channel: 6                 # LF.1 hip yaw (coxa)
         offset: -0.25pi            # θ = offset + q
@@ -124,6 +147,7 @@ legs:
     d2: 7.5
     d3: 10.7593
     d3x: -0.45
+    masses: [28, 26, 8]            # g: coxa, femur, tibia, each with the servo it carries
     joints:                        # 1 hip yaw, 2 hip pitch, 3 knee
       - channel: 9                 # LB.1 hip yaw (coxa)
         offset: -0.75pi            # θ = offset + q

@@ -68,6 +68,8 @@ class Report:
     reach: dict = field(default_factory=dict)  # leg -> reach.LegReach
     stance: list[StanceLift] = field(default_factory=list)
     required_margin: float | None = None
+    com: tuple[float, float, float] | None = None  # the robot's CoM in the neutral stance, body frame, cm
+    mass: float | None = None  # g, when the profile gives masses (then com is the whole robot's)
     checks_run: list[str] = field(default_factory=list)
     unreadable: bool = False
 
@@ -125,8 +127,9 @@ class _Checker:
         if count <= 0:
             self.error("structure", ("controller", "channels"), f"channels must be positive, got {count}")
         self._positive(("body", "height"), p.body.height, "body height")
-        for key in ("step_height", "r_off", "r_reach", "rate_hz"):
+        for key in ("step_height", "r_off", "r_reach", "rate_hz", "max_body_accel", "max_body_jerk"):
             self._positive(("gait", key), getattr(p.gait, key), key)
+        self._masses()
         if p.gait.stability_margin < 0:
             self.error("structure", ("gait", "stability_margin"), "stability_margin must not be negative")
         if not 0 < p.gait.phi_op <= math.pi / 2 + 1e-12:
@@ -186,6 +189,26 @@ class _Checker:
                         f"{name}: positive_limit {pos:+.4f} rad must be above 0 (the joint's zero)",
                     )
 
+    def _masses(self) -> None:
+        """Masses are all or nothing: the trunk and every leg's three links, in grams."""
+        p = self.p
+        given = [leg for leg in LEGS if leg in p.legs and p.legs[leg].masses is not None]
+        if p.body.mass is not None:
+            self._positive(("body", "mass"), p.body.mass, "body mass")
+        for leg in given:
+            for i, m in enumerate(p.legs[leg].masses):
+                if not m >= 0:
+                    self.error("structure", ("legs", leg, "masses", i), f"{leg} link masses must not be negative, got {m:g} g")
+        if p.body.mass is None and given:
+            self.error("structure", ("legs", given[0], "masses"),
+                       "leg masses need the trunk's too (body.mass, g): the robot's centre of mass needs every part")
+        elif p.body.mass is not None and len(given) < 4:
+            missing = [leg for leg in LEGS if leg in p.legs and leg not in given]
+            if missing:
+                self.error("structure", ("body", "mass"),
+                           f"body.mass is given but {', '.join(missing)} {'has' if len(missing) == 1 else 'have'} no masses "
+                           "(masses: [coxa, femur, tibia] in g): give every part, or none")
+
     def _positive(self, path: tuple, value: float, what: str) -> None:
         if not value > 0:
             self.error("structure", path, f"{what} must be positive, got {value:g}")
@@ -194,7 +217,8 @@ class _Checker:
         def want(key: str) -> bool:
             return only is None or key in only
 
-        for key in ("us_per_rad", "range", "travel", "max_speed", "spline_teeth"):
+        for key in ("us_per_rad", "range", "travel", "max_speed", "max_accel", "max_jerk", "torque", "stiffness",
+                    "rotor_inertia", "spline_teeth"):
             if want(key) and not getattr(servo, key) > 0:
                 self.error("structure", path + (key,), f"servo {key} must be positive, got {getattr(servo, key):g}")
         if (want("range") or want("travel")) and servo.range > servo.travel / 2 + 1e-12:
@@ -319,20 +343,40 @@ class _Checker:
 
     # --- stance ----------------------------------------------------------
     def stance(self) -> None:
+        from .gait.run import stance_q
+        from .mass import robot_com, total_mass
         from .reach import sectors
 
         p = self.p
         secs = sectors(p)
         feet = {leg: secs[leg].centre for leg in LEGS}
-        com = np.array([float(p.body.com[0]), float(p.body.com[2])])
+        cal = p.calibration()
+        theta = stance_q(p) + cal.offset
+        com3 = robot_com(p, theta)
+        self.report.com = tuple(float(v) for v in com3)
+        self.report.mass = total_mass(p)
+        com = np.array([float(com3[0]), float(com3[2])])
+        # with masses, a lifted leg moves the robot's CoM too: its foot up by the step height
+        lifted_com = {}
+        for i, lifted in enumerate(LEGS):
+            if p.has_masses:
+                up = np.array([[secs[leg].centre[0], secs[leg].ground_y + (p.gait.step_height if leg == lifted else 0.0),
+                                secs[leg].centre[1]] for leg in LEGS])[None]
+                from .gait.run import _joint_angles
+
+                th = _joint_angles(p, up, lambda k: "the neutral stance")[0]
+                c = robot_com(p, th)
+                lifted_com[lifted] = np.array([float(c[0]), float(c[2])])
+            else:
+                lifted_com[lifted] = com
         need = float(p.gait.stability_margin)
         self.report.required_margin = need
         short = []
         for lifted in LEGS:
             standing = [leg for leg in LEGS if leg != lifted]
             tri = np.array([feet[leg] for leg in standing])
-            margin = float(support_margin(tri, com))
-            shift = shift_for_margin(tri, com, need)
+            margin = float(support_margin(tri, lifted_com[lifted]))
+            shift = shift_for_margin(tri, lifted_com[lifted], need)
             in_sectors = False
             if shift is not None:
                 # feet stay put in the world; in the body frame they move by −shift

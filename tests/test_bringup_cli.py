@@ -32,7 +32,7 @@ import spidercal
 from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
 from spidercal.profile import bundled_dir, read_profile
 
-from .conftest import edit
+from .conftest import line_of, edit
 
 PI = math.pi
 LEGS = ("RF", "RB", "LF", "LB")
@@ -646,7 +646,8 @@ def test_an_invalid_profile_moves_nothing(bench, reference_text, command):
     r = bench.run(*command)
     assert r.returncode == 1
     first, *rest = r.stderr.splitlines()
-    assert first.startswith(f"spidercal: error: {bench.profile}:69: legs.RF.joints[1].positive_limit: RF.2 positive_limit +1.4137 rad")
+    line = line_of(reference_text, "positive_limit: 0.34pi+0.02")
+    assert first.startswith(f"spidercal: error: {bench.profile}:{line}: legs.RF.joints[1].positive_limit: RF.2 positive_limit +1.4137 rad")
     assert "past its nominal travel ±72.5°" in first
     assert rest[-1] == f"  nothing moved; run `spidercal validate {bench.profile}`"
     assert "Traceback" not in r.stderr and r.stdout == ""

@@ -103,7 +103,7 @@ def test_reference_profile_parses():
     assert p.version == 1
     assert p.name == "komaromi-2022"
     assert p.description.startswith("The thesis robot: Komáromi Sándor")
-    assert p.description.endswith("count your servo's spline.\n")
+    assert p.description.endswith("simulator only).\n")
     assert p.servo.model == "Savox SH-0255MG"
     assert p.servo.spline_teeth == 25
     assert p.servo.range == pytest.approx(0.34 * PI)

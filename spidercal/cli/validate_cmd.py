@@ -140,6 +140,9 @@ def to_json(reports, strict: bool, code: int) -> dict:
                 }
                 for leg, lr in r.reach.items()
             },
+            "com": None
+            if r.com is None
+            else {"x": r.com[0], "y": r.com[1], "z": r.com[2], "mass_g": r.mass, "whole_robot": r.mass is not None},
             "stance": None
             if not r.stance
             else {
@@ -280,6 +283,11 @@ def render_report(report, strict: bool = False):
             shift = "none needed" if ok else ("impossible" if s.shift is None else f"{math.hypot(*s.shift):.2f} cm" + ("" if s.shift_in_sectors else " (leaves a sector)"))
             table.add_row(f"  {s.lifted}", Text(f"{s.margin:+.2f} cm", style="green" if ok else "yellow"), shift)
         parts.append(Text("  stance: feet at their sector centres, one leg lifted", style="dim"))
+        if report.com is not None:
+            x, y, z = report.com
+            who = (f"the whole robot's, {report.mass:g} g (the legs move it; each lift counts its leg up)"
+                   if report.mass is not None else "body.com (no masses in the profile: the legs count as massless)")
+            parts.append(Text(f"  centre of mass: ({x:+.2f}, {y:+.2f}, {z:+.2f}) cm, {who}", style="dim"))
         parts.append(table)
 
     return Group(*parts)

@@ -160,12 +160,12 @@ class _Reader:
             return None
         return value
 
-    def vector3(self, dimension: str):
+    def vector3(self, dimension: str | None, what: str = "[x, y, z] (three lengths in cm)"):
         convert = self.quantity(dimension)
 
         def vec(value: Any, path: KeyPath):
             if not isinstance(value, list) or len(value) != 3:
-                self.problem(path, f"expected [x, y, z] (three lengths in cm), got {_kind(value)}")
+                self.problem(path, f"expected {what}, got {_kind(value)}")
                 return None
             items = [convert(v, path + (i,)) for i, v in enumerate(value)]
             return None if any(v is None for v in items) else tuple(items)
@@ -226,6 +226,11 @@ def parse_profile(text: str, filename: str) -> Profile:
         "range": (angle, ServoSpec.range),
         "travel": (angle, ServoSpec.travel),
         "max_speed": (number, ServoSpec.max_speed),
+        "max_accel": (number, ServoSpec.max_accel),
+        "max_jerk": (number, ServoSpec.max_jerk),
+        "torque": (number, ServoSpec.torque),
+        "stiffness": (number, ServoSpec.stiffness),
+        "rotor_inertia": (number, ServoSpec.rotor_inertia),
         "spline_teeth": (r.integer, ServoSpec.spline_teeth),
     }
     assert set(servo_fields) == set(SERVO_KEYS)
@@ -272,6 +277,7 @@ def parse_profile(text: str, filename: str) -> Profile:
         "d3": (length, _MISSING),
         "d3x": (length, 0.0),
         "joints": (joints, _MISSING),
+        "masses": (r.vector3(None, "[coxa, femur, tibia] (three masses in g)"), None),
     }
 
     def legs(value: Any, path: KeyPath):
@@ -338,7 +344,14 @@ def parse_profile(text: str, filename: str) -> Profile:
             ),
             _MISSING,
         ),
-        "body": (section({"height": (length, _MISSING), "com": (r.vector3(LENGTH), _MISSING)}, "body settings", Body), _MISSING),
+        "body": (
+            section(
+                {"height": (length, _MISSING), "com": (r.vector3(LENGTH), _MISSING), "mass": (number, None)},
+                "body settings",
+                Body,
+            ),
+            _MISSING,
+        ),
         "gait": (
             section(
                 {
@@ -348,6 +361,8 @@ def parse_profile(text: str, filename: str) -> Profile:
                     "phi_op": (angle, Gait.phi_op),
                     "stability_margin": (length, Gait.stability_margin),
                     "rate_hz": (number, Gait.rate_hz),
+                    "max_body_accel": (number, Gait.max_body_accel),
+                    "max_body_jerk": (number, Gait.max_body_jerk),
                 },
                 "gait settings",
                 Gait,

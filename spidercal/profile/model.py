@@ -40,7 +40,20 @@ class Expr(float):
         return f"Expr({float(self)!r}, {self.text!r})"
 
 
-SERVO_KEYS = ("model", "center_us", "us_per_rad", "range", "travel", "max_speed", "spline_teeth")
+SERVO_KEYS = (
+    "model",
+    "center_us",
+    "us_per_rad",
+    "range",
+    "travel",
+    "max_speed",
+    "max_accel",
+    "max_jerk",
+    "torque",
+    "stiffness",
+    "rotor_inertia",
+    "spline_teeth",
+)
 
 
 @dataclass
@@ -50,6 +63,13 @@ class ServoSpec:
     ``range`` is the usable travel either side of the pulse centre (thesis:
     ±0.34π found in practice); ``travel`` the nominal full travel from the data
     sheet (145° for the SH-0255MG) — past ±travel/2 the servo hits its stop.
+
+    What the gait may ask of the joint: ``max_speed`` (rad/s), ``max_accel``
+    (rad/s²) and ``max_jerk`` (rad/s³). What the servo is, for the physics
+    simulator: ``torque`` at stall (N·m; 3.1 kg·cm = 0.304 N·m), ``stiffness``
+    of its position loop (N·m/rad: the torque per radian of error before it
+    saturates) and ``rotor_inertia``, the motor and gears seen at the output
+    shaft (kg·m²).
     """
 
     model: str = "generic"
@@ -58,6 +78,11 @@ class ServoSpec:
     range: float = Expr(0.34 * math.pi, "0.34pi")
     travel: float = Expr(math.radians(145.0), "145deg")
     max_speed: float = 6.54
+    max_accel: float = 300.0
+    max_jerk: float = 20000.0
+    torque: float = 0.304
+    stiffness: float = 8.0
+    rotor_inertia: float = Expr(2e-4, "2e-4")
     spline_teeth: int = 25
 
     @property
@@ -98,8 +123,14 @@ class Controller:
 
 @dataclass
 class Body:
+    """The trunk. ``com`` is its centre of mass in the body frame (cm); ``mass`` (g)
+    is optional. Without masses the legs count as massless and ``com`` is the whole
+    robot's; with them (``body.mass`` and every leg's ``masses``) the robot's centre
+    of mass is computed from the legs' poses on every tick (:mod:`spidercal.mass`)."""
+
     height: float  # H: ground to the lowest point of the body, cm
-    com: tuple[float, float, float]  # centre of mass in the body frame, cm
+    com: tuple[float, float, float]  # the trunk's centre of mass in the body frame, cm
+    mass: float | None = None  # g
 
 
 @dataclass
@@ -108,8 +139,10 @@ class Gait:
     r_off: float  # inner radius of the reach sector, cm
     r_reach: float  # radial depth of the sector, cm
     phi_op: float = Expr(math.pi / 2, "90deg")  # angular width of the sector
-    stability_margin: float = 1.0  # cm
+    stability_margin: float = 1.0  # cm, for the CoM and the zero-moment point
     rate_hz: float = 50.0
+    max_body_accel: float = 150.0  # cm/s², the body's horizontal acceleration
+    max_body_jerk: float = 3000.0  # cm/s³
 
 
 @dataclass
@@ -131,6 +164,7 @@ class Leg:
     d3: float
     d3x: float
     joints: list[Joint]
+    masses: tuple[float, float, float] | None = None  # g: coxa, femur, tibia (each with what it carries)
 
     @property
     def geometry(self) -> LegGeometry:
@@ -161,6 +195,8 @@ class Calibration:
     center_us: np.ndarray
     us_per_rad: np.ndarray
     max_speed: np.ndarray
+    max_accel: np.ndarray
+    max_jerk: np.ndarray
     range: np.ndarray
     travel: np.ndarray
 
@@ -202,6 +238,11 @@ class Profile:
         hi = j.positive_limit if j.positive_limit is not None else j.assembly_offset + rng
         return float(lo), float(hi)
 
+    @property
+    def has_masses(self) -> bool:
+        """Masses for the trunk and every link: the whole robot's CoM can be computed."""
+        return self.body.mass is not None and all(self.legs[leg].masses is not None for leg in LEGS if leg in self.legs)
+
     def hip_range(self, leg: str) -> tuple[float, float]:
         """Joint 1's limits as kinematic angles θ1, for choosing the IK branch."""
         lo, hi = self.limits(leg, 1)
@@ -226,6 +267,8 @@ class Profile:
                 rows["center_us"].append(servo.center_us)
                 rows["us_per_rad"].append(servo.us_per_rad)
                 rows["max_speed"].append(servo.max_speed)
+                rows["max_accel"].append(servo.max_accel)
+                rows["max_jerk"].append(servo.max_jerk)
                 rows["range"].append(servo.range)
                 rows["travel"].append(servo.travel)
             for k in cols:

@@ -177,6 +177,11 @@ def dump_profile(profile: Profile) -> str:
         "range": "usable travel either side of centre",
         "travel": "nominal full travel (data sheet): the hard stop",
         "max_speed": "rad/s",
+        "max_accel": "rad/s², what the gait may ask of a joint",
+        "max_jerk": "rad/s³",
+        "torque": "N·m at stall (physics simulator)",
+        "stiffness": "N·m/rad of position error (physics simulator)",
+        "rotor_inertia": "kg·m², motor and gears at the output (physics simulator)",
         "spline_teeth": "teeth on the output spline (re-seating steps)",
     }
     for key in SERVO_KEYS:
@@ -198,7 +203,9 @@ def dump_profile(profile: Profile) -> str:
     b = profile.body
     w.key(0, "body")
     w.key(2, "height", _number(b.height), "H: ground to the body's lowest point, cm")
-    w.key(2, "com", _vector(b.com), "centre of mass in the body frame, cm")
+    w.key(2, "com", _vector(b.com), "the trunk's centre of mass in the body frame, cm")
+    if b.mass is not None:
+        w.key(2, "mass", _number(b.mass), "g: the trunk with what it carries")
 
     g = profile.gait
     w.key(0, "gait")
@@ -207,8 +214,10 @@ def dump_profile(profile: Profile) -> str:
         ("r_off", "inner radius of the reach sector, cm"),
         ("r_reach", "radial depth of the sector, cm"),
         ("phi_op", "angular width of the sector"),
-        ("stability_margin", "required static stability margin, cm"),
+        ("stability_margin", "CoM and ZMP this far inside the support polygon, cm"),
         ("rate_hz", "control ticks per second"),
+        ("max_body_accel", "cm/s², the body's horizontal acceleration"),
+        ("max_body_jerk", "cm/s³"),
     ):
         w.key(2, key, _number(getattr(g, key)), comment)
 
@@ -221,6 +230,8 @@ def dump_profile(profile: Profile) -> str:
         w.key(4, "mount", _vector(leg.mount), "joint 1 axis at joint 2's height, cm")
         for key in ("d1", "d2", "d3", "d3x"):
             w.key(4, key, _number(getattr(leg, key)))
+        if leg.masses is not None:
+            w.key(4, "masses", _vector(leg.masses), "g: coxa, femur, tibia, each with the servo it carries")
         w.key(4, "joints", None, "1 hip yaw, 2 hip pitch, 3 knee")
         for j, joint in enumerate(leg.joints, start=1):
             label = f"{leg_name}.{j} {JOINT_LABELS.get(j, '')}".rstrip()

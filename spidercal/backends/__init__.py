@@ -4,6 +4,8 @@ After python-can's model: a dict of ``name -> (module, class)`` imported only
 when used, plus the ``spidercal.backends`` entry-point group for third-party
 controllers. ``dry-run`` is a real, registered backend with the same checks as
 hardware; the tests use it, and the emulators, over the same code paths.
+``sim`` (:mod:`spidercal.sim`) drives a physics simulation of the robot the
+profile describes (needs MuJoCo: the ``sim`` extra).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ BACKENDS: dict[str, tuple[str, str]] = {
     "dry-run": ("spidercal.backends.dryrun", "DryRunBackend"),
     "maestro": ("spidercal.backends.maestro", "MaestroBackend"),
     "ssc32": ("spidercal.backends.ssc32", "Ssc32Backend"),
+    "sim": ("spidercal.sim.backend", "SimBackend"),
 }
 
 ENTRY_POINT_GROUP = "spidercal.backends"
@@ -65,6 +68,8 @@ def backend_for(name: str, profile, port: str | None = None, baud: int | None = 
         if not port:
             raise BadInput("--port is needed with --backend maestro (spidercal ports lists the ports)")
         return open_backend(name, port=port, channels=c.channel_count, baud=baud or c.baudrate, device_number=device_number)
+    if name == "sim":
+        return open_backend(name, channels=c.channel_count, profile=profile)
     if name == "ssc32":
         if not port:
             raise BadInput("--port is needed with --backend ssc32 (spidercal ports lists the ports)")

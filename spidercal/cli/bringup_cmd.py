@@ -13,7 +13,7 @@ import typer
 from . import app
 from .common import angle, console, no_negative_zero, profile_option
 
-BACKEND_HELP = "dry-run (simulated servos, the default), maestro or ssc32."
+BACKEND_HELP = "dry-run (simulated servos, the default), maestro, ssc32 or sim (the robot in a physics simulator; needs MuJoCo)."
 _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
 
 

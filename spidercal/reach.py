@@ -254,3 +254,59 @@ def largest_sector(profile: Profile, leg: str, step: float = 0.01, n_y: int = 41
     r0 = float(radii[best_start])
     r1 = float(radii[best_start + best_len - 1])
     return LargestSector(leg, r0, r1 - r0, phi_ok)
+
+
+class SectorSet:
+    """The four sectors as arrays, for fast tests over many foot points at once.
+
+    In the basis of an edge's bearing φe, a foot point ``hip + r·u(φ) + d3x·u⊥(φ)``
+    has ``(foot − hip)·u⊥(φe) = r·sin(φ − φe) + d3x·cos(φ − φe)``, which grows
+    with φ: so ``φ ≥ lo`` is ``(foot − hip)·u⊥(lo) ≥ d3x`` and ``φ ≤ hi`` is
+    ``(foot − hip)·u⊥(hi) ≤ d3x`` — two half-planes (the edges are straight
+    lines, see the module docstring) — and the radial band is
+    ``r_in² ≤ |foot − hip|² − d3x² ≤ r_out²``. :meth:`room` is the smallest slack
+    of the four, in cm (positive inside): how far a foot may still move.
+    """
+
+    def __init__(self, secs: dict[str, Sector]):
+        legs = [secs[leg] for leg in LEGS]
+        self.hip = np.array([s.hip for s in legs])  # (4, 2)
+        lo = np.array([s.phi_range[0] for s in legs])
+        hi = np.array([s.phi_range[1] for s in legs])
+        self.perp_lo = np.stack([np.cos(lo), -np.sin(lo)], axis=-1)
+        self.perp_hi = np.stack([np.cos(hi), -np.sin(hi)], axis=-1)
+        self.d3x = np.array([s.d3x for s in legs])
+        self.r_inner = np.array([s.r_inner for s in legs])
+        self.r_outer = np.array([s.r_outer for s in legs])
+        self.bearing = np.array([s.centre_bearing for s in legs])
+
+    def leg_coords(self, feet: np.ndarray) -> np.ndarray:
+        """``(φ, r)`` (``(..., 4, 2)``) of foot points ``(..., 4, 2)``: the hip angle and radial
+        extension of :meth:`Sector.leg_coords`, φ unwrapped about each sector's bisector."""
+        feet = np.asarray(feet, dtype=float)
+        x = feet[..., 0] - self.hip[:, 0]
+        z = feet[..., 1] - self.hip[:, 1]
+        r = np.sqrt(np.maximum(x * x + z * z - self.d3x * self.d3x, 0.0))
+        phi = np.arctan2(x, z) - np.arctan2(self.d3x, r)
+        phi = self.bearing + np.mod(phi - self.bearing + np.pi, 2 * np.pi) - np.pi
+        return np.stack([phi, r], axis=-1)
+
+    def foot(self, coords: np.ndarray) -> np.ndarray:
+        """Foot points ``(..., 4, 2)`` of leg coordinates ``(..., 4, 2)`` (the inverse of :meth:`leg_coords`)."""
+        coords = np.asarray(coords, dtype=float)
+        phi, r = coords[..., 0], coords[..., 1]
+        s, c = np.sin(phi), np.cos(phi)
+        return np.stack([self.hip[:, 0] + r * s + self.d3x * c, self.hip[:, 1] + r * c - self.d3x * s], axis=-1)
+
+    def room(self, feet: np.ndarray) -> np.ndarray:
+        """Slack (cm, ``(..., 4)``) of foot points ``(..., 4, 2)`` (legs in ``LEGS`` order) in their sectors."""
+        feet = np.asarray(feet, dtype=float)
+        x = feet[..., 0] - self.hip[:, 0]
+        z = feet[..., 1] - self.hip[:, 1]
+        a = x * self.perp_lo[:, 0] + z * self.perp_lo[:, 1] - self.d3x
+        b = self.d3x - (x * self.perp_hi[:, 0] + z * self.perp_hi[:, 1])
+        r = np.sqrt(np.maximum(x * x + z * z - self.d3x * self.d3x, 0.0))
+        return np.minimum(np.minimum(a, b), np.minimum(r - self.r_inner, self.r_outer - r))
+
+    def contains(self, feet: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        return self.room(feet) >= -tol

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Optional
@@ -14,12 +15,24 @@ from .common import angle, console, length, profile_option
 
 WALK_HELP = """\
 Walk: a relative move (--dx right, --dz forward, in cm) and turn (--phi, degrees,
-+ = right turn) in the body frame at the start, as a statically stable crawl.
++ = right turn) in the body frame at the start, as a crawl that holds up in physics.
 
-The plan is printed first (steps, step length, turn per step, swing order,
-expected duration, minimum stability margin); nothing moves if it cannot be
-walked. Values may carry units: 20cm, 0.2m, 15deg, 0.3rad. The robot first
-stands (neutral stance), then walks, and ends standing at the target.
+The default gait (--gait crawl) keeps the body moving while the legs swing: its
+footholds and the body's path are solved together so that on every tick the
+centre of mass and the zero-moment point stay gait.stability_margin inside the
+planted feet, every planted foot stays in its reach sector, and the body's and
+the joints' speed, acceleration and jerk stay within the profile's limits.
+--gait static is the first generation: the body shifts with four feet down,
+then stands still while a leg swings.
+
+The plan is printed first (steps, swing order, expected duration and speed,
+the smallest CoM and ZMP margins); nothing moves if it cannot be walked.
+--plan prints it and exits; --json prints it (and, after a walk, the result)
+as JSON. Values may carry units: 20cm, 0.2m, 15deg, 0.3rad. Turns up to ±360°
+in one command. The robot first stands (neutral stance), then walks, and ends
+standing at the target. With --backend sim the walk runs in a physics
+simulator (pip install 'spidercal[sim]') and its report follows: tilt, how far
+planted feet slid, where the robot really ended.
 
 --pose takes the thesis's ROS command instead: position in metres along ROS x
 (forward) and y (left), the heading from the whole quaternion (REP-103).
@@ -32,14 +45,18 @@ _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"
 def walk(
     dx: str = typer.Option("0", "--dx", help="Move to the right, cm (or 0.2m, 50mm)."),
     dz: str = typer.Option("0", "--dz", help="Move forward, cm."),
-    phi: str = typer.Option("0", "--phi", help="Turn, degrees (or 0.5rad); + turns right."),
+    phi: str = typer.Option("0", "--phi", help="Turn, degrees (or 0.5rad); + turns right; at most ±360."),
     pose: Optional[str] = typer.Option(
         None, "--pose", help="Instead of --dx/--dz/--phi: a geometry_msgs/Pose as rostopic pub takes it "
         "('position: {x: 0.2, y: 0, z: 0}, orientation: {x: 0, y: 0, z: 0.38, w: 0.92}'; ROS axes, metres)."
     ),
+    gait: str = typer.Option("crawl", "--gait", help="crawl (continuous, ZMP-stable; the default) or static (the first generation)."),
+    order: str = typer.Option("auto", "--order", help="Swing order: auto (the fastest for the direction), thesis (SPEC §2.7), or four legs, e.g. RF,LB,LF,RB."),
+    plan_only: bool = typer.Option(False, "--plan", help="Print the plan and exit: nothing connects, nothing moves."),
+    as_json: bool = typer.Option(False, "--json", help="Print the plan (and the walk's result) as JSON."),
     trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),
-    fast: bool = typer.Option(False, "--fast", help="dry-run: no real-time pacing."),
+    fast: bool = typer.Option(False, "--fast", help="dry-run and sim: no real-time pacing."),
     profile: Optional[str] = profile_option(),
     backend: str = backend_option(),
     port: Optional[str] = port_option(),
@@ -48,8 +65,8 @@ def walk(
     state: Optional[str] = state_option(),
 ) -> None:
     from ..errors import BadInput
-    from ..gait.plan import plan_walk
-    from ..gait.run import build_ticks, stance_q, write_trace
+    from ..gait.run import stance_q, write_trace
+    from ..gait.walk import plan_walk
 
     if pose is not None:
         from ..gait.pose import parse_pose
@@ -61,52 +78,108 @@ def walk(
     else:
         x, z = length(dx, "--dx"), length(dz, "--dz")
         turn = angle(phi, "--phi", default_unit="deg")
-    for name, value, limit in (("--dx", x, 10_000.0), ("--dz", z, 10_000.0), ("--phi", turn, 100 * math.pi)):
-        if abs(value) > limit:
-            raise BadInput(f"{name}: {value:g} is more than one command should ask (at most {limit:g})")
-    if fast and backend != "dry-run":
-        raise BadInput("--fast: only the dry-run backend may skip real-time pacing")
+    for name, value in (("--dx", x), ("--dz", z)):
+        if abs(value) > 10_000.0:
+            raise BadInput(f"{name}: {value:g} cm is more than one command should ask (at most 10000 cm)")
+    if abs(turn) > 2 * math.pi + 1e-9:
+        raise BadInput(f"--phi: {math.degrees(turn):+.1f}° is more than one full turn; split it into commands of at most ±360°")
+    if fast and backend not in ("dry-run", "sim"):
+        raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
+        raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
     p = load_for_motion(profile)
-    plan = plan_walk(p, x, z, turn)
-    ticks = build_ticks(p, plan)
+    w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order)
     out = console()
-    distance = math.hypot(x, z)
-    margin = ticks.min_margin
-    out.print(
-        f"plan: {plan.steps} step(s) of {plan.step_length:.2f} cm and {math.degrees(plan.turn_per_step):+.2f}°, "
-        f"swing order {' '.join(plan.order)}; {len(ticks.t)} ticks at {float(p.gait.rate_hz):g} Hz, "
-        f"expected {ticks.duration:.1f} s; minimum stability margin "
-        + ("—" if margin is None else f"{margin:.2f} cm (required {float(p.gait.stability_margin):g})")
-    )
+    summary = w.summary()
+    if as_json and plan_only:
+        doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary, "footfalls": _footfalls(w)}
+        typer.echo(json.dumps(doc, indent=1))
+        return
+    if not as_json:
+        out.print(_plan_line(w, p), soft_wrap=True)
+    if plan_only:
+        _print_footfalls(out, w)
+        return
     if trace is not None:
-        write_trace(trace, p, plan, ticks)
+        write_trace(trace, p, w)
     if plot is not None:
         from ..gait.plot import plot_walk
 
-        plot_walk(plot, p, plan, ticks)
+        plot_walk(plot, p, w)
+    ticks = w.ticks
     if not len(ticks.t):
-        out.print("nothing to walk")
+        if as_json:
+            typer.echo(json.dumps({"spidercal_walk": 1, "profile": p.name, "plan": summary, "result": None}, indent=1))
+        else:
+            out.print("nothing to walk")
         return
     rig = open_rig(p, backend, port, baud, device_number, state, realtime=not fast)
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    report = None
     with rig:
         from ..kinematics import JOINTS, LEGS
 
         q0 = stance_q(p)
         rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
         with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal) as bar:
+                      TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
             task = bar.add_task("walking", total=len(ticks.t))
 
             def advance(k: int) -> None:
                 bar.update(task, completed=k + 1, description=ticks.phase[k])
 
             rig.stream(ticks.q, progress=advance)
-    end = plan.final_pose
-    speed = distance / ticks.duration if ticks.duration else 0.0
+        if hasattr(rig.backend, "report"):
+            report = rig.backend.report(expected=w.final_pose)
+    end = w.final_pose
+    if as_json:
+        doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
+               "result": {"backend": backend, "identity": rig.identity, "duration": w.duration,
+                          "sim": None if report is None else report.as_dict()}}
+        typer.echo(json.dumps(doc, indent=1))
+        return
     out.print(
-        f"walked {distance:.1f} cm and {math.degrees(turn):+.1f}° in {ticks.duration:.1f} s "
-        f"({speed:.2f} cm/s); body at x {end.x:+.2f} z {end.z:+.2f} cm, yaw {math.degrees(end.yaw):+.1f}° "
-        f"on {rig.identity}" + (f"; trace in {trace}" if trace else "") + (f"; plot in {plot}" if plot else "")
+        f"walked {w.distance:.1f} cm and {math.degrees(turn):+.1f}° in {w.duration:.1f} s "
+        f"({w.speed:.2f} cm/s, {math.degrees(w.turn_rate):.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "
+        f"yaw {math.degrees(end[2]):+.1f}° on {rig.identity}" + (f"; trace in {trace}" if trace else "")
+        + (f"; plot in {plot}" if plot else ""),
+        soft_wrap=True,
     )
+    if report is not None:
+        for line in report.lines():
+            out.print(f"sim: {line}", soft_wrap=True)
+
+
+def _plan_line(w, p) -> str:
+    s = w.summary()
+    parts = [f"plan: {w.gait} gait, {w.steps} step(s), swing order {' '.join(w.order)}"]
+    if w.swing is not None:
+        parts.append(f"swing {w.swing:.2f} s, cycle {w.cycle:.2f} s")
+    parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.1f} s "
+                 f"({w.speed:.2f} cm/s, {s['turn_rate_deg']:.1f}°/s)")
+    need = float(p.gait.stability_margin)
+    m, zm = s["min_margin"], s["min_zmp_margin"]
+    parts.append("margins: CoM " + ("—" if m is None else f"{m:.2f} cm") + ", ZMP "
+                 + ("—" if zm is None else f"{zm:.2f} cm") + f" (required {need:g})")
+    if s["max_body_accel"] is not None:
+        parts.append(f"body up to {s['max_body_accel'] / 100:.2f} m/s²")
+    parts.append(f"planned in {w.plan_seconds:.1f} s")
+    return "; ".join(parts)
+
+
+def _footfalls(w) -> list[dict]:
+    return [{"step": f.step, "leg": f.leg, "lift": f.lift, "land": f.land,
+             "from": [float(v) for v in f.start], "to": [float(v) for v in f.end]} for f in w.footfalls]
+
+
+def _print_footfalls(out, w) -> None:
+    from rich.table import Table
+
+    table = Table(box=None, pad_edge=False, show_edge=False, padding=(0, 2, 0, 0))
+    for col in ("step", "leg", "lifts at", "lands at", "from (x, z) cm", "to (x, z) cm"):
+        table.add_column(col, justify="right" if col not in ("leg",) else "left")
+    for f in w.footfalls:
+        table.add_row(str(f.step), f.leg, f"{f.lift:.2f} s", f"{f.land:.2f} s", f"({f.start[0]:+.1f}, {f.start[1]:+.1f})",
+                      f"({f.end[0]:+.1f}, {f.end[1]:+.1f})")
+    out.print(table)

@@ -101,6 +101,16 @@ class Plan:
         return self.phases[-1].body_end if self.phases else Pose(0.0, 0.0, 0.0)
 
 
+def stance_com(profile: Profile) -> np.ndarray:
+    """The robot's CoM (x, z) in the body frame in the neutral stance: body.com without masses,
+    the whole robot's with them (the legs' share where they stand)."""
+    from ..mass import robot_com
+    from .run import stance_q
+
+    com = robot_com(profile, stance_q(profile) + profile.calibration().offset)
+    return np.array([float(com[0]), float(com[2])])
+
+
 def _pose(dx: float, dz: float, phi: float, k: int, tau: float) -> Pose:
     f = 0.0 if k == 0 else min(max(tau / k, 0.0), 1.0)
     return Pose(f * dx, f * dz, f * phi)
@@ -159,7 +169,7 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float) -> Plan:
 def _plan_steps(profile: Profile, secs, dx: float, dz: float, phi: float, k: int, order: list[str]) -> Plan:
     distance = math.hypot(dx, dz)
     plan = Plan((dx, dz, phi), k, distance / k, phi / k, order)
-    com_body = np.array([float(profile.body.com[0]), float(profile.body.com[2])])
+    com_body = stance_com(profile)
     need = float(profile.gait.stability_margin)
     feet = {leg: secs[leg].centre.copy() for leg in LEGS}  # world = body frame at the start
     body = Pose(0.0, 0.0, 0.0)

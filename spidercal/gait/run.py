@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,6 +53,9 @@ class Ticks:
     us: np.ndarray  # (T, 4, 3)
     margin: np.ndarray  # (T,) CoM margin over the support polygon, cm
     durations: list[float] = field(default_factory=list)  # per phase, s
+    com: np.ndarray | None = None  # (T, 2) the robot's CoM ground point, world
+    zmp: np.ndarray | None = None  # (T, 2) its zero-moment point (SPEC §6), world
+    zmp_margin: np.ndarray | None = None  # (T,) the ZMP's margin over the support polygon, cm
 
     @property
     def duration(self) -> float:
@@ -62,6 +66,23 @@ class Ticks:
         """The smallest margin while a foot is in the air (three feet down), cm."""
         lifted = [m for m, st in zip(self.margin, self.stance) if len(st) == 3]
         return float(min(lifted)) if lifted else None
+
+    @property
+    def min_zmp_margin(self) -> float | None:
+        """The ZMP's smallest margin over the planted feet, on any tick, cm."""
+        if self.zmp_margin is None or not len(self.zmp_margin):
+            return None
+        return float(np.min(self.zmp_margin))
+
+    @property
+    def max_body_accel(self) -> float | None:
+        """The CoM's largest horizontal acceleration, cm/s²."""
+        if self.com is None or len(self.com) < 2:
+            return None
+        from .zmp import accel
+
+        dt = float(self.t[1] - self.t[0])
+        return float(np.max(np.linalg.norm(accel(np.concatenate([self.com[:1], self.com]), dt)[1:], axis=1)))
 
 
 def _phase_samples(profile: Profile, phase: Phase, s: np.ndarray):
@@ -100,8 +121,11 @@ def _joint_angles(profile: Profile, feet: np.ndarray, label) -> np.ndarray:
     return theta
 
 
-def _margin(profile: Profile, body: np.ndarray, feet_world: dict[str, np.ndarray], stance: list[str]) -> float:
-    com = np.array([float(profile.body.com[0]), float(profile.body.com[2])])
+def _margin(profile: Profile, body: np.ndarray, feet_world: dict[str, np.ndarray], stance: list[str], com=None) -> float:
+    if com is None:
+        from .plan import stance_com
+
+        com = stance_com(profile)
     c, s = math.cos(body[2]), math.sin(body[2])
     com_w = np.array([body[0] + c * com[0] + s * com[1], body[1] - s * com[0] + c * com[1]])
     pts = np.array([feet_world[leg] for leg in stance])
@@ -125,6 +149,9 @@ def build_ticks(profile: Profile, plan: Plan) -> Ticks:
     bodies, feet_all, labels, stances, margins, times, durations = [], [], [], [], [], [], []
     t_now = 0.0
     fine = np.linspace(0.0, 1.0, SAMPLES_PER_PHASE + 1)
+    from .plan import stance_com
+
+    com_body = stance_com(profile)
     for phase in plan.phases:
         body_f, feet_f = _phase_samples(profile, phase, fine)
         theta_f = _joint_angles(profile, feet_f, lambda i, p=phase: p.label)
@@ -145,7 +172,7 @@ def build_ticks(profile: Profile, plan: Plan) -> Ticks:
             stances.append(stance)
             # feet on the ground are where the plan put them (world)
             world = {leg: phase.feet_start[leg] for leg in stance}
-            margins.append(_margin(profile, body_t[k], world, stance))
+            margins.append(_margin(profile, body_t[k], world, stance, com_body))
         bodies.append(body_t)
         feet_all.append(feet_t)
     if not bodies:
@@ -187,31 +214,50 @@ def check_ticks(profile: Profile, ticks: Ticks, start_q: np.ndarray | None = Non
             raise Refused(f"{ticks.phase[t]}: {names[i][j]} would turn {step[t, i, j]:.2f} rad/s, above its {cal.max_speed[i, j]:g}; nothing moved")
 
 
-def write_trace(path, profile: Profile, plan: Plan, ticks: Ticks) -> None:
-    """SPEC §3.3: a header, one frame per tick, a summary; JSON Lines."""
-    dx, dz, phi = plan.command
+def write_trace(path, profile: Profile, walk) -> None:
+    """SPEC §3.3: a header, one frame per tick, a summary; JSON Lines.
+
+    Beyond SPEC §3.3's keys, a frame carries ``zmp_margin`` (cm: the zero-moment
+    point over the planted feet) and ``com`` / ``zmp`` (world x, z, cm); the header
+    names the ``gait``; the summary adds ``min_zmp_margin`` and ``duration``.
+    """
+    from ..fileio import atomic_write
+
+    dx, dz, phi = walk.command
+    ticks = walk.ticks
     H = float(profile.body.height)
 
     def per_leg(a) -> dict:
         return {leg: [float(v) for v in a[i]] for i, leg in enumerate(LEGS)}
 
-    with open(path, "w", encoding="utf-8") as fh:
-        fh.write(json.dumps({"type": "header", "profile": profile.name, "rate_hz": float(profile.gait.rate_hz),
-                             "command": {"dx": dx, "dz": dz, "phi": phi}}) + "\n")
-        for k in range(len(ticks.t)):
-            x, z, yaw = (float(v) for v in ticks.body[k])
-            fh.write(json.dumps({
-                "type": "frame", "t": float(ticks.t[k]), "phase": ticks.phase[k],
-                "body": {"x": x, "z": z, "yaw": yaw, "height": H},
-                "stance": list(ticks.stance[k]),
-                "feet": per_leg(ticks.feet[k]), "theta": per_leg(ticks.theta[k]),
-                "q": per_leg(ticks.q[k]), "us": per_leg(ticks.us[k]),
-                "margin": float(ticks.margin[k]),
-            }) + "\n")
-        end = plan.final_pose
-        fh.write(json.dumps({"type": "summary", "steps": plan.steps,
-                             "body": {"x": end.x, "z": end.z, "yaw": end.yaw},
-                             "min_margin": ticks.min_margin}) + "\n")
+    rows = [json.dumps({"type": "header", "profile": profile.name, "rate_hz": float(profile.gait.rate_hz),
+                        "command": {"dx": dx, "dz": dz, "phi": phi}, "gait": walk.gait})]
+    for k in range(len(ticks.t)):
+        x, z, yaw = (float(v) for v in ticks.body[k])
+        frame = {
+            "type": "frame", "t": float(ticks.t[k]), "phase": ticks.phase[k],
+            "body": {"x": x, "z": z, "yaw": yaw, "height": H},
+            "stance": list(ticks.stance[k]),
+            "feet": per_leg(ticks.feet[k]), "theta": per_leg(ticks.theta[k]),
+            "q": per_leg(ticks.q[k]), "us": per_leg(ticks.us[k]),
+            "margin": float(ticks.margin[k]),
+        }
+        if ticks.zmp_margin is not None:
+            frame["zmp_margin"] = float(ticks.zmp_margin[k])
+            frame["com"] = [float(v) for v in ticks.com[k]]
+            frame["zmp"] = [float(v) for v in ticks.zmp[k]]
+        rows.append(json.dumps(frame))
+    end = walk.final_pose
+    rows.append(json.dumps({"type": "summary", "steps": walk.steps,
+                            "body": {"x": end[0], "z": end[1], "yaw": end[2]},
+                            "min_margin": ticks.min_margin, "min_zmp_margin": ticks.min_zmp_margin,
+                            "duration": ticks.duration}))
+    try:
+        atomic_write(Path(path), ("\n".join(rows) + "\n").encode("utf-8"))
+    except OSError as exc:
+        from ..errors import BadInput
+
+        raise BadInput(f"--trace: cannot write {path}: {exc.strerror or exc}") from None
 
 
 def stance_q(profile: Profile) -> np.ndarray:

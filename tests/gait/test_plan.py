@@ -14,7 +14,9 @@ from spidercal.reach import sectors
 
 PROFILE = load()
 SECTORS = sectors(PROFILE)
-COM = np.array([float(PROFILE.body.com[0]), float(PROFILE.body.com[2])])
+from spidercal.gait.plan import stance_com  # noqa: E402
+
+COM = stance_com(PROFILE)  # the whole robot's, with the bundled robot's masses
 NEED = float(PROFILE.gait.stability_margin)
 
 COMMANDS = [

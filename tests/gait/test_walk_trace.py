@@ -47,11 +47,12 @@ def test_trace_layout(walked):
     lines, _ = walked
     header, frames, summary = lines[0], lines[1:-1], lines[-1]
     assert header["type"] == "header" and header["profile"] == "komaromi-2022" and header["rate_hz"] == RATE
-    assert set(header["command"]) == {"dx", "dz", "phi"}
-    assert summary["type"] == "summary" and set(summary) == {"type", "steps", "body", "min_margin"}
+    assert set(header["command"]) == {"dx", "dz", "phi"} and header["gait"] == "crawl"
+    assert summary["type"] == "summary" and {"type", "steps", "body", "min_margin"} <= set(summary)
+    assert {"min_zmp_margin", "duration"} <= set(summary)
     assert frames and all(f["type"] == "frame" for f in frames)
-    keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}
-    assert all(set(f) == keys for f in frames)
+    keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}  # SPEC §3.3
+    assert all(set(f) == keys | {"zmp_margin", "com", "zmp"} for f in frames)
     t = np.array([f["t"] for f in frames])
     assert np.allclose(np.diff(t), 1 / RATE)  # one frame per tick, no gaps
 

@@ -1,0 +1,492 @@
+"""Footholds and the body's path, solved together: one linear programme per walk.
+
+Given when each leg swings (the gait's timing), this module finds where every
+foot is planted and how the centre of mass moves, all at once:
+
+- the **centre of mass** path ``c(t)`` (world, seen from above) is a uniform cubic
+  B-spline with knots every ~0.1 s: its value, acceleration ``c''`` and jerk
+  ``c'''`` are linear in the spline's coefficients, and the walk starts and ends at
+  rest (the first and last three coefficients are pinned to the standing CoM);
+- every **foothold** between the first and the last (the neutral stance C_i at the
+  start and at the end) is a free point;
+- sampled every ``SAMPLE`` s and at every lift and landing, the constraints:
+
+  - the CoM and the zero-moment point ``c − (h/g)·c''`` at least the margin inside
+    the polygon of the planted feet (its edges' directions taken from the previous
+    round: a sequence of linear programmes, each close to the last);
+  - every planted foot inside its reach sector, seen from the body (``body = c −
+    R·com``, R the yaw; the sector's straight edges exactly, its arcs as tangents at
+    the previous round's foot);
+  - ``|c''| ≤ a`` (an octagon) and ``|c'''| ≤ max_body_jerk`` on every knot interval;
+
+- and the objective: the smoothest body, ``∫|c''|² dt`` (exact for the spline),
+  plus a small pull of each foothold toward the previous round's.
+
+It is a convex quadratic programme, solved by Clarabel (an interior-point
+solver: a few hundred variables, a few thousand sparse rows, ~0.1 s). The
+polygon rows are bilinear in the feet and the CoM, taken to first order around
+the previous round's answer, with a trust region that shrinks round by round,
+so the rounds settle. The caller (:mod:`.crawl`) chooses the timing and checks
+the result on every control tick.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics import LEGS
+from .timelaw import blended as swing_law
+
+_DEBUG = bool(__import__("os").environ.get("SPIDERCAL_CRAWL_DEBUG"))
+
+KNOT = 0.12  # s between B-spline knots
+SAMPLE_POINTS = (0.25, 0.75)  # where, inside each knot interval, polygon and sector rows are written
+CONVERGED = 0.05  # cm: footholds that move less than this between rounds are settled
+SWING_EROSION = 0.3  # cm a swinging foot keeps inside joint 1's range and the outer arc (between samples)
+PRUNE = 7.0  # cm: rows with more room than this at the estimate cannot bind this round
+TRUST = 3.0  # cm a foothold may move in one round
+TRUST_FIRST = 8.0  # cm: the first round may move a foothold far from its first guess
+TRUST_SHRINK = 0.6  # the trust region shrinks each round: the rounds settle
+PROXIMAL = 50.0  # per cm² a foothold moves from its last estimate, against ∫|c''|² (cm²/s³)
+OCTAGON = np.array([[math.cos(a), math.sin(a)] for a in np.arange(8) * math.pi / 4])
+COS8 = math.cos(math.pi / 8)  # |a| ≤ bound / COS8 when the octagon holds
+
+
+@dataclass
+class Spline:
+    """A uniform cubic B-spline on [0, total] with ``n`` intervals of length ``h``."""
+
+    total: float
+    n: int
+
+    @property
+    def h(self) -> float:
+        return self.total / self.n
+
+    @property
+    def count(self) -> int:
+        return self.n + 3
+
+    def basis(self, t: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(first coefficient index (S,), weights (S, 4)) of value/2nd/3rd derivative at ``t``."""
+        t = np.asarray(t, dtype=float)
+        i = np.clip(np.floor(t / self.h).astype(int), 0, self.n - 1)
+        x = t / self.h - i
+        if order == 0:
+            w = np.stack([(1 - x) ** 3, 3 * x**3 - 6 * x**2 + 4, -3 * x**3 + 3 * x**2 + 3 * x + 1, x**3], axis=-1) / 6.0
+        elif order == 1:
+            w = np.stack([-(1 - x) ** 2, 3 * x**2 - 4 * x, -3 * x**2 + 2 * x + 1, x**2], axis=-1) / (2.0 * self.h)
+        elif order == 2:
+            w = np.stack([1 - x, 3 * x - 2, -3 * x + 1, x], axis=-1) / self.h**2
+        elif order == 3:
+            w = np.broadcast_to(np.array([-1.0, 3.0, -3.0, 1.0]) / self.h**3, x.shape + (4,)).copy()
+        else:
+            raise ValueError(order)
+        return i, w
+
+    def evaluate(self, coef: np.ndarray, t: np.ndarray, order: int = 0) -> np.ndarray:
+        i, w = self.basis(t, order)
+        idx = i[:, None] + np.arange(4)
+        return np.einsum("sk,skd->sd", w, coef[idx])
+
+
+@dataclass
+class Stance:
+    """One stance of one leg: planted from ``start`` to ``end`` (s) at a world point."""
+
+    leg: int  # index in LEGS
+    start: float
+    end: float
+    point: np.ndarray  # (2,) the current estimate (or the fixed point)
+    fixed: bool
+
+
+@dataclass
+class Problem:
+    """What stays fixed while the LP rounds run."""
+
+    total: float
+    stances: list[Stance]
+    yaw: callable  # t -> yaw (rad), vectorised
+    com_rel: object  # (2,) the CoM in the body frame, or a function t → (S, 2) (the legs move it)
+    height: float  # h of the ZMP, cm
+    margin: float  # stability margin, cm (CoM and ZMP)
+    erosion: float  # cm of sector kept free
+    accel: float  # max_body_accel, cm/s²
+    jerk: float  # max_body_jerk, cm/s³
+    start: np.ndarray  # (2,) CoM at rest at the start
+    end: np.ndarray  # (2,) and at the end
+    sectors: object  # reach.SectorSet
+    swings: list[tuple[int, float, float]]  # (leg, lift, land)
+    blend: float = 0.35  # the swings' time law (timelaw.blended)
+    com_model: object = None  # (feet in the body frame (S, 4, 3)) → the CoM in the body frame (S, 2); None: com_rel
+    ground: float = 0.0  # y of planted feet in the body frame (−H)
+    lift: float = 0.0  # step height, for the swinging feet's CoM
+
+
+@dataclass
+class Solution:
+    spline: Spline
+    coef: np.ndarray  # (count, 2)
+    stances: list[Stance]
+    peak_accel: float  # cm/s², the LP's bound (octagon)
+    shortfall: float  # cm of margin the LP had to give up (0: everything held)
+    worst_time: float | None  # where the shortfall is largest, s
+    rounds: int
+    status: str
+
+
+def _sample_times(prob: Problem, spline: Spline) -> np.ndarray:
+    """Where the polygon and sector rows are written: inside every knot interval, and
+    just before and after every lift and landing (where the polygon changes)."""
+    h = spline.h
+    inner = (np.arange(spline.n)[:, None] + np.array(SAMPLE_POINTS)[None, :]).ravel() * h
+    events = []
+    eps = 1e-4
+    for _, lift, land in prob.swings:
+        events += [lift - eps, lift + eps, land - eps, land + eps]
+    t = np.unique(np.clip(np.concatenate([inner, np.array(events), [0.0, prob.total]]), 0.0, prob.total))
+    return t
+
+
+class _Rows:
+    """Sparse rows ``Σ v·x[c] ≤ b`` collected in blocks."""
+
+    def __init__(self):
+        self.r, self.c, self.v, self.b = [], [], [], []
+        self.n = 0
+
+    def add(self, cols: np.ndarray, vals: np.ndarray, rhs: np.ndarray, x_est: np.ndarray | None = None,
+            prune: float | None = None) -> None:
+        """With an estimate ``x_est``, rows whose slack there exceeds ``prune`` are left out:
+        they cannot bind within a round's trust region."""
+        rhs = np.asarray(rhs, dtype=float)
+        if x_est is not None and prune is not None and len(rhs):
+            lhs = np.sum(np.where(cols >= 0, vals * x_est[np.maximum(cols, 0)], 0.0), axis=1)
+            keep = rhs - lhs <= prune
+            cols, vals, rhs = cols[keep], vals[keep], rhs[keep]
+        m = len(rhs)
+        if not m:
+            return
+        rr = np.repeat((self.n + np.arange(m))[:, None], cols.shape[1], axis=1)
+        keep = cols >= 0
+        self.r.append(rr[keep])
+        self.c.append(cols[keep])
+        self.v.append(vals[keep])
+        self.b.append(np.asarray(rhs, dtype=float))
+        self.n += m
+
+    def matrix(self, n_var: int):
+        """The rows as a column-wise sparse matrix (start, index, value), duplicates summed, and b."""
+        r = np.concatenate(self.r)
+        c = np.concatenate(self.c)
+        v = np.concatenate(self.v)
+        key = c.astype(np.int64) * max(self.n, 1) + r
+        order = np.argsort(key, kind="stable")
+        key, v = key[order], v[order]
+        uniq, first = np.unique(key, return_index=True)
+        vals = np.add.reduceat(v, first) if len(v) else v
+        cols, rows_ = np.divmod(uniq, max(self.n, 1))
+        keep = vals != 0.0
+        cols, rows_, vals = cols[keep], rows_[keep], vals[keep]
+        start = np.searchsorted(cols, np.arange(n_var + 1))
+        return (start.astype(np.int32), rows_.astype(np.int32), vals, (self.n, n_var)), np.concatenate(self.b)
+
+
+def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Solution:
+    """The sequence of linear programmes; returns the last round's solution."""
+    spline = Spline(prob.total, max(4, int(math.ceil(prob.total / KNOT))))
+    K = spline.count
+    free_coef = np.arange(3, K - 3)  # pinned: 0–2 at the start, K−3..K−1 at the end
+    n_free = len(free_coef)
+    coef_index = -np.ones(K, dtype=int)
+    coef_index[free_coef] = np.arange(n_free)
+    n_st = len(prob.stances)
+    st_var = -np.ones(n_st, dtype=int)
+    free_st = [k for k, st in enumerate(prob.stances) if not st.fixed]
+    st_var[free_st] = 2 * n_free + 2 * np.arange(len(free_st))
+    n_var = 2 * n_free + 2 * len(free_st)
+
+    pinned = np.zeros((K, 2))
+    pinned[:3] = prob.start
+    pinned[K - 3 :] = prob.end
+
+    t = _sample_times(prob, spline)
+    S = len(t)
+    yaw = prob.yaw(t)
+    com_rel = prob.com_rel(t) if callable(prob.com_rel) else np.broadcast_to(np.asarray(prob.com_rel, dtype=float), (S, 2))
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    on = -np.ones((S, 4), dtype=int)  # the stance each leg stands on at each sample, −1 in the air
+    for k, st in enumerate(prob.stances):
+        on[(t >= st.start - 1e-12) & (t <= st.end + 1e-12), st.leg] = k
+    for leg, lift, land in prob.swings:
+        on[(t > lift + 1e-12) & (t < land - 1e-12), leg] = -1
+    # a swinging foot runs from its last stance to its next: w = (1 − s)·F_prev + s·F_next
+    air_prev = -np.ones((S, 4), dtype=int)
+    air_next = -np.ones((S, 4), dtype=int)
+    air_s = np.zeros((S, 4))
+    by_leg = {leg: sorted((k for k, st in enumerate(prob.stances) if st.leg == leg), key=lambda k: prob.stances[k].start)
+              for leg in range(4)}
+    for leg, ks in by_leg.items():
+        for a, b in zip(ks, ks[1:]):
+            lift, land = prob.stances[a].end, prob.stances[b].start
+            sel = (t > lift + 1e-12) & (t < land - 1e-12)
+            air_prev[sel, leg], air_next[sel, leg] = a, b
+            air_s[sel, leg] = swing_law((t[sel] - lift) / (land - lift), prob.blend)
+
+    i0, w0 = spline.basis(t, 0)
+    i2, w2 = spline.basis(t, 2)
+    knots = np.arange(spline.n + 1) * spline.h
+    ik, wk = spline.basis(knots, 2)
+    ij = np.arange(spline.n)
+    wj = np.broadcast_to(np.array([-1.0, 3.0, -3.0, 1.0]) / spline.h**3, (spline.n, 4))
+
+    def spline_cols(idx, w, normal):
+        """(cols (n, 8), vals (n, 8), constant (n,)) of normal·c from the basis rows (idx, w)."""
+        ks = idx[:, None] + np.arange(4)
+        ci = coef_index[ks]
+        cols = np.concatenate([np.where(ci >= 0, 2 * ci, -1), np.where(ci >= 0, 2 * ci + 1, -1)], axis=1)
+        vals = np.concatenate([w * normal[:, 0:1], w * normal[:, 1:2]], axis=1)
+        const = np.einsum("nk,nkd,nd->n", w * (ci < 0), pinned[ks], normal)
+        return cols, vals, const
+
+    def swing_cols(prev_k, next_k, frac, normal, points):
+        """normal·((1 − s)·F_prev + s·F_next): columns, values and the fixed part."""
+        cp, vp, kp = foot_cols(prev_k, normal * (1.0 - frac)[:, None], points)
+        cn, vn, kn = foot_cols(next_k, normal * frac[:, None], points)
+        return np.concatenate([cp, cn], axis=1), np.concatenate([vp, vn], axis=1), kp + kn
+
+    def foot_cols(stance_k, normal, points):
+        v = st_var[stance_k]
+        cols = np.stack([np.where(v >= 0, v, -1), np.where(v >= 0, v + 1, -1)], axis=1)
+        vals = normal.copy()
+        const = np.where(v < 0, np.einsum("nd,nd->n", normal, points[stance_k]), 0.0)
+        return cols, vals, const
+
+    points = np.array([st.point for st in prob.stances], dtype=float)
+    if coef is None:
+        coef = np.empty((K, 2))
+        frac = np.clip((np.arange(K) - 1.0) / max(K - 3.0, 1.0), 0.0, 1.0)
+        coef[:] = prob.start + (prob.end - prob.start) * frac[:, None]
+    coef = coef.copy()
+    coef[:3], coef[K - 3 :] = prob.start, prob.end
+    ss = prob.sectors
+    kappa = prob.height / 981.0
+    status, x, prev = "ok", None, None
+    rnd = 0
+    for rnd in range(1, rounds + 1):
+        c_est = np.einsum("sk,skd->sd", w0, coef[i0[:, None] + np.arange(4)])
+        if prob.com_model is not None and rnd > 1:
+            com_rel = _model_com(prob, points, c_est, cy, sy, on, air_prev, air_next, air_s, com_rel)
+        rows = _Rows()
+        x_est = np.zeros(n_var)
+        x_est[: 2 * n_free] = coef[free_coef].ravel()
+        if free_st:
+            x_est[st_var[free_st]] = points[free_st, 0]
+            x_est[st_var[free_st] + 1] = points[free_st, 1]
+        # --- support polygon: CoM and ZMP inside every edge of the planted feet ----------------
+        # For an edge a → b (counter-clockwise) and a point p (the CoM, or the ZMP c − κc''):
+        #   g = cross(F_b − F_a, p − F_a) − margin·|F_b − F_a| ≥ 0,
+        # bilinear in the feet and p; taken to first order at the estimate (e = F_b − F_a,
+        # v = p − F_a, perp(u) = (−u_z, u_x), so that cross(u, w) = perp(u)·w):
+        #   ∂g/∂p = perp(e),  ∂g/∂F_b = −perp(v) − m·e/|e|,  ∂g/∂F_a = perp(v) − perp(e) + m·e/|e|,
+        # all divided by |e| to stay in cm. The edge turns as its feet move; a fixed normal would not.
+        e_s, e_a, e_b = [], [], []
+        feet_est = points[np.maximum(on, 0)]  # (S, 4, 2)
+        for s_idx in range(S):
+            down = np.nonzero(on[s_idx] >= 0)[0]
+            if len(down) < 3:
+                continue
+            pts = feet_est[s_idx, down]
+            cen = pts.mean(axis=0)
+            ring = down[np.argsort(np.arctan2(pts[:, 1] - cen[1], pts[:, 0] - cen[0]))]
+            e_s.append(np.full(len(ring), s_idx))
+            e_a.append(ring)
+            e_b.append(np.roll(ring, -1))
+        e_s, e_a, e_b = np.concatenate(e_s), np.concatenate(e_a), np.concatenate(e_b)
+        ka, kb = on[e_s, e_a], on[e_s, e_b]
+        Fa0, Fb0 = points[ka], points[kb]
+        e0 = Fb0 - Fa0
+        L0 = np.maximum(np.hypot(e0[:, 0], e0[:, 1]), 1e-9)
+        unit_e = e0 / L0[:, None]
+        perp_e = np.stack([-e0[:, 1], e0[:, 0]], axis=1)
+        c2_est = np.einsum("sk,skd->sd", w2, coef[i2[:, None] + np.arange(4)])
+        m = prob.margin
+        for zmp_row in (False, True):
+            p0 = c_est[e_s] - (kappa * c2_est[e_s] if zmp_row else 0.0)
+            v0 = p0 - Fa0
+            perp_v = np.stack([-v0[:, 1], v0[:, 0]], axis=1)
+            g0 = (e0[:, 0] * v0[:, 1] - e0[:, 1] * v0[:, 0]) - m * L0
+            dp = perp_e / L0[:, None]
+            da = (perp_v - perp_e + m * unit_e) / L0[:, None]
+            db = (-perp_v - m * unit_e) / L0[:, None]
+            g0 = g0 / L0
+            # g0 + dp·(p − p0) + da·(F_a − Fa0) + db·(F_b − Fb0) ≥ 0
+            #   →  −dp·p − da·F_a − db·F_b ≤ g0 − dp·p0 − da·Fa0 − db·Fb0
+            cc, cv, ck = spline_cols(i0[e_s], w0[e_s], dp)
+            cols, vals, const = cc, -cv, -ck
+            if zmp_row:
+                c2, v2, k2 = spline_cols(i2[e_s], w2[e_s], dp)
+                cols = np.concatenate([cols, c2], axis=1)
+                vals = np.concatenate([vals, kappa * v2], axis=1)
+                const = const + kappa * k2
+            fa_c, fa_v, fa_k = foot_cols(ka, da, points)
+            fb_c, fb_v, fb_k = foot_cols(kb, db, points)
+            rhs = g0 - np.einsum("nd,nd->n", dp, p0) - np.einsum("nd,nd->n", da, Fa0) - np.einsum("nd,nd->n", db, Fb0)
+            rows.add(np.concatenate([cols, fa_c, fb_c], axis=1), np.concatenate([vals, -fa_v, -fb_v], axis=1),
+                     rhs - const + fa_k + fb_k, x_est, PRUNE)
+        # --- sectors: planted feet seen from the body ---------------------------------------
+        for leg in range(4):
+            sel = np.nonzero(on[:, leg] >= 0)[0]
+            if not len(sel):
+                continue
+            stance_k = on[sel, leg]
+            d = points[stance_k] - c_est[sel]
+            fb = np.stack([cy[sel] * d[:, 0] - sy[sel] * d[:, 1], sy[sel] * d[:, 0] + cy[sel] * d[:, 1]], axis=-1) + com_rel[sel]
+            hip = ss.hip[leg]
+            rel = fb - hip
+            unit = rel / np.maximum(np.linalg.norm(rel, axis=-1, keepdims=True), 1e-9)
+            e = prob.erosion
+            rho_out = math.sqrt(max(ss.r_outer[leg] - e, 0.0) ** 2 + ss.d3x[leg] ** 2)
+            rho_in = math.sqrt((ss.r_inner[leg] + e) ** 2 + ss.d3x[leg] ** 2)
+            n_s = len(sel)
+            for nb, k in (
+                (np.broadcast_to(ss.perp_lo[leg], (n_s, 2)), np.full(n_s, ss.d3x[leg] + e + ss.perp_lo[leg] @ hip)),
+                (np.broadcast_to(-ss.perp_hi[leg], (n_s, 2)), np.full(n_s, -ss.d3x[leg] + e - ss.perp_hi[leg] @ hip)),
+                (-unit, -rho_out - unit @ hip),
+                (unit, rho_in + unit @ hip),
+            ):
+                # nb·fb ≥ k with fb = Rᵀ(F − c) + com  →  −(R nb)·F + (R nb)·c ≤ −(k − nb·com)
+                nw = np.stack([cy[sel] * nb[:, 0] + sy[sel] * nb[:, 1], -sy[sel] * nb[:, 0] + cy[sel] * nb[:, 1]], axis=-1)
+                cc, cv, ck = spline_cols(i0[sel], w0[sel], nw)
+                fc2, fv2, fk2 = foot_cols(stance_k, nw, points)
+                rows.add(np.concatenate([cc, fc2], axis=1), np.concatenate([cv, -fv2], axis=1),
+                         -(k - np.einsum("nd,nd->n", nb, com_rel[sel])) - ck + fk2, x_est, PRUNE)
+        # --- acceleration at the knots (c'' is linear between them), jerk per interval ---------
+        for o in OCTAGON:
+            cc, cv, ck = spline_cols(ik, wk, np.broadcast_to(o, (len(ik), 2)))
+            rows.add(cc, cv, prob.accel * COS8 - ck)
+            cc, cv, ck = spline_cols(ij, wj, np.broadcast_to(o, (spline.n, 2)))
+            rows.add(cc, cv, prob.jerk * COS8 - ck)
+        A, b = rows.matrix(n_var)
+        lo = np.full(n_var, -np.inf)
+        hi = np.full(n_var, np.inf)
+        fv_idx = st_var[free_st]
+        trust = TRUST_FIRST if rnd == 1 else TRUST * TRUST_SHRINK ** (rnd - 2)
+        lo[fv_idx], hi[fv_idx] = points[free_st, 0] - trust, points[free_st, 0] + trust
+        lo[fv_idx + 1], hi[fv_idx + 1] = points[free_st, 1] - trust, points[free_st, 1] + trust
+        Pq, qq = _objective(spline, coef_index, pinned, n_free, n_var, fv_idx, points[free_st] if free_st else np.zeros((0, 2)))
+        res_x, res_status = _qp(Pq, qq, A, b, lo, hi)
+        if res_x is None:
+            status = res_status
+            break
+        x = res_x
+        coef = pinned.copy()
+        coef[free_coef] = x[: 2 * n_free].reshape(n_free, 2)
+        new_points = points.copy()
+        new_points[free_st] = np.stack([x[fv_idx], x[fv_idx + 1]], axis=1)
+        moved = float(np.max(np.abs(new_points - points))) if free_st else 0.0
+        points = new_points
+        if _DEBUG:
+            print(f"    round {rnd}: {A[3][0]} rows, footholds moved up to {moved:.3f} cm")
+        if moved < CONVERGED:
+            break
+    stances = [Stance(st.leg, st.start, st.end, points[k].copy(), st.fixed) for k, st in enumerate(prob.stances)]
+    if x is None:
+        return Solution(spline, coef, stances, float("inf"), float("inf"), None, rnd, status)
+    peak = float(np.max(np.linalg.norm(spline.evaluate(coef, knots, 2), axis=1)))
+    return Solution(spline, coef, stances, peak, 0.0, None, rnd, status)
+
+
+def _model_com(prob: Problem, points, c_est, cy, sy, on, air_prev, air_next, air_s, com_rel) -> np.ndarray:
+    """The whole robot's CoM in the body frame at the samples, for the current estimate.
+
+    Feet in the body frame: planted ones where they stand, swinging ones between their
+    two stances (in leg coordinates, lifted by eq. 3.1) — close enough for the legs'
+    share of the mass; two rounds of the fixed point body = c − R·com(feet(body)).
+    """
+    ss = prob.sectors
+    S = len(c_est)
+    for _ in range(2):
+        def to_body_frame(F):
+            d = F - c_est[:, None, :]
+            return np.stack([cy[:, None] * d[..., 0] - sy[:, None] * d[..., 1],
+                             sy[:, None] * d[..., 0] + cy[:, None] * d[..., 1]], axis=-1) + com_rel[:, None, :]
+        planted_pts = points[np.maximum(on, 0)]
+        prev_pts = points[np.maximum(air_prev, 0)]
+        next_pts = points[np.maximum(air_next, 0)]
+        fb = to_body_frame(planted_pts)
+        air = air_prev >= 0
+        if air.any():
+            a = ss.leg_coords(to_body_frame(prev_pts))
+            b = ss.leg_coords(to_body_frame(next_pts))
+            mid = ss.foot(a + (b - a) * air_s[..., None])
+            fb = np.where(air[..., None], mid, fb)
+        height = np.where(air, (1.0 - (2.0 * air_s - 1.0) ** 2) * prob.lift, 0.0)
+        feet = np.concatenate([fb[..., :1], (prob.ground + height)[..., None], fb[..., 1:]], axis=-1)
+        com_rel = prob.com_model(feet)
+    return com_rel
+
+
+def _objective(spline: Spline, coef_index, pinned, n_free: int, n_var: int, foot_idx, foot_est):
+    """½xᵀPx + qᵀx: ∫|c''|² dt over the walk, plus PROXIMAL·|F − F_est|² for the footholds.
+
+    c'' is linear between knots: with a_j = c''(t_j) = (P_j − 2P_{j+1} + P_{j+2})/h²,
+    ∫|c''|² = Σ h/3·(a_j² + a_j·a_{j+1} + a_{j+1}²). Pinned coefficients give the linear part.
+    """
+    import scipy.sparse as sp
+
+    n, h, K = spline.n, spline.h, spline.count
+    D = sp.lil_matrix((n + 1, K))
+    for j in range(n + 1):
+        D[j, j], D[j, j + 1], D[j, j + 2] = 1.0 / h**2, -2.0 / h**2, 1.0 / h**2
+    D = D.tocsr()
+    main = np.full(n + 1, 2.0 * h / 3.0)
+    main[0] = main[-1] = h / 3.0
+    M = sp.diags([main, np.full(n, h / 6.0), np.full(n, h / 6.0)], [0, 1, -1])
+    Q = (D.T @ M @ D).tocsr() * 2.0  # the ½ of ½xᵀPx
+    free = np.nonzero(coef_index >= 0)[0]
+    fixed = np.nonzero(coef_index < 0)[0]
+    Qff = Q[free][:, free]
+    Qfp = Q[free][:, fixed]
+    rows, cols, vals = [], [], []
+    q = np.zeros(n_var)
+    coo = Qff.tocoo()
+    for dim in (0, 1):
+        rows.append(2 * coo.row + dim)
+        cols.append(2 * coo.col + dim)
+        vals.append(coo.data)
+        q[dim : 2 * n_free : 2] = Qfp @ pinned[fixed, dim]
+    if len(foot_idx):
+        for dim in (0, 1):
+            rows.append(foot_idx + dim)
+            cols.append(foot_idx + dim)
+            vals.append(np.full(len(foot_idx), 2.0 * PROXIMAL))
+            q[foot_idx + dim] = -2.0 * PROXIMAL * foot_est[:, dim]
+    P = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_var, n_var))
+    return sp.triu(P, format="csc"), q
+
+
+def _qp(P, q, A, b, lo, hi):
+    """The minimiser of ``½xᵀPx + qᵀx`` over ``A x ≤ b, lo ≤ x ≤ hi`` (Clarabel), or (None, why)."""
+    import clarabel
+    import scipy.sparse as sp
+
+    start, index, value, shape = A
+    Am = sp.csc_matrix((value, index, start), shape=shape)
+    n = shape[1]
+    eye = sp.identity(n, format="csr")
+    has_hi, has_lo = np.isfinite(hi), np.isfinite(lo)
+    G = sp.vstack([Am, eye[has_hi], -eye[has_lo]], format="csc")
+    h = np.concatenate([b, hi[has_hi], -lo[has_lo]])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solver = clarabel.DefaultSolver(P, q, G, h, [clarabel.NonnegativeConeT(len(h))], settings)
+    sol = solver.solve()
+    status = str(sol.status)
+    if "Solved" not in status or "Almost" in status and False:
+        return None, f"infeasible ({status})"
+    return np.array(sol.x), "ok"

@@ -1,0 +1,1008 @@
+"""The continuous crawl: the body never stops, the ZMP never leaves the feet.
+
+The command is a relative move ``(dx, dz)`` cm and turn ``phi`` rad, walked as
+in the first generation along a straight line in the world with the heading
+turning evenly along it (:class:`Motion`). What is new is how the body moves.
+
+**Timing.** Each leg swings once per cycle in a fixed order (:func:`choose_order`:
+the fastest family for the direction, e.g. the lateral sequence walking
+forward), with a swing time set by the slowest joint at its speed, acceleration
+and jerk limits (:func:`_joint_demand`) and a four-feet gap after each swing
+where the centre of mass has to cross from one support triangle to the next
+(:func:`_cycle_gaps`). The duty factor is at least 0.75.
+
+**Footholds and body, together.** Given the timing, one sequence of linear
+programmes (:mod:`.bodypath`) places every foothold and shapes the centre of
+mass's path: the CoM and the zero-moment point at least ``stability_margin``
+inside the planted feet, every planted foot in its reach sector, the body's
+acceleration and jerk bounded, start and stop at rest in the neutral stance.
+Feet are planted where their stance fits the body's sway — the robot sways
+several centimetres toward each support triangle, and each foot's stance is
+placed for the sway it will see.
+
+**Ticks and checks.** The plan is then sampled at ``gait.rate_hz`` (:func:`build`):
+the body under the CoM (with masses in the profile, under the whole robot's
+CoM: the legs move it), swings along eq. (3.1) with a jerk-bounded time law,
+IK, and every check on every tick (:func:`check_plan`). When a check fails the
+failing part is slowed down and planned again; when nothing works the walk is
+refused before anything moves, naming what failed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import BadInput, Refused
+from ..kinematics import LEGS, forward, inverse
+from ..mass import robot_com
+from ..profile.model import Profile
+from ..reach import SectorSet, sectors
+from . import bodypath, support, zmp
+from .timelaw import blended, hermite5, quintic, raised_cosine_progress
+
+LEG_INDEX = {leg: i for i, leg in enumerate(LEGS)}
+_DEBUG = bool(os.environ.get("SPIDERCAL_CRAWL_DEBUG"))
+MIN_DUTY = 0.75  # one leg in the air at a time
+MAX_TURN = 2 * math.pi  # one command turns at most a full circle
+HOLD = 0.3  # s standing still at the start and at the end (the CoM moves first)
+LP_BUFFER = 0.1  # cm the linear programme keeps beyond the margin (between its samples)
+LP_EROSION = 0.4  # cm of sector the programme keeps free (the legs' own mass moves the body a little)
+COM_ROUNDS = 12  # at most, placing the body under the whole robot's CoM
+
+#: the cyclic swing orders (the first leg is the one that starts); every order
+#: of four legs is a rotation of one of these six
+CYCLES = [
+    ("RF", "LB", "LF", "RB"),  # the lateral sequence walking forward (SPEC §6)
+    ("RF", "LF", "LB", "RB"),  # fastest sideways
+    ("RF", "RB", "LB", "LF"),
+    ("RF", "LB", "RB", "LF"),
+    ("RF", "LF", "RB", "LB"),
+    ("RF", "RB", "LF", "LB"),
+]
+#: the order of the first generation (and the thesis's rule), for --order thesis
+THESIS = "thesis"
+
+
+# --- the command as a path ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Motion:
+    """``pose(u) = u·(dx, dz, phi)``: world x, z (cm) and yaw (rad) at progress u."""
+
+    dx: float
+    dz: float
+    phi: float
+
+    @property
+    def distance(self) -> float:
+        return math.hypot(self.dx, self.dz)
+
+    def pose(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        return u[..., None] * np.array([self.dx, self.dz, self.phi])
+
+    def relative(self, yaw: float) -> np.ndarray:
+        """The walk's translation per unit progress seen in the body frame at ``yaw`` (cm)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([c * self.dx - s * self.dz, s * self.dx + c * self.dz])
+
+
+def to_world(pose: np.ndarray, xz: np.ndarray) -> np.ndarray:
+    """Body-frame points ``(..., 2)`` seen from poses ``(..., 3)`` → world ``(..., 2)``."""
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    x, z = xz[..., 0], xz[..., 1]
+    # the body's +z is (sin yaw, cos yaw) in the world and +x is (cos yaw, −sin yaw)
+    return np.stack([pose[..., 0] + c * x + s * z, pose[..., 1] - s * x + c * z], axis=-1)
+
+
+def to_body(pose: np.ndarray, xz: np.ndarray) -> np.ndarray:
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    dx, dz = xz[..., 0] - pose[..., 0], xz[..., 1] - pose[..., 1]
+    return np.stack([c * dx - s * dz, s * dx + c * dz], axis=-1)
+
+
+def stance_path(anchor: np.ndarray, shift: np.ndarray, turn: float, delta: np.ndarray) -> np.ndarray:
+    """Where a world-fixed foot is in the body frame after ``delta`` progress.
+
+    The foot is at ``anchor`` (``(..., 2)``, body frame) at delta 0; per unit
+    progress the body moves by ``shift`` (cm, in its frame at delta 0) and turns
+    by ``turn`` (rad). Broadcasts ``anchor (..., 2)`` against ``delta (...)``.
+    """
+    d = np.asarray(delta, dtype=float)
+    pose = np.stack(np.broadcast_arrays(d * shift[0], d * shift[1], d * turn), axis=-1)
+    return to_body(pose, anchor)
+
+
+# --- anchors: the longest stance through each sector --------------------------------
+
+
+@dataclass
+class Anchors:
+    """Per leg (``LEGS`` order): the anchor (4, 2), the progress half-span a stance
+    centred on it may cover (4,), and the sector's room around the neutral stance
+    C_i for the first and the last stance (4,) each."""
+
+    point: np.ndarray
+    half_span: np.ndarray
+    start_room: np.ndarray  # progress the body may make with a foot planted at C_i
+    end_room: np.ndarray  # progress the body may still have to make when a foot lands on C_i
+
+
+def anchors(ss: SectorSet, secs, shift: np.ndarray, turn: float, erosion: float, end_erosion: float | None = None,
+            sway: float = 0.0) -> Anchors:
+    """Search each sector, shrunk by ``erosion`` cm, for the longest stance path.
+
+    Candidates form a grid over the sector in its (φ, r) coordinates; for each,
+    the stance path is followed out both ways in progress until it leaves the
+    shrunk sector. The candidate that goes furthest both ways (the smaller of
+    the two) wins; among equals, the one nearest C_i.
+    """
+    reach = np.hypot(*shift)
+    # how far in progress a path could possibly run: across the sector and back
+    cap = np.inf
+    if reach > 0:
+        cap = 40.0 / reach
+    if turn != 0:
+        cap = min(cap, math.pi / abs(turn))
+    steps = 48
+    delta = np.linspace(0.0, cap, steps + 1)[1:]
+    legs = [secs[leg] for leg in LEGS]
+    n_phi, n_r = 9, 7
+    grid = []
+    for s in legs:
+        lo, hi = s.phi_range
+        margin_phi = min(erosion / max(s.r_centre, 1e-9), (hi - lo) / 4)
+        phi = np.linspace(lo + margin_phi, hi - margin_phi, n_phi)
+        r = np.linspace(s.r_inner + min(erosion, (s.r_outer - s.r_inner) / 4), s.r_outer - min(erosion, (s.r_outer - s.r_inner) / 4), n_r)
+        P, R = np.meshgrid(phi, r, indexing="ij")
+        grid.append(s.foot(P.ravel(), R.ravel()))
+    cands = np.stack(grid, axis=1)  # (C, 4, 2)
+    centre = np.array([s.centre for s in legs])  # (4, 2)
+    both = np.concatenate([delta, -delta])
+    pts = stance_path(np.concatenate([cands, centre[None]], axis=0)[:, None, :, :], shift, turn, both[None, :, None])
+    room = ss.room(pts) - sway
+    ok = room >= erosion  # (C + 1, 2S, 4)
+    # the first and last stances (on C_i) keep more room: the body sways most as it starts and stops
+    ok[-1] = room[-1] >= (erosion if end_erosion is None else end_erosion)
+    fwd, bwd = ok[:, :steps], ok[:, steps:]
+
+    def run_length(inside):  # how many leading samples are inside, (C, 4)
+        return np.where(inside.all(axis=1), steps, np.argmin(inside, axis=1))
+
+    f, b = run_length(fwd), run_length(bwd)
+    reach_f = np.where(f > 0, delta[np.maximum(f - 1, 0)], 0.0)
+    reach_b = np.where(b > 0, delta[np.maximum(b - 1, 0)], 0.0)
+    sym = np.minimum(reach_f, reach_b)[:-1]  # candidates only
+    inside_now = ss.room(cands) >= erosion
+    sym = np.where(inside_now, sym, -1.0)
+    dist = np.linalg.norm(cands - centre, axis=-1)
+    # the widest symmetric span; ties (within one sample) to the candidate nearest C_i
+    best = sym.max(axis=0)
+    score = np.where(sym >= best - 1e-12, -dist, -np.inf)
+    pick = np.argmax(score, axis=0)
+    point = cands[pick, np.arange(4)]
+    half = sym[pick, np.arange(4)]
+    return Anchors(point=point, half_span=half, start_room=reach_f[-1], end_room=reach_b[-1])
+
+
+# --- the plan -----------------------------------------------------------------------
+
+
+@dataclass
+class Timing:
+    """When the legs swing. Seconds.
+
+    The cruise pattern is ``swing`` per swing and ``gaps[j]`` of four feet down
+    after the ``j``-th leg of ``order``; single swings may take longer
+    (``stretch``: swing index in time order → factor, where that swing's joints
+    need it) and single gaps more (``extra``: swing index → added seconds).
+    ``lead`` is the time before the first lift (the robot stands still for
+    ``HOLD`` s, then the centre of mass moves over the first triangle),
+    ``tail`` the time after the last landing.
+    """
+
+    order: tuple[str, str, str, str]
+    swing: float
+    gaps: tuple[float, float, float, float]
+    cycles: int
+    lead: float
+    tail: float
+    stretch: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+    blend: float = 0.35  # (unused by the leg-coordinate swings; kept for the estimate's shape)
+    tick: float = 0.02  # s: every lift and landing falls on a control tick
+
+    @property
+    def cycle(self) -> float:
+        return 4 * self.swing + sum(self.gaps)
+
+    @property
+    def duty(self) -> float:
+        return 1.0 - self.swing / self.cycle
+
+    def events(self) -> list[tuple[str, float, float]]:
+        """(leg, lift, land) of every swing in time order."""
+        snap = self._snap
+        out, t, k = [], snap(self.lead), 0
+        for _ in range(self.cycles):
+            for j, leg in enumerate(self.order):
+                length = max(self.tick, snap(self.swing * self.stretch.get(k, 1.0)))
+                out.append((leg, t, t + length))
+                t = t + length + snap(self.gaps[j] + self.extra.get(k, 0.0))
+                k += 1
+        return out
+
+    def _snap(self, seconds: float) -> float:
+        return round(seconds / self.tick) * self.tick
+
+    @property
+    def total(self) -> float:
+        ev = self.events()
+        return (ev[-1][2] if ev else self._snap(self.lead)) + self._snap(self.tail)
+
+
+@dataclass
+class Swing:
+    leg: str
+    cycle: int  # 1-based
+    lift: float  # s
+    land: float  # s
+    start: np.ndarray  # world (x, z) where the foot lifts
+    end: np.ndarray  # world (x, z) where it lands
+
+
+@dataclass
+class CrawlPlan:
+    command: tuple[float, float, float]
+    timing: Timing
+    swings: list[Swing]
+    rate_hz: float
+    t: np.ndarray  # (T,) s, tick 0 at rest at the start
+    body: np.ndarray  # (T, 3) world x, z, yaw
+    feet: np.ndarray  # (T, 4, 3) body frame
+    planted: np.ndarray  # (T, 4) bool
+    theta: np.ndarray  # (T, 4, 3)
+    com: np.ndarray  # (T, 2) the robot's CoM ground point, world
+    com_height: np.ndarray  # (T,) h of the ZMP: body.height + the CoM's height, cm
+    zmp: np.ndarray  # (T, 2) world
+    support: np.ndarray  # (T, 4, 3) half-planes of the planted feet
+    label: list[str] = field(default_factory=list)
+    attempts: int = 1
+    lp_rounds: int = 0
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+class _Designer:
+    """Everything that stays fixed while the timing is searched."""
+
+    def __init__(self, profile: Profile, motion: Motion):
+        self.p = profile
+        self.motion = motion
+        self.rate = float(profile.gait.rate_hz)
+        self.dt = 1.0 / self.rate
+        self.H = float(profile.body.height)
+        self.step_h = float(profile.gait.step_height)
+        self.need = float(profile.gait.stability_margin)
+        self.accel = float(profile.gait.max_body_accel)
+        self.jerk = float(profile.gait.max_body_jerk)
+        self.secs = sectors(profile)
+        self.ss = SectorSet(self.secs)
+        self.cal = profile.calibration()
+        self.centre = np.array([self.secs[leg].centre for leg in LEGS])
+        from .run import stance_q
+
+        self.q_stance = stance_q(profile)
+        com = robot_com(profile, self.q_stance + self.cal.offset)
+        self.com_stance = com[[0, 2]]
+        self.com_height = self.H + float(com[1])
+        self.hip_zero = [float(profile.joint(leg, 1).offset) for leg in LEGS]
+        self.hip_range = [profile.hip_range(leg) for leg in LEGS]
+        self.geometry = [profile.legs[leg].geometry for leg in LEGS]
+        self._anchor_cache: dict = {}
+        self._swing_band = None
+
+    @property
+    def swing_band(self) -> list[tuple[float, float]]:
+        """Per leg, the radial band (cm) a swinging foot may pass through: the widest band the leg
+        serves from the ground to the swing top within its limits (reach.largest_sector), less a
+        little — wider than the sector, which keeps room for the body's shifts."""
+        if self._swing_band is None:
+            from ..reach import largest_sector
+
+            out = []
+            for i, leg in enumerate(LEGS):
+                ls = largest_sector(self.p, leg, step=0.05, n_y=11)
+                if ls.r_off is None:
+                    out.append((float(self.ss.r_inner[i]), float(self.ss.r_outer[i])))
+                else:
+                    out.append((min(ls.r_off + 0.2, float(self.ss.r_inner[i])), max(ls.r_off + ls.r_reach - 0.2, float(self.ss.r_outer[i]))))
+            self._swing_band = out
+        return self._swing_band
+
+    # anchors per heading (the body-frame direction of the walk turns with the body)
+    def headings(self) -> np.ndarray:
+        if self.motion.phi == 0 or self.motion.distance == 0:
+            return np.array([0.0])
+        n = int(math.ceil(abs(self.motion.phi) / (math.pi / 4))) + 1
+        return np.linspace(0.0, self.motion.phi, n)
+
+    def anchors_at(self, yaw: float, erosion: float) -> Anchors:
+        key = (round(yaw, 9), round(erosion, 6))
+        if key not in self._anchor_cache:
+            self._anchor_cache[key] = anchors(self.ss, self.secs, self.motion.relative(yaw), self.motion.phi, erosion)
+        return self._anchor_cache[key]
+
+    def com_model(self, feet: np.ndarray) -> np.ndarray:
+        """The whole robot's CoM in the body frame (x, z) for feet (S, 4, 3) (stance θ where unreachable)."""
+        theta, _ = self.ik(feet)
+        theta = np.where(np.isnan(theta), self.q_stance + self.cal.offset, theta)
+        return robot_com(self.p, theta)[:, [0, 2]]
+
+    def ik(self, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """θ (..., 4, 3) and reachability (..., 4) of feet (..., 4, 3)."""
+        theta = np.empty(feet.shape)
+        ok = np.empty(feet.shape[:-1], dtype=bool)
+        for i in range(4):
+            sol = inverse(self.geometry[i], feet[..., i, :], self.hip_zero[i], self.hip_range[i])
+            theta[..., i, :] = sol.theta
+            ok[..., i] = sol.reachable
+        return theta, ok
+
+
+def _gap_speed(designer: _Designer) -> float:
+    """How fast the ZMP reference may cross between triangles in a four-feet gap (cm/s).
+
+    A kink of Δv in a piecewise-linear ZMP reference asks ``ω0·Δv/2`` of the
+    CoM's acceleration (ω0 = √(g/h)); a gap crossing has two, at 70 % of the bound.
+    """
+    omega0 = math.sqrt(zmp.G / designer.com_height)
+    return 0.7 * 2.0 * designer.accel / omega0
+
+
+SWING_CANDIDATES = np.round(np.arange(0.14, 0.9001, 0.02), 3)  # s
+TAU = np.linspace(0.0, 1.0, 25)  # samples of a swing, for the joints' demand
+
+
+def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycle_u: float,
+                  blend: float = 0.35) -> np.ndarray:
+    """Per swing-time candidate: the worst ratio of joint speed, acceleration and jerk to their limits.
+
+    The swing modelled is the cruise's, as :func:`_swing_joints` makes it: the foot lifts
+    at the end of a stance centred on its anchor and lands where the next one starts, a
+    stride (``cycle_u`` progress) further on, while the body moves at ``rate_u`` progress
+    per second; in between the joints move by a quintic Hermite matched to the stance's
+    joint speeds, the femur tilting up to lift the foot by ``step_height``.
+    Returns (len(SWING_CANDIDATES),) ratios (≤ 1: fine).
+    """
+    shift = d.motion.relative(heading)
+    turn = d.motion.phi
+    ts = SWING_CANDIDATES[:, None]  # (C, 1)
+    stance_u = np.maximum(cycle_u - rate_u * ts, 0.0)
+    half = stance_u / 2  # (C, 1)
+    a = an.point[None, :, :]  # (1, 4, 2)
+    eps = 1e-3  # s
+
+    def planted(delta):
+        xz = stance_path(a, shift, turn, delta)  # (C, 4, 2)
+        return np.stack([xz[..., 0], np.full(xz.shape[:-1], -d.H), xz[..., 1]], axis=-1)
+
+    th_lift, ok0 = d.ik(planted(half))
+    th_before, _ = d.ik(planted(half - rate_u * eps))
+    th_land, ok1 = d.ik(planted(-half))
+    th_after, _ = d.ik(planted(-half + rate_u * eps))
+    v0 = (th_lift - th_before) / eps
+    v1 = (th_after - th_land) / eps
+    tau = TAU
+    dur = SWING_CANDIDATES[:, None, None]  # (C, 1, 1)
+    t3, t4, t5 = tau**3, tau**4, tau**5
+    h00 = 1 - 10 * t3 + 15 * t4 - 6 * t5
+    h10 = tau - 6 * t3 + 8 * t4 - 3 * t5
+    h01 = 10 * t3 - 15 * t4 + 6 * t5
+    h11 = -4 * t3 + 7 * t4 - 3 * t5
+    theta = (h00[None, :, None, None] * th_lift[:, None] + h10[None, :, None, None] * (dur * v0)[:, None]
+             + h01[None, :, None, None] * th_land[:, None] + h11[None, :, None, None] * (dur * v1)[:, None])  # (C, S, 4, 3)
+    # the lift by the femur: k from the foot height's sensitivity to θ2 in the middle of the swing
+    bump = 1.0 - (2.0 * quintic(tau) - 1.0) ** 2
+    mid = theta[:, len(tau) // 2]  # (C, 4, 3)
+    y0 = np.stack([forward(d.geometry[i], mid[:, i])[:, 1] for i in range(4)], axis=1)
+    probe = mid.copy()
+    probe[..., 1] -= 0.01
+    y1 = np.stack([forward(d.geometry[i], probe[:, i])[:, 1] for i in range(4)], axis=1)
+    k = np.clip((d.step_h - (y0 + d.H)) / np.maximum((y1 - y0) / 0.01, 1e-6), 0.0, 2.0)  # (C, 4)
+    theta[..., 1] -= k[:, None, :] * bump[None, :, None]
+    dtau = tau[1] - tau[0]
+    dt = (ts * dtau)[..., None, None]  # (C, 1, 1, 1)
+    vel = np.diff(theta, axis=1) / dt
+    acc = np.diff(vel, axis=1) / dt
+    jer = np.diff(acc, axis=1) / dt
+    cal = d.cal
+    r = np.maximum.reduce([
+        np.nanmax(np.abs(vel) / cal.max_speed, axis=(1, 2, 3)),
+        np.nanmax(np.abs(acc) / cal.max_accel, axis=(1, 2, 3)),
+        np.nanmax(np.abs(jer) / cal.max_jerk, axis=(1, 2, 3)),
+    ])
+    return np.where(ok0.all(axis=1) & ok1.all(axis=1), r, np.inf)
+
+
+def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, gaps, rate_u: float, inset: float) -> np.ndarray:
+    """The four-feet gap each transition of ``order`` needs (s), from one cruise cycle.
+
+    Lays out one steady cycle at ``heading`` (footholds from the anchors), finds
+    where the ZMP reference must be at each lift and landing, and gives every
+    transition the time to move between its two triangles at :func:`_gap_speed`.
+    """
+    shift = d.motion.relative(heading)
+    turn = d.motion.phi
+    cycle = 4 * swing + sum(gaps)
+    off = np.cumsum([0.0] + [swing + g for g in gaps[:3]])
+    stance = cycle - swing
+    pose_at = lambda u: np.array([u * shift[0], u * shift[1], u * turn])  # noqa: E731
+    com = d.com_stance
+    speed = _gap_speed(d)
+    # two cycles, so that every swing of the second has its neighbours laid out
+    lifts = [(order[j], c * cycle + off[j]) for c in range(3) for j in range(4)]
+
+    def foothold(leg, t_land):
+        u_mid = rate_u * (t_land + stance / 2)
+        return to_world(pose_at(u_mid), an.point[LEG_INDEX[leg]])
+
+    need = np.zeros(4)
+    refs = []
+    for k in range(4, 9):
+        leg, t_lift = lifts[k]
+        feet = []
+        for other in LEGS:
+            if other == leg:
+                continue
+            # its last landing before this lift
+            lands = [tl + swing for (lg, tl) in lifts if lg == other and tl + swing <= t_lift + 1e-12]
+            feet.append(foothold(other, lands[-1]))
+        tri = np.array(feet)
+        feet4 = np.zeros((2, 4, 2))
+        planted = np.ones((2, 4), dtype=bool)
+        idx = [LEG_INDEX[o] for o in LEGS if o != leg]
+        feet4[:, idx] = tri
+        planted[:, LEG_INDEX[leg]] = False
+        hp = support.hull_halfplanes(feet4, planted)
+        nominal = np.array([to_world(pose_at(rate_u * t_lift), com), to_world(pose_at(rate_u * (t_lift + swing)), com)])
+        pts, _ = support.project(hp, nominal, inset)
+        refs.append((t_lift, pts))
+    for k in range(4):
+        (t0, a), (t1, b) = refs[k], refs[k + 1]
+        j = order.index(lifts[4 + k][0])
+        gap_time = t1 - (t0 + swing)
+        nominal_move = np.array([rate_u * gap_time * shift[0], rate_u * gap_time * shift[1]])
+        extra = np.linalg.norm((b[0] - a[1]) - nominal_move)
+        need[j] = extra / speed
+    return need
+
+
+# --- the linear programme's problem, and the ticks ---------------------------------
+
+
+def _yaw_of(d: _Designer, total: float):
+    ramp = min(1.5, total / 3.0)
+
+    def yaw(t):
+        return raised_cosine_progress(np.asarray(t, dtype=float), total, ramp, ramp)[0] * d.motion.phi
+
+    return yaw
+
+
+def _problem(d: _Designer, timing: Timing, total: float, margin: float, erosion: float) -> tuple[bodypath.Problem, list]:
+    """The stances (first and last on C_i, fixed; the others estimated at their anchors) and the rest."""
+    m = d.motion
+    ramp = min(1.5, total / 3.0)
+    events = timing.events()
+    per_leg: dict[str, list[tuple[float, float]]] = {leg: [] for leg in LEGS}
+    for leg, a, b in events:
+        per_leg[leg].append((a, b))
+    heads = d.headings()
+    stances = []
+    for leg in LEGS:
+        i = LEG_INDEX[leg]
+        seq = per_leg[leg]
+        stances.append(bodypath.Stance(i, 0.0, seq[0][0], d.centre[i].copy(), True))
+        for k in range(len(seq) - 1):
+            a, b = seq[k][1], seq[k + 1][0]
+            u = float(raised_cosine_progress(np.array([0.5 * (a + b)]), total, ramp, ramp)[0][0])
+            h = heads[int(np.argmin(np.abs(heads - u * m.phi)))]
+            guess = to_world(m.pose(u), d.anchors_at(h, 0.3).point[i])
+            stances.append(bodypath.Stance(i, a, b, guess, False))
+        stances.append(bodypath.Stance(i, seq[-1][1], total, to_world(m.pose(1.0), d.centre[i]), True))
+    prob = bodypath.Problem(
+        total=total, stances=stances, yaw=_yaw_of(d, total), com_rel=d.com_stance, height=d.com_height,
+        margin=margin, erosion=erosion, accel=d.accel, jerk=d.jerk,
+        start=to_world(m.pose(0.0), d.com_stance), end=to_world(m.pose(1.0), d.com_stance), sectors=d.ss,
+        swings=[(LEG_INDEX[leg], a, b) for leg, a, b in events], blend=timing.blend,
+        com_model=d.com_model if d.p.has_masses else None, ground=-d.H, lift=d.step_h,
+    )
+    return prob, events
+
+
+def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[CrawlPlan, np.ndarray]:
+    """Every control tick of a solved plan: CoM, body, feet, IK. Unchecked."""
+    m = d.motion
+    total = sol.spline.total
+    n = int(round(total * d.rate))
+    t = np.arange(n + 1) * d.dt
+    com_path = sol.spline.evaluate(sol.coef, np.minimum(t, total))
+    yaw = _yaw_of(d, total)(t)
+    # stances per leg in time order: which stance each tick stands on, or which swing it is in
+    per_leg = {i: sorted((st for st in sol.stances if st.leg == i), key=lambda s: s.start) for i in range(4)}
+    planted = np.ones((n + 1, 4), dtype=bool)
+    stance_of = np.zeros((n + 1, 4), dtype=int)
+    points = {}
+    swings: list[Swing] = []
+    spans = []  # (leg, k_last_planted, k_first_planted) of each swing, in ticks
+    for i in range(4):
+        seq = per_leg[i]
+        points[i] = np.array([st.point for st in seq])
+        starts = np.array([st.start for st in seq])
+        ends = np.array([st.end for st in seq])
+        k = np.clip(np.searchsorted(starts, t + 1e-9, side="right") - 1, 0, len(seq) - 1)
+        air = (t > ends[k] + 1e-9) & (k + 1 < len(seq))
+        stance_of[:, i] = k
+        planted[air, i] = False
+        for j in range(len(seq) - 1):
+            a_k, b_k = int(round(ends[j] * d.rate)), int(round(starts[j + 1] * d.rate))
+            spans.append((i, j, a_k, b_k))
+            swings.append(Swing(LEGS[i], j + 1, float(ends[j]), float(starts[j + 1]), points[i][j].copy(),
+                                points[i][j + 1].copy()))
+    swings.sort(key=lambda sw: sw.lift)
+    feet_w = np.empty((n + 1, 4, 2))
+    for i in range(4):
+        feet_w[:, i] = points[i][stance_of[:, i]]  # swinging feet are filled in below
+    hp = support.hull_halfplanes(feet_w, planted)
+    rot = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=-1)
+    com_rel = np.broadcast_to(d.com_stance, (n + 1, 2))
+    theta = reach = body = None
+    feet = np.empty((n + 1, 4, 3))
+    # the body where the whole robot's CoM (the legs' poses move it) is on the planned path:
+    # a fixed point, reached in a few rounds (the legs weigh less than the rest)
+    for _ in range(COM_ROUNDS if d.p.has_masses else 1):
+        body = np.concatenate([com_path - to_world(rot, com_rel), yaw[:, None]], axis=1)
+        fb = to_body(body[:, None, :], feet_w)  # planted feet; swinging ones are replaced below
+        feet[..., 0] = fb[..., 0]
+        feet[..., 2] = fb[..., 1]
+        feet[..., 1] = -d.H
+        theta, reach = d.ik(feet)
+        for i, j, a_k, b_k in spans:
+            if b_k - a_k < 2:
+                continue
+            ks = np.arange(a_k + 1, b_k)
+            swing = _swing_joints(d, i, theta[:, i], a_k, b_k, n)
+            theta[ks, i] = swing
+            reach[ks, i] = True
+            feet[ks, i] = forward(d.geometry[i], swing)
+        if not d.p.has_masses:
+            break
+        new_rel = robot_com(d.p, np.where(np.isnan(theta), d.q_stance + d.cal.offset, theta))[:, [0, 2]]
+        change = float(np.max(np.abs(new_rel - com_rel)))
+        com_rel = new_rel
+        if change < 1e-6:
+            break
+    # the swinging feet in the world, for plots and the trace
+    air = ~planted
+    feet_w[air] = to_world(np.broadcast_to(body[:, None, :], (n + 1, 4, 3))[air], feet[..., [0, 2]][air])
+    com3 = robot_com(d.p, np.where(np.isnan(theta), d.q_stance + d.cal.offset, theta))
+    com_actual = to_world(body, com3[:, [0, 2]])
+    height = d.H + com3[:, 1]
+    plan = CrawlPlan(
+        command=(m.dx, m.dz, m.phi), timing=timing, swings=swings, rate_hz=d.rate, t=t, body=body, feet=feet,
+        planted=planted, theta=theta, com=com_actual, com_height=height, zmp=zmp.zmp(com_actual, height, d.dt), support=hp,
+        lp_rounds=sol.rounds,
+    )
+    plan.label = _labels(plan)
+    return plan, reach
+
+
+def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int, n: int) -> np.ndarray:
+    """θ (b_k − a_k − 1, 3) of a swing from its last planted tick ``a_k`` to its first ``b_k``.
+
+    In joint space: a quintic Hermite from the lift-off pose to the touchdown pose that
+    leaves and meets the stance with its joints' speed and acceleration (so nothing jumps
+    and the foot lifts and lands at rest in the world), lifted by the hip pitch alone —
+    tilting the femur raises the whole leg, where raising the foot at a fixed reach would
+    bend the knee, the joint that bounds the swing's time. The lift is eq. (3.1)'s shape in
+    time, as large as it takes to clear ``step_height`` in the middle and never to dip below
+    the ground.
+    """
+    rate = 1.0 / d.dt
+    th0, th1 = theta[a_k], theta[b_k]
+    m1, m2 = theta[max(a_k - 1, 0)], theta[max(a_k - 2, 0)]
+    p1_, p2_ = theta[min(b_k + 1, n)], theta[min(b_k + 2, n)]
+    v0, acc0 = (th0 - m1) * rate, (th0 - 2 * m1 + m2) * rate**2
+    v1, acc1 = (p1_ - th1) * rate, (p2_ - 2 * p1_ + th1) * rate**2
+    ks = np.arange(a_k + 1, b_k)
+    tau = (ks - a_k) / (b_k - a_k)
+    duration = (b_k - a_k) * d.dt
+    offset = d.cal.offset[leg]
+    lo, hi = d.cal.lower[leg] + offset, d.cal.upper[leg] + offset
+    lo = np.minimum(lo, np.minimum(th0, th1))
+    hi = np.maximum(hi, np.maximum(th0, th1))
+    bump = 1.0 - (2.0 * quintic(tau) - 1.0) ** 2  # eq. (3.1)'s shape: 0 at the ends, 1 in the middle
+    geo = d.geometry[leg]
+    path = None
+    for ease, beta in EASES:
+        base = hermite5(tau, th0, beta * v0, th1, beta * v1, duration, beta * acc0, beta * acc1, ease)
+        # the lift: θ2 less by k·bump, k found so that the middle clears step_height and no tick is
+        # below the ground (the foot height grows with k while the femur tilts up)
+        ground = -d.H
+
+        def lifted(k):
+            q = base.copy()
+            q[:, 1] -= k * bump
+            return q
+
+        def clearance(k):
+            y = forward(geo, lifted(k))[:, 1] - ground
+            return min(float(y[len(y) // 2]) - d.step_h, float(y.min()) + 1e-9)
+
+        k_lo, k_hi = 0.0, 0.5
+        while clearance(k_hi) < 0 and k_hi < 2.0:
+            k_hi *= 2
+        for _ in range(30):
+            mid = 0.5 * (k_lo + k_hi)
+            k_lo, k_hi = (mid, k_hi) if clearance(mid) < 0 else (k_lo, mid)
+        path = lifted(k_hi)
+        if np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9):
+            return path
+    return path
+
+
+def _swing_path(d: _Designer, leg: int, tau, p0, v0, p1, v1, duration: float, a0=0.0, a1=0.0) -> np.ndarray:
+    """A swing in leg coordinates (φ, r): the Hermite that keeps the stance's speed at both ends,
+    its speed terms scaled down (by the largest β ≤ 1 found) only where they would carry the foot
+    out of its sector's box of φ and r."""
+    ss = d.ss
+    lo_phi = ss.bearing[leg] - d.secs[LEGS[leg]].width / 2
+    hi_phi = ss.bearing[leg] + d.secs[LEGS[leg]].width / 2
+    r_lo, r_hi = d.swing_band[leg]
+    lo = np.array([min(lo_phi, p0[0], p1[0]), min(r_lo, p0[1], p1[1])])
+    hi = np.array([max(hi_phi, p0[0], p1[0]), max(r_hi, p0[1], p1[1])])
+    for ease, beta in EASES:
+        path = hermite5(tau, p0, beta * v0, p1, beta * v1, duration, beta * a0, beta * a1, ease)
+        if np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9):
+            return path
+    return path
+
+
+#: (ease, β) tried in turn for a swing: full continuity first, the stance's motion killed ever
+#: sooner; only then (a jolt at lift-off and touchdown) its speed scaled down
+EASES = ((1.0, 1.0), (0.6, 1.0), (0.4, 1.0), (0.3, 1.0), (0.2, 1.0), (0.2, 0.5), (0.2, 0.0))
+
+
+def _labels(plan: CrawlPlan) -> list[str]:
+    out = ["walk"] * len(plan.t)
+    t = plan.t
+    for sw in plan.swings:
+        for k in np.nonzero((t > sw.lift) & (t < sw.land))[0]:
+            out[k] = f"step {sw.cycle} swing {sw.leg}"
+    return out
+
+
+# --- checks ------------------------------------------------------------------------
+
+
+@dataclass
+class Failure:
+    kind: str  # reach | sector | limit | joint_speed | joint_accel | joint_jerk | zmp | com | body_accel | body_jerk
+    ticks: np.ndarray  # every failing tick
+    message: str  # about the first
+
+
+def check_plan(d: _Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -> list[Failure]:
+    """Everything a plan must satisfy, on every tick: one :class:`Failure` per kind that fails.
+
+    Planted feet stay in their sectors; every foot, planted or swinging, is
+    reachable and within its joints' limits, speed, acceleration and jerk (from
+    rest at the neutral stance, to rest at the end); the ZMP and the CoM stay
+    ``stability_margin`` inside the planted feet; the body's acceleration and jerk
+    stay within ``max_body_accel`` and ``max_body_jerk``.
+    """
+    out: list[Failure] = []
+    names = [f"{leg}.{j}" for leg in LEGS for j in (1, 2, 3)]
+
+    def fail(mask, kind, message):
+        mask = np.asarray(mask)
+        if mask.any():
+            hit = np.argwhere(mask)
+            idx = tuple(hit[0])
+            ticks = np.unique(hit[:, 0])
+            out.append(Failure(kind, ticks, message(idx)))
+
+    if reach is not None:
+        fail(~reach, "reach", lambda i: f"{plan.label[i[0]]}: {LEGS[i[1]]} cannot reach its foot")
+    room = d.ss.room(plan.feet[..., [0, 2]])
+    fail((room < -1e-6) & plan.planted, "sector",
+         lambda i: f"{plan.label[i[0]]}: {LEGS[i[1]]}'s planted foot is {-room[i]:.2f} cm outside its sector")
+    q = plan.theta - d.cal.offset
+    if np.isfinite(q).all():
+        below = q < d.cal.lower - 1e-9
+        above = q > d.cal.upper + 1e-9
+        fail(below | above, "limit", lambda i: f"{plan.label[i[0]]}: {LEGS[i[1]]}.{i[2] + 1} q {q[i]:+.4f} rad passes its "
+             + ("negative_limit" if below[i] else "positive_limit"))
+        qq = q.reshape(len(q), 12)
+        seq = np.concatenate([d.q_stance.reshape(1, 12), qq])  # from rest at the neutral stance
+        dt = d.dt
+        vel = np.diff(seq, axis=0) / dt
+        acc = zmp.accel(seq, dt)[1:]
+        jer = zmp.jerk(seq, dt)
+        for kind, val, lim, unit in (
+            ("joint_speed", vel, d.cal.max_speed.reshape(12), "rad/s"),
+            ("joint_accel", acc, d.cal.max_accel.reshape(12), "rad/s²"),
+            ("joint_jerk", jer, d.cal.max_jerk.reshape(12), "rad/s³"),
+        ):
+            bad = np.abs(val) > lim * (1 + 1e-9)
+            fail(bad, kind, lambda i, val=val, lim=lim, unit=unit: (
+                f"{plan.label[min(i[0], len(plan.label) - 1)]}: {names[i[1]]} would need {abs(val[i]):.3g} {unit}, above its {lim[i[1]]:g}"))
+    need = d.need
+    zm = support.margins(plan.support, plan.zmp)
+    cm = support.margins(plan.support, plan.com)
+    fail(zm < need - 1e-6, "zmp", lambda i: f"{plan.label[i[0]]}: the ZMP is {zm[i]:+.2f} cm inside the support polygon (stability_margin {need:g})")
+    fail(cm < need - 1e-6, "com", lambda i: f"{plan.label[i[0]]}: the centre of mass is {cm[i]:+.2f} cm inside the support polygon (stability_margin {need:g})")
+    a = np.linalg.norm(zmp.accel(plan.com, d.dt), axis=1)
+    j = np.linalg.norm(zmp.jerk(plan.com, d.dt), axis=1)
+    fail(a > d.accel * (1 + 1e-9), "body_accel", lambda i: f"{plan.label[i[0]]}: the body would accelerate at {a[i]:.0f} cm/s² (max_body_accel {d.accel:g})")
+    fail(j > d.jerk * (1 + 1e-9), "body_jerk", lambda i: f"{plan.label[i[0]]}: the body's jerk would be {j[i]:.0f} cm/s³ (max_body_jerk {d.jerk:g})")
+    return out
+
+
+def _swing_at(events, times: np.ndarray) -> np.ndarray:
+    """Index (time order) of the swing each time falls in, or of the next one after it."""
+    lifts = np.array([e[1] for e in events])
+    lands = np.array([e[2] for e in events])
+    k = np.searchsorted(lifts, times, side="right") - 1
+    inside = (k >= 0) & (times <= lands[np.maximum(k, 0)])
+    return np.where(inside, k, np.minimum(k + 1, len(events) - 1))
+
+
+def _gap_after(events, times: np.ndarray) -> np.ndarray:
+    """Index of the swing whose following gap is nearest each time (−1: the lead, len: the tail)."""
+    mids = [e[1] - 0.0 for e in events]
+    lands = np.array([e[2] for e in events])
+    lifts = np.array(mids)
+    # the gap after swing k runs from lands[k] to lifts[k + 1]; its centre:
+    centres = np.concatenate([[lifts[0] / 2], (lands[:-1] + lifts[1:]) / 2, [lands[-1] + 0.2]])
+    idx = np.argmin(np.abs(times[:, None] - centres[None, :]), axis=1)
+    return idx - 1
+
+
+# --- the planner -----------------------------------------------------------------------
+
+
+def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str]:
+    """The cyclic order whose cruise cycle is shortest for this walk, started by the leg with the
+    least room behind its neutral foothold (it lifts before the body has moved much)."""
+    heads = d.headings()
+    best, best_len = None, math.inf
+    ans = [d.anchors_at(h, erosion) for h in heads]
+    swing = 0.35
+    span = 2.0 * min(float(a.half_span.min()) for a in ans)
+    for cyc in CYCLES:
+        rate_u = span / (4 * swing + 0.4 - swing)
+        gaps = np.max([_cycle_gaps(d, cyc, a, h, swing, (0.1,) * 4, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+        length = 4 * swing + float(np.sum(gaps))
+        if length < best_len - 1e-9:
+            best, best_len = cyc, length
+    start = ans[0].start_room
+    first = int(np.argmin([start[LEG_INDEX[leg]] for leg in best]))
+    return tuple(best[first:] + best[:first])
+
+
+def initial_timing(d: _Designer, order, erosion: float = 0.3) -> Timing:
+    """Swing time from the joints, gaps from the triangles, cycles from the stride the sectors allow."""
+    heads = d.headings()
+    ans = [d.anchors_at(h, erosion) for h in heads]
+    span = 2.0 * min(float(a.half_span.min()) for a in ans) * STRIDE_USE
+    swing, gaps = 0.35, (0.1, 0.1, 0.1, 0.1)
+    for _ in range(3):
+        cycle = 4 * swing + sum(gaps)
+        rate_u = span / (cycle - swing)
+        swing, blend = _fastest_swing(d, ans, heads, rate_u, cycle)
+        need = np.max([_cycle_gaps(d, order, a, h, swing, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+        gaps = tuple(float(g) for g in need)
+        cycle = 4 * swing + sum(gaps)
+        if cycle < swing / (1 - MIN_DUTY):  # the duty factor never below 0.75
+            pad = (swing / (1 - MIN_DUTY) - cycle) / 4
+            gaps = tuple(g + pad for g in gaps)
+    cycle = 4 * swing + sum(gaps)
+    # cycles: the stride per cycle is the stance's span stretched by cycle / stance
+    per_cycle = span * cycle / (cycle - swing)
+    steps = max(1, int(math.ceil(1.0 / per_cycle - 1e-9)))
+    lead = HOLD + max(0.2, max(gaps))
+    return Timing(tuple(order), swing, gaps, steps, lead, lead, blend=blend, tick=d.dt)
+
+
+JOINT_HEADROOM = 0.9  # the swing time is chosen for 90 % of the joints' limits: the body's sway varies
+BLENDS = (0.35,)  # (the leg-coordinate swings have one shape)
+
+
+def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> tuple[float, float]:
+    """The shortest swing time (and its law's blend) whose joints stay within speed, acceleration and jerk."""
+    best = (float(SWING_CANDIDATES[-1]), 0.35)
+    for blend in BLENDS:
+        demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle, blend) for a, h in zip(ans, heads)], axis=0)
+        fine = np.nonzero(demand <= JOINT_HEADROOM)[0]
+        if len(fine) and SWING_CANDIDATES[fine[0]] < best[0]:
+            best = (float(SWING_CANDIDATES[fine[0]]), blend)
+    return best
+
+
+STRIDE_USE = 1.0  # the share of the anchors' span the first plan asks for
+
+
+def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, max_attempts: int = 6) -> CrawlPlan:
+    """The continuous crawl for a move ``(dx, dz)`` cm and turn ``phi`` rad; every check passed.
+
+    ``order`` is a sequence of the four legs (the swing order), or None for the
+    fastest for the direction. :class:`~spidercal.errors.BadInput` for values that
+    are not numbers or turns beyond a full circle; :class:`~spidercal.errors.Refused`
+    (nothing moved) when no plan passes the checks.
+    """
+    for name, value in (("dx", dx), ("dz", dz), ("phi", phi)):
+        if not math.isfinite(value):
+            raise BadInput(f"--{name}: {value} is not a number")
+    if abs(phi) > MAX_TURN + 1e-9:
+        raise BadInput(
+            f"--phi: {math.degrees(phi):+.1f}° is more than one full turn; split it into commands of at most ±360°"
+        )
+    motion = Motion(float(dx), float(dz), float(phi))
+    if motion.distance == 0 and motion.phi == 0:
+        raise Nothing()
+    d = _Designer(profile, motion)
+    _check_neutral_lifts(d)
+    order = tuple(order) if order else choose_order(d)
+    tm = initial_timing(d, order)
+    margin, erosion = d.need + LP_BUFFER, LP_EROSION
+    failures: list[Failure] = []
+    previous: tuple[bodypath.Solution, CrawlPlan] | None = None
+    for attempt in range(1, max_attempts + 1):
+        total = math.ceil(tm.total * d.rate - 1e-9) / d.rate
+        prob, events = _problem(d, tm, total, margin, erosion)
+        coef = None
+        if previous is not None:
+            _warm_start(prob, previous[0])
+            coef = _resample(previous[0], total)
+        sol = bodypath.solve(prob, coef=coef)
+        plan = None
+        if sol.status != "ok" or sol.shortfall > 1e-6:
+            failures = [Failure("stance", np.zeros(1, dtype=int),
+                                f"no body path keeps the centre of mass and the ZMP {d.need:g} cm inside the support "
+                                f"triangles with every planted foot in its sector ({sol.status})")]
+        else:
+            plan, reach = build(d, tm, sol, events)
+            failures = check_plan(d, plan, reach)
+            if not failures:
+                plan.attempts = attempt
+                return plan
+            previous = (sol, plan)
+        if _DEBUG:
+            print(f"attempt {attempt}: {tm.order} swing {tm.swing:.2f} gaps {np.round(tm.gaps, 2)} N {tm.cycles} "
+                  f"lp {sol.status} rounds {sol.rounds} shortfall {sol.shortfall:.3f}: "
+                  + "; ".join(f"{f.kind}×{len(f.ticks)}: {f.message}" for f in failures))
+        tm, margin, erosion = _repair(d, tm, plan, failures, margin, erosion)
+    worst = failures[0]
+    raise Refused(f"{worst.message}; no plan passed every check after {max_attempts} tries; nothing moved")
+
+
+def _check_neutral_lifts(d: _Designer) -> None:
+    """Refuse at once when even from the neutral stance a leg cannot be lifted: no body position
+    keeps the CoM ``stability_margin`` inside the other three feet with every one in its sector."""
+    from .stability import shift_for_margin, support_margin
+
+    for i, leg in enumerate(LEGS):
+        standing = [j for j in range(4) if j != i]
+        tri = d.centre[standing]
+        shift = shift_for_margin(tri, d.com_stance, d.need)
+        ok = shift is not None and all(bool(d.secs[LEGS[j]].contains(d.centre[j] - shift)) for j in standing)
+        if not ok:
+            have = float(support_margin(tri, d.com_stance))
+            raise Refused(
+                f"lifting {leg} from the neutral stance: no body position keeps the centre of mass {d.need:g} cm inside "
+                f"the triangle of {', '.join(LEGS[j] for j in standing)} with every foot in its sector (standing, it is "
+                f"{have:+.2f} cm); check body.com and the masses (spidercal validate); nothing moved"
+            )
+
+
+def _warm_start(prob: bodypath.Problem, sol: bodypath.Solution) -> None:
+    """Start the stances where the last solution had them (same leg and order: same timing family)."""
+    old = {}
+    for st in sol.stances:
+        old.setdefault(st.leg, []).append(st)
+    new = {}
+    for st in prob.stances:
+        new.setdefault(st.leg, []).append(st)
+    for leg, seq in new.items():
+        prev = sorted(old.get(leg, []), key=lambda s: s.start)
+        cur = sorted(seq, key=lambda s: s.start)
+        if len(prev) == len(cur):
+            for a, b in zip(cur, prev):
+                if not a.fixed:
+                    a.point = b.point.copy()
+
+
+def _resample(sol: bodypath.Solution, total: float) -> np.ndarray | None:
+    """The last CoM path as spline coefficients on a new duration (stretched in time)."""
+    n = max(4, int(math.ceil(total / bodypath.KNOT)))
+    spline = bodypath.Spline(total, n)
+    # coefficient j sits near time (j − 1)·h
+    tj = np.clip((np.arange(spline.count) - 1) * spline.h, 0.0, total) * (sol.spline.total / total)
+    return sol.spline.evaluate(sol.coef, np.clip(tj, 0.0, sol.spline.total))
+
+
+def _com_rel_of(plan: CrawlPlan):
+    """The whole robot's CoM in the body frame over the last plan, as a function of time."""
+    yaw = plan.body[:, 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    d = plan.com - plan.body[:, :2]
+    rel = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], axis=-1)
+    t = plan.t
+
+    def com_rel(times):
+        times = np.asarray(times, dtype=float) * (t[-1] / max(float(np.max(times)), 1e-9)) if len(times) else times
+        return np.stack([np.interp(times, t, rel[:, 0]), np.interp(times, t, rel[:, 1])], axis=-1)
+
+    return com_rel
+
+
+def _stretch_needed(d: _Designer, plan: CrawlPlan) -> dict[int, float]:
+    """Per swing (index in time order): how much longer it must be for its joints' speed,
+    acceleration and jerk (a time scale s divides them by s, s², s³)."""
+    q = (plan.theta - d.cal.offset).reshape(len(plan.t), 12)
+    if not np.isfinite(q).all():
+        return {}
+    seq = np.concatenate([d.q_stance.reshape(1, 12), q])
+    vel = np.abs(np.diff(seq, axis=0)) * d.rate / d.cal.max_speed.reshape(12)
+    acc = np.abs(zmp.accel(seq, d.dt)[1:]) / d.cal.max_accel.reshape(12)
+    jer = np.abs(np.concatenate([zmp.jerk(seq, d.dt), np.zeros((0, 12))]))[: len(q)] / d.cal.max_jerk.reshape(12)
+    ratio = np.maximum(np.maximum(vel.max(axis=1), np.sqrt(acc.max(axis=1))), np.cbrt(jer.max(axis=1)))
+    events = plan.timing.events()
+    which = _swing_at(events, plan.t)
+    out: dict[int, float] = {}
+    for k, r in zip(which.tolist(), ratio.tolist()):
+        if r > 1.0:
+            out[k] = max(out.get(k, 1.0), r)
+    return out
+
+
+def _repair(d: _Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: float, erosion: float):
+    """Slow down where the checks failed."""
+    kinds = {f.kind for f in failures}
+    if plan is None:
+        # the linear programme found no body path: shorter strides and a little more time to cross
+        return replace(tm, cycles=tm.cycles + 1, gaps=tuple(g + 0.02 for g in tm.gaps)), margin, erosion
+    events = tm.events()
+    stretch = dict(tm.stretch)
+    need = _stretch_needed(d, plan)
+    if kinds & {"joint_speed", "joint_accel", "joint_jerk", "reach", "limit"}:
+        # a leg's swings are alike (the gait repeats): every swing of a leg that needs more time
+        # gets what its worst swing needs, the others keep theirs
+        per_leg: dict[str, float] = {}
+        for k, r in need.items():
+            per_leg[events[k][0]] = max(per_leg.get(events[k][0], 1.0), r)
+        for f in failures:
+            if f.kind in ("reach", "limit"):
+                for k in set(_swing_at(events, plan.t[np.minimum(f.ticks, len(plan.t) - 1)]).tolist()):
+                    per_leg[events[k][0]] = max(per_leg.get(events[k][0], 1.0), 1.1)
+        for k, (leg, _, _) in enumerate(events):
+            if leg in per_leg:
+                stretch[k] = stretch.get(k, 1.0) * per_leg[leg] * 1.03
+    if kinds & {"zmp", "com", "body_accel", "body_jerk"}:
+        margin += 0.1  # between the programme's samples the margin dipped: keep more
+    if "sector" in kinds:
+        erosion += 0.1
+    return replace(tm, stretch=stretch), margin, erosion
+
+
+class Nothing(Exception):
+    """A command that moves nothing."""

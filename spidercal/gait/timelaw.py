@@ -1,0 +1,97 @@
+"""Time laws: how a motion of fraction 0 → 1 is spread over its duration.
+
+Every law here starts and ends at rest (zero speed and acceleration), so that
+a foot lifts off and touches down without a jolt, and has a bounded jerk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the swing's accelerating fraction: speeds up over the first 35 % of the
+#: swing, cruises, slows down over the last 35 %
+SWING_BLEND = 0.35
+
+
+def blended(tau: np.ndarray, blend: float = SWING_BLEND) -> np.ndarray:
+    """Fraction done at normalised time ``tau`` in [0, 1].
+
+    The speed rises as a raised cosine over ``blend`` of the time, holds at
+    ``1 / (1 − blend)``, and falls the same way: a jerk-bounded trapezoid. Its
+    peak speed is ``1/(1 − blend)`` (1.54 for 0.35; a quintic's is 1.88), so a
+    swing gets closer to the joints' top speed for the same acceleration.
+    """
+    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    b = float(blend)
+    v = 1.0 / (1.0 - b)
+
+    def ramp(x):  # ∫0..x of v·(1 − cos(π s / b))/2 ds, x ≤ b
+        return v * (x / 2.0 - b * np.sin(np.pi * x / b) / (2.0 * np.pi))
+
+    # the end mirrors the start: what is left to go is ramp(1 − τ)
+    out = np.where(tau < b, ramp(np.minimum(tau, b)), ramp(b) + v * (tau - b))
+    out = np.where(tau > 1.0 - b, 1.0 - ramp(np.clip(1.0 - tau, 0.0, b)), out)
+    return np.clip(out, 0.0, 1.0)
+
+
+def quintic(tau: np.ndarray) -> np.ndarray:
+    """The minimum-jerk law 10τ³ − 15τ⁴ + 6τ⁵ (zero speed and acceleration at both ends)."""
+    s = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def raised_cosine_progress(t: np.ndarray, total: float, up: float, down: float) -> tuple[np.ndarray, float]:
+    """Progress ``u(t)`` from 0 to 1 over ``total`` s and its cruise rate ``U`` (1/s).
+
+    The rate rises as a raised cosine over ``up`` s, holds, and falls over the
+    last ``down`` s: ``U = 1 / (total − (up + down)/2)``. Rate and acceleration
+    are continuous; the peak acceleration is ``U·π/(2·up)`` (and ``/down``).
+    """
+    t = np.asarray(t, dtype=float)
+    up = min(up, total / 2)
+    down = min(down, total / 2)
+    rate = 1.0 / (total - (up + down) / 2.0)
+
+    def area(x, length):  # ∫0..x of (1 − cos(π s/length))/2 ds
+        return x / 2.0 - length * np.sin(np.pi * x / length) / (2.0 * np.pi) if length > 0 else 0.0 * x
+
+    a = np.clip(t, 0.0, up)
+    u = rate * area(a, up)
+    u = u + rate * np.clip(t - up, 0.0, max(total - up - down, 0.0))
+    left = np.clip(total - t, 0.0, down)
+    u_end_full = 1.0
+    u = np.where(t > total - down, u_end_full - rate * area(left, down), u)
+    return np.clip(u, 0.0, 1.0), rate
+
+
+def hermite5(tau: np.ndarray, p0: np.ndarray, v0: np.ndarray, p1: np.ndarray, v1: np.ndarray, duration: float,
+             a0: np.ndarray | float = 0.0, a1: np.ndarray | float = 0.0, ease: float = 1.0) -> np.ndarray:
+    """A quintic Hermite from ``p0`` (moving at ``v0`` /s, accelerating at ``a0`` /s²) to ``p1`` (``v1``, ``a1``).
+
+    ``tau`` in [0, 1] (S,); points, velocities and accelerations (..., D) broadcast;
+    returns (S, ..., D). A swinging foot that leaves and meets the ground moving
+    exactly as its stance does: no jump in any joint's speed or acceleration at
+    lift-off or touchdown.
+
+    The path is the rest-to-rest quintic from p0 to p1 plus the end conditions'
+    terms, which act only over the first and the last ``ease`` share of the time
+    (the same basis functions, compressed). ``ease = 1`` is the classic quintic
+    Hermite; a smaller one kills the stance's motion sooner — a foot lifting
+    while it still moves outward goes less far out before it turns.
+    """
+    t = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    e = float(min(max(ease, 1e-3), 1.0))
+    t3, t4, t5 = t**3, t**4, t**5
+    h00 = 1 - 10 * t3 + 15 * t4 - 6 * t5
+    h01 = 10 * t3 - 15 * t4 + 6 * t5
+    x = np.clip(t / e, 0.0, 1.0)  # the start's share
+    y = np.clip((t - (1.0 - e)) / e, 0.0, 1.0)  # the end's share
+    g10 = x - 6 * x**3 + 8 * x**4 - 3 * x**5  # value 0, slope 1, curvature 0 at 0; all 0 at 1
+    g20 = 0.5 * x**2 - 1.5 * x**3 + 1.5 * x**4 - 0.5 * x**5  # curvature 1 at 0
+    g11 = -4 * y**3 + 7 * y**4 - 3 * y**5  # all 0 at 0; value 0, slope 1 at 1
+    g21 = 0.5 * y**3 - y**4 + 0.5 * y**5  # curvature 1 at 1
+    shape = (-1,) + (1,) * np.ndim(p0)
+    T = duration * e  # the compressed basis's own time scale
+    return (h00.reshape(shape) * p0 + h01.reshape(shape) * p1
+            + g10.reshape(shape) * T * v0 + g20.reshape(shape) * T * T * np.asarray(a0)
+            + g11.reshape(shape) * T * v1 + g21.reshape(shape) * T * T * np.asarray(a1))

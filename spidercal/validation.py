@@ -127,6 +127,8 @@ class _Checker:
         if count <= 0:
             self.error("structure", ("controller", "channels"), f"channels must be positive, got {count}")
         self._positive(("body", "height"), p.body.height, "body height")
+        if p.body.foot_radius is not None and not p.body.foot_radius >= 0:
+            self.error("structure", ("body", "foot_radius"), f"foot_radius must not be negative, got {p.body.foot_radius:g}")
         for key in ("step_height", "r_off", "r_reach", "rate_hz", "max_body_accel", "max_body_jerk"):
             self._positive(("gait", key), getattr(p.gait, key), key)
         self._masses()

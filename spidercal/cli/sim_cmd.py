@@ -29,7 +29,7 @@ def export(
     profile: Optional[str] = typer.Argument(None, metavar="[PROFILE]", help=PROFILE_HELP),
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="Write the model here (default: standard output).",
                                           metavar="FILE"),
-    foot_radius: str = typer.Option("0.4cm", "--foot-radius", help="Radius of the sphere feet (cm, or 4mm)."),
+    foot_radius: Optional[str] = typer.Option(None, "--foot-radius", help="Radius of the sphere feet (cm, or 4mm). Default: the profile's body.foot_radius (0.4 cm)."),
     friction: float = typer.Option(1.0, "--friction", help="Sliding friction coefficient of the feet and the floor."),
 ) -> None:
     """Write the robot as an MJCF model: REP-103 axes in metres, joints RF_1 … LB_3 whose
@@ -41,14 +41,14 @@ def export(
     from ..sim.model import mjcf
     from ..validation import require_structure
 
-    radius = length(foot_radius, "--foot-radius")
-    if not radius > 0:
+    radius = None if foot_radius is None else length(foot_radius, "--foot-radius")
+    if radius is not None and not radius > 0:
         raise BadInput(f"--foot-radius: must be positive, got {foot_radius}")
     if not (math.isfinite(friction) and friction > 0):
         raise BadInput(f"--friction: must be a positive number, got {friction}")
     p = load(profile)
     require_structure(p)
-    xml = mjcf(p, foot_radius=radius, friction=friction)
+    xml = mjcf(p, foot_radius=p.body.foot if radius is None else radius, friction=friction)
     if output is None or str(output) == "-":
         sys.stdout.write(xml)
         return

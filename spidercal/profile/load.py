@@ -346,7 +346,8 @@ def parse_profile(text: str, filename: str) -> Profile:
         ),
         "body": (
             section(
-                {"height": (length, _MISSING), "com": (r.vector3(LENGTH), _MISSING), "mass": (number, None)},
+                {"height": (length, _MISSING), "com": (r.vector3(LENGTH), _MISSING), "mass": (number, None),
+                 "foot_radius": (length, None)},
                 "body settings",
                 Body,
             ),

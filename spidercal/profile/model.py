@@ -121,6 +121,9 @@ class Controller:
         return self.baud if self.baud is not None else CONTROLLER_DEFAULTS.get(self.type, (0, 0, 9600))[2]
 
 
+FOOT_RADIUS = 0.4  # cm, a foot's round tip when the profile does not say
+
+
 @dataclass
 class Body:
     """The trunk. ``com`` is its centre of mass in the body frame (cm); ``mass`` (g)
@@ -131,6 +134,12 @@ class Body:
     height: float  # H: ground to the lowest point of the body, cm
     com: tuple[float, float, float]  # the trunk's centre of mass in the body frame, cm
     mass: float | None = None  # g
+    foot_radius: float | None = None  # cm: the feet's round tips (None: FOOT_RADIUS)
+
+    @property
+    def foot(self) -> float:
+        """The feet's radius, cm: what the tips of eq. (2.1) are the centres of."""
+        return FOOT_RADIUS if self.foot_radius is None else float(self.foot_radius)
 
 
 @dataclass

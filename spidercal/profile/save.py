@@ -206,6 +206,8 @@ def dump_profile(profile: Profile) -> str:
     w.key(2, "com", _vector(b.com), "the trunk's centre of mass in the body frame, cm")
     if b.mass is not None:
         w.key(2, "mass", _number(b.mass), "g: the trunk with what it carries")
+    if b.foot_radius is not None:
+        w.key(2, "foot_radius", _number(b.foot_radius), "cm: the round tips of the feet")
 
     g = profile.gait
     w.key(0, "gait")

@@ -191,7 +191,7 @@ class SimBackend(Backend):
     name = "sim"
 
     def __init__(self, channels: int | None = None, profile: Profile | None = None, robot: Profile | None = None, *,
-                 foot_radius: float = 0.4, friction: float = 1.0, timestep: float = 0.001, settle: float = 0.5):
+                 foot_radius: float | None = None, friction: float = 1.0, timestep: float = 0.001, settle: float = 0.5):
         if profile is None:
             from ..profile import load
 
@@ -199,6 +199,8 @@ class SimBackend(Backend):
         self.profile = profile
         self.robot = robot if robot is not None else profile
         super().__init__(channels if channels is not None else self.robot.controller.channel_count)
+        if foot_radius is None:
+            foot_radius = self.robot.body.foot  # the robot's own feet (body.foot_radius)
         for name, value in (("foot_radius", foot_radius), ("friction", friction), ("timestep", timestep)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")

@@ -51,6 +51,8 @@ TRUST = 3.0  # cm a foothold may move in one round
 TRUST_FIRST = 8.0  # cm: the first round may move a foothold far from its first guess
 TRUST_SHRINK = 0.6  # the trust region shrinks each round: the rounds settle
 PROXIMAL = 50.0  # per cm² a foothold moves from its last estimate, against ∫|c''|² (cm²/s³)
+BODY_HEADROOM = 0.97  # of max_body_accel and max_body_jerk: the whole robot's CoM is not exactly the spline
+SLACK_COST = 1e5  # per rad/s a swing's joints need beyond their budget
 OCTAGON = np.array([[math.cos(a), math.sin(a)] for a in np.arange(8) * math.pi / 4])
 COS8 = math.cos(math.pi / 8)  # |a| ≤ bound / COS8 when the octagon holds
 
@@ -125,6 +127,14 @@ class Problem:
     com_model: object = None  # (feet in the body frame (S, 4, 3)) → the CoM in the body frame (S, 2); None: com_rel
     ground: float = 0.0  # y of planted feet in the body frame (−H)
     lift: float = 0.0  # step height, for the swinging feet's CoM
+    #: (fb (N, 2) feet in the body frame on the ground, legs (N,)) → (θ (N, 3), ∂θ/∂fb (N, 3, 2));
+    #: None: no joint rows
+    joints: object = None
+    #: (legs (N,), durations (N,), ramp, feet (N, 2) in the body frame halfway) → ((N, 3) rad/s each
+    #: joint's cruise may use in a swing, (N, 3) rad/s of speed change each of its blends may make)
+    joint_budget: object = None
+    ramp: float = 0.25  # the share of a swing its joints' speed takes to blend (timelaw.cruise)
+    stance_speed: object = None  # (4, 3) rad/s the joints of a planted leg may turn at (None: no rows)
 
 
 @dataclass
@@ -137,6 +147,7 @@ class Solution:
     worst_time: float | None  # where the shortfall is largest, s
     rounds: int
     status: str
+    joint_excess: dict | None = None  # swing index (prob.swings) → rad/s its joints needed beyond their budget
 
 
 def _sample_times(prob: Problem, spline: Spline) -> np.ndarray:
@@ -209,6 +220,15 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
     free_st = [k for k, st in enumerate(prob.stances) if not st.fixed]
     st_var[free_st] = 2 * n_free + 2 * np.arange(len(free_st))
     n_var = 2 * n_free + 2 * len(free_st)
+    # one slack per swing (rad/s) for the joint rows: what the swing's joints would need beyond
+    # their budget — paid for dearly, so that it is zero whenever the timing allows
+    n_sw = len(prob.swings) if prob.joints is not None else 0
+    slack0 = n_var
+    n_var += n_sw
+    # and one per leg for its planted joints' speed
+    n_ss = 4 if prob.joints is not None and prob.stance_speed is not None else 0
+    stance_slack0 = n_var
+    n_var += n_ss
 
     pinned = np.zeros((K, 2))
     pinned[:3] = prob.start
@@ -238,7 +258,16 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
             air_s[sel, leg] = swing_law((t[sel] - lift) / (land - lift), prob.blend)
 
     i0, w0 = spline.basis(t, 0)
+    i1, w1 = spline.basis(t, 1)
     i2, w2 = spline.basis(t, 2)
+    yaw_rate_all = (prob.yaw(t + 1e-4) - prob.yaw(t - 1e-4)) / 2e-4
+    if n_sw:
+        sw_leg = np.array([leg for leg, _, _ in prob.swings], dtype=int)
+        sw_T = np.array([land - lift for _, lift, land in prob.swings])
+        sw_a = np.array([int(np.argmin(np.abs(t - (lift - 1e-4)))) for _, lift, _ in prob.swings])
+        sw_b = np.array([int(np.argmin(np.abs(t - (land + 1e-4)))) for _, _, land in prob.swings])
+        eps_t = 1e-4
+        yaw_rate = (prob.yaw(t + eps_t) - prob.yaw(t - eps_t)) / (2 * eps_t)
     knots = np.arange(spline.n + 1) * spline.h
     ik, wk = spline.basis(knots, 2)
     ij = np.arange(spline.n)
@@ -368,9 +397,16 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
         # --- acceleration at the knots (c'' is linear between them), jerk per interval ---------
         for o in OCTAGON:
             cc, cv, ck = spline_cols(ik, wk, np.broadcast_to(o, (len(ik), 2)))
-            rows.add(cc, cv, prob.accel * COS8 - ck)
+            rows.add(cc, cv, prob.accel * COS8 * BODY_HEADROOM - ck)
             cc, cv, ck = spline_cols(ij, wj, np.broadcast_to(o, (spline.n, 2)))
-            rows.add(cc, cv, prob.jerk * COS8 - ck)
+            rows.add(cc, cv, prob.jerk * COS8 * BODY_HEADROOM - ck)
+        # --- the swinging joints: each swing's cruise speed, and the stance's at both ends ------
+        if n_ss and rnd > 1:  # (the first round's estimate is too rough for first-order speeds)
+            _stance_rows(rows, prob, on, points, c_est, com_rel, cy, sy, yaw_rate_all, (i1, w1), spline_cols, x_est,
+                         stance_slack0)
+        if n_sw:
+            _joint_rows(rows, prob, sw_leg, sw_T, sw_a, sw_b, on, points, c_est, com_rel, cy, sy, yaw_rate,
+                        (i0, w0), (i1, w1), spline_cols, foot_cols, slack0)
         A, b = rows.matrix(n_var)
         lo = np.full(n_var, -np.inf)
         hi = np.full(n_var, np.inf)
@@ -378,7 +414,9 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
         trust = TRUST_FIRST if rnd == 1 else TRUST * TRUST_SHRINK ** (rnd - 2)
         lo[fv_idx], hi[fv_idx] = points[free_st, 0] - trust, points[free_st, 0] + trust
         lo[fv_idx + 1], hi[fv_idx + 1] = points[free_st, 1] - trust, points[free_st, 1] + trust
+        lo[slack0 : slack0 + n_sw + n_ss] = 0.0
         Pq, qq = _objective(spline, coef_index, pinned, n_free, n_var, fv_idx, points[free_st] if free_st else np.zeros((0, 2)))
+        qq[slack0 : slack0 + n_sw + n_ss] = SLACK_COST
         res_x, res_status = _qp(Pq, qq, A, b, lo, hi)
         if res_x is None:
             status = res_status
@@ -398,7 +436,125 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
     if x is None:
         return Solution(spline, coef, stances, float("inf"), float("inf"), None, rnd, status)
     peak = float(np.max(np.linalg.norm(spline.evaluate(coef, knots, 2), axis=1)))
-    return Solution(spline, coef, stances, peak, 0.0, None, rnd, status)
+    excess = {w: float(x[slack0 + w]) for w in range(n_sw) if x[slack0 + w] > 1e-3}
+    return Solution(spline, coef, stances, peak, 0.0, None, rnd, status, excess)
+
+
+STANCE_PRUNE = 0.5  # stance joint rows are written where the estimate turns a joint at more than this share of its bound
+
+
+def _stance_rows(rows, prob: Problem, on, points, c_est, com_rel, cy, sy, yaw_rate, basis1, spline_cols, x_est,
+                 slack0: int) -> None:
+    """Every planted leg's joints within ``stance_speed`` at every sample, to first order.
+
+    A planted foot stands still in the world, so its joints turn with the body: seen from
+    the body it moves at ``ψ̇·M'·(F − c) − M·ċ``, its joints at ``∂θ/∂fb`` times that (see
+    :func:`_joint_rows`) — linear in the CoM's speed. Where the foot stands far out the knee
+    turns fast for a small move of the body (∂θ/∂fb grows toward full reach), and this is
+    what holds the body back there. Rows are written only where the estimate is close to
+    the bound.
+    """
+    i1, w1 = basis1
+    s_idx, legs = np.nonzero(on >= 0)
+    k = on[s_idx, legs]
+    d = points[k] - c_est[s_idx]
+    cyy, syy = cy[s_idx], sy[s_idx]
+    fb = np.stack([cyy * d[:, 0] - syy * d[:, 1], syy * d[:, 0] + cyy * d[:, 1]], axis=-1) + com_rel[s_idx]
+    _, G = prob.joints(fb, legs)
+    turn = yaw_rate[s_idx][:, None] * np.stack([-syy * d[:, 0] - cyy * d[:, 1], cyy * d[:, 0] - syy * d[:, 1]], axis=-1)
+    nw = np.stack([cyy[:, None] * G[..., 0] + syy[:, None] * G[..., 1], -syy[:, None] * G[..., 0] + cyy[:, None] * G[..., 1]], axis=-1)
+    const_v = np.einsum("njd,nd->nj", G, turn)
+    bound = np.asarray(prob.stance_speed, dtype=float)[legs]  # (N, 3)
+    slack = (slack0 + legs)[:, None]
+    minus_one = -np.ones((len(legs), 1))
+    for j in range(3):
+        cc, vv, kk = spline_cols(i1[s_idx], w1[s_idx], -nw[:, j])  # v = const + vv·x + kk
+        ok = np.isfinite(nw[:, j]).all(axis=1)
+        cols = np.concatenate([cc, slack], axis=1)
+        for sign in (1.0, -1.0):
+            # sign·v ≤ bound + σ_leg (the slack's estimate is 0: pruning sees the speed alone)
+            rows.add(cols[ok], np.concatenate([sign * vv, minus_one], axis=1)[ok],
+                     (bound[:, j] - sign * (kk + const_v[:, j]))[ok], x_est, (1.0 - STANCE_PRUNE) * bound[ok, j])
+
+
+def _joint_rows(rows, prob: Problem, legs, T, sa, sb, on, points, c_est, com_rel, cy, sy, yaw_rate,
+                basis0, basis1, spline_cols, foot_cols, slack0: int) -> None:
+    """Rows that keep every swing's joints within their speed, to first order at the estimate.
+
+    A swing leaves its stance at the stance's joint speed ``v_a`` and meets the next at
+    ``v_b``; in between each joint cruises (timelaw.cruise with blend share ρ) at
+    ``(Δθ/T − ρ·(v_a + v_b)/2)/(1 − ρ)``. All of it is a function of the two footholds and
+    of the body at lift-off and touchdown: seen from the body a planted foot is
+    ``fb = M(ψ)·(F − c) + com`` (M turns the world into the body frame), its joints
+    ``θ(fb)`` by IK, taken to first order (``∂θ/∂fb`` at the estimate), and their speed
+    ``∂θ/∂fb·(ψ̇·M'·(F − c) − M·ċ)`` — linear in the foothold, the CoM and its speed (the
+    turn's share at the estimate). Rows: ``|cruise| ≤ budget``, ``|v_a|, |v_b| ≤ budget`` and
+    ``|cruise − v_a|, |cruise − v_b| ≤ change`` (what a blend can do within the joint's
+    acceleration and jerk: a foot lifting while its knee still turns the other way needs
+    time to turn it round), each relaxed by the swing's slack.
+    """
+    rho = prob.ramp
+    i0, w0 = basis0
+    i1, w1 = basis1
+    W = len(legs)
+    ends = {}
+    for name, s_idx in (("a", sa), ("b", sb)):
+        k = on[s_idx, legs]
+        ok = k >= 0
+        k = np.maximum(k, 0)
+        F = points[k]
+        d = F - c_est[s_idx]
+        cyy, syy = cy[s_idx], sy[s_idx]
+        fb = np.stack([cyy * d[:, 0] - syy * d[:, 1], syy * d[:, 0] + cyy * d[:, 1]], axis=-1) + com_rel[s_idx]
+        theta, G = prob.joints(fb, legs)  # (W, 3), (W, 3, 2)
+        turn = yaw_rate[s_idx][:, None] * np.stack([-syy * d[:, 0] - cyy * d[:, 1], cyy * d[:, 0] - syy * d[:, 1]], axis=-1)
+        # nw[:, j] = Mᵀ·G_j: θ_j moves by nw·(ΔF − Δc), its speed is const − nw·ċ
+        nw = np.stack([cyy[:, None] * G[..., 0] + syy[:, None] * G[..., 1], -syy[:, None] * G[..., 0] + cyy[:, None] * G[..., 1]], axis=-1)
+        const_v = np.einsum("wjd,wd->wj", G, turn)
+        ends[name] = (k, ok, F, c_est[s_idx], s_idx, theta, nw, const_v, fb)
+    ka, oka, Fa, ca, ia, tha, nwa, cva, fba = ends["a"]
+    kb, okb, Fb, cb, ib, thb, nwb, cvb, fbb = ends["b"]
+    budget, change = (np.asarray(v, dtype=float) for v in prob.joint_budget(legs, T, rho, 0.5 * (fba + fbb)))
+    good = oka & okb & np.isfinite(tha).all(axis=1) & np.isfinite(thb).all(axis=1)
+    good &= np.isfinite(nwa).all(axis=(1, 2)) & np.isfinite(nwb).all(axis=(1, 2))
+    slack_col = (slack0 + np.arange(W))[:, None]
+    minus_one = -np.ones((W, 1))
+    for j in range(3):
+        na, nb = nwa[:, j], nwb[:, j]
+        # E = Δθ/T − ρ/2·(v_a + v_b), split into its linear part (columns) and the estimate's constant
+        e0 = ((thb[:, j] - np.einsum("wd,wd->w", nb, Fb) + np.einsum("wd,wd->w", nb, cb))
+              - (tha[:, j] - np.einsum("wd,wd->w", na, Fa) + np.einsum("wd,wd->w", na, ca))) / T - rho / 2 * (cva[:, j] + cvb[:, j])
+        parts = [
+            foot_cols(kb, nb / T[:, None], points),
+            foot_cols(ka, -na / T[:, None], points),
+            spline_cols(i0[ib], w0[ib], -nb / T[:, None]),
+            spline_cols(i0[ia], w0[ia], na / T[:, None]),
+            spline_cols(i1[ia], w1[ia], rho / 2 * na),
+            spline_cols(i1[ib], w1[ib], rho / 2 * nb),
+        ]
+        cols = np.concatenate([p_[0] for p_ in parts] + [slack_col], axis=1)
+        vals = np.concatenate([p_[1] for p_ in parts] + [minus_one], axis=1)
+        known = sum(p_[2] for p_ in parts)  # the pinned coefficients' and fixed feet's share
+        bound = (1.0 - rho) * budget[:, j]
+        lin_vals = vals[:, :-1]
+        for sign in (1.0, -1.0):
+            # (1 − ρ)·cruise = lin + known + e0:  sign·(lin + known + e0) ≤ (1 − ρ)·budget + σ
+            rows.add(cols[good], np.concatenate([sign * lin_vals, minus_one], axis=1)[good],
+                     (bound - sign * (known + e0))[good])
+        # the blends: sign·((1 − ρ)·cruise − (1 − ρ)·v_end) ≤ (1 − ρ)·change + σ, v_end = const − nw·ċ
+        for nrm, ii, cv in ((na, ia, cva[:, j]), (nb, ib, cvb[:, j])):
+            cc, vv, kk = spline_cols(i1[ii], w1[ii], (1.0 - rho) * nrm)  # −(1 − ρ)·v_end's linear part
+            cols_c = np.concatenate([cols[:, :-1], cc, slack_col], axis=1)
+            for sign in (1.0, -1.0):
+                rows.add(cols_c[good], np.concatenate([sign * lin_vals, sign * vv, minus_one], axis=1)[good],
+                         ((1.0 - rho) * change[:, j] - sign * (known + e0 + kk - (1.0 - rho) * cv))[good])
+        # the stance's own speed at lift-off and touchdown: v = const − nw·ċ
+        for nrm, ii, cv in ((na, ia, cva[:, j]), (nb, ib, cvb[:, j])):
+            cc, vv, kk = spline_cols(i1[ii], w1[ii], -nrm)
+            cols_v = np.concatenate([cc, slack_col], axis=1)
+            for sign in (1.0, -1.0):
+                rows.add(cols_v[good], np.concatenate([sign * vv, minus_one], axis=1)[good],
+                         (budget[:, j] - sign * (kk + cv))[good])
 
 
 def _model_com(prob: Problem, points, c_est, cy, sy, on, air_prev, air_next, air_s, com_rel) -> np.ndarray:

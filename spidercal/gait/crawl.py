@@ -42,13 +42,14 @@ from ..mass import robot_com
 from ..profile.model import Profile
 from ..reach import SectorSet, sectors
 from . import bodypath, support, zmp
-from .timelaw import blended, hermite5, quintic, raised_cosine_progress
+from .loads import Loads, walk_loads
+from .timelaw import cruise, quintic, raised_cosine_progress
 
 LEG_INDEX = {leg: i for i, leg in enumerate(LEGS)}
 _DEBUG = bool(os.environ.get("SPIDERCAL_CRAWL_DEBUG"))
 MIN_DUTY = 0.75  # one leg in the air at a time
 MAX_TURN = 2 * math.pi  # one command turns at most a full circle
-HOLD = 0.3  # s standing still at the start and at the end (the CoM moves first)
+HOLD = 0.1  # s standing still at the start and at the end (the CoM moves first)
 LP_BUFFER = 0.1  # cm the linear programme keeps beyond the margin (between its samples)
 LP_EROSION = 0.4  # cm of sector the programme keeps free (the legs' own mass moves the body a little)
 COM_ROUNDS = 12  # at most, placing the body under the whole robot's CoM
@@ -214,7 +215,7 @@ class Timing:
     tail: float
     stretch: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
-    blend: float = 0.35  # (unused by the leg-coordinate swings; kept for the estimate's shape)
+    blend: float = 0.2  # how the programme models a swinging foot's progress (timelaw.blended): close to the cruise law
     tick: float = 0.02  # s: every lift and landing falls on a control tick
 
     @property
@@ -274,18 +275,25 @@ class CrawlPlan:
     label: list[str] = field(default_factory=list)
     attempts: int = 1
     lp_rounds: int = 0
+    loads: "Loads | None" = None  # what the joints carry (None: the plan is commanded as it is)
 
     @property
     def duration(self) -> float:
         return float(self.t[-1]) if len(self.t) else 0.0
 
+    @property
+    def sag(self) -> np.ndarray:
+        """(T, 4, 3) rad each servo gives under its load; its target is θ − offset − sag."""
+        return self.loads.sag if self.loads is not None else np.zeros_like(self.theta)
+
 
 class _Designer:
     """Everything that stays fixed while the timing is searched."""
 
-    def __init__(self, profile: Profile, motion: Motion):
+    def __init__(self, profile: Profile, motion: Motion, sag: bool = True):
         self.p = profile
         self.motion = motion
+        self.compensate = sag
         self.rate = float(profile.gait.rate_hz)
         self.dt = 1.0 / self.rate
         self.H = float(profile.body.height)
@@ -346,6 +354,48 @@ class _Designer:
         theta = np.where(np.isnan(theta), self.q_stance + self.cal.offset, theta)
         return robot_com(self.p, theta)[:, [0, 2]]
 
+    def ground_joints(self, fb: np.ndarray, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """θ (N, 3) of feet ``fb`` (N, 2: x, z in the body frame) on the ground, and ∂θ/∂(x, z) (N, 3, 2)."""
+        fb = np.asarray(fb, dtype=float)
+        theta = np.full((len(fb), 3), np.nan)
+        grad = np.full((len(fb), 3, 2), np.nan)
+        eps = 1e-3  # cm
+        for i in range(4):
+            sel = np.nonzero(legs == i)[0]
+            if not len(sel):
+                continue
+            pts = np.stack([fb[sel, 0], np.full(len(sel), -self.H), fb[sel, 1]], axis=-1)
+            probe = np.concatenate([pts, pts + [eps, 0, 0], pts + [0, 0, eps]])
+            th = inverse(self.geometry[i], probe, self.hip_zero[i], self.hip_range[i]).theta.reshape(3, len(sel), 3)
+            theta[sel] = th[0]
+            grad[sel, :, 0] = (th[1] - th[0]) / eps
+            grad[sel, :, 1] = (th[2] - th[0]) / eps
+        return theta, grad
+
+    def swing_budget(self, legs: np.ndarray, durations: np.ndarray, ramp: float, fb: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """What each joint's cruise may use in swings of ``durations`` s: its speed (N, 3) rad/s —
+        JOINT_HEADROOM of its top speed, the femur less what lifting the foot by ``step_height``
+        takes (eq. 3.1's bump rises at up to 3.6/T of its height; tilting the femur by δ raises a
+        foot ``ℓ`` out from joint 2 by about ℓ·δ, ℓ from ``fb`` (N, 2), the foot halfway in the
+        body frame, or the sector's middle) — and the speed change (N, 3) rad/s a blend of ``ramp``
+        share of the swing can make within SWING_BUDGET of the joint's acceleration and jerk
+        (``π·Δv/(2ρT) ≤ a``, ``π²·Δv/(2ρ²T²) ≤ j``, timelaw.cruise)."""
+        legs = np.asarray(legs, dtype=int)
+        T = np.maximum(np.asarray(durations, dtype=float), 1e-3)[:, None]
+        top = self.cal.max_speed[legs] * JOINT_HEADROOM
+        if fb is None:
+            reach = np.array([float(self.secs[leg].r_centre) for leg in LEGS])[legs]
+        else:
+            reach = np.hypot(*(np.asarray(fb, dtype=float) - self.ss.hip[legs]).T)
+        out = np.maximum(reach - np.array([g.d1 for g in self.geometry])[legs], 4.0)
+        lift = 3.6 * (self.step_h / out) / T[:, 0]
+        top[:, 1] = np.maximum(top[:, 1] - lift, 0.3 * self.cal.max_speed[legs, 1])
+        blend = ramp * T
+        dv = np.minimum(2.0 * blend * SWING_BUDGET * self.cal.max_accel[legs] / math.pi,
+                        2.0 * blend**2 * SWING_BUDGET * self.cal.max_jerk[legs] / math.pi**2)
+        return top, dv
+
     def ik(self, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """θ (..., 4, 3) and reachability (..., 4) of feet (..., 4, 3)."""
         theta = np.empty(feet.shape)
@@ -371,14 +421,13 @@ SWING_CANDIDATES = np.round(np.arange(0.14, 0.9001, 0.02), 3)  # s
 TAU = np.linspace(0.0, 1.0, 25)  # samples of a swing, for the joints' demand
 
 
-def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycle_u: float,
-                  blend: float = 0.35) -> np.ndarray:
+def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycle_u: float) -> np.ndarray:
     """Per swing-time candidate: the worst ratio of joint speed, acceleration and jerk to their limits.
 
     The swing modelled is the cruise's, as :func:`_swing_joints` makes it: the foot lifts
     at the end of a stance centred on its anchor and lands where the next one starts, a
     stride (``cycle_u`` progress) further on, while the body moves at ``rate_u`` progress
-    per second; in between the joints move by a quintic Hermite matched to the stance's
+    per second; in between the joints move by the cruise law matched to the stance's
     joint speeds, the femur tilting up to lift the foot by ``step_height``.
     Returns (len(SWING_CANDIDATES),) ratios (≤ 1: fine).
     """
@@ -402,13 +451,9 @@ def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycl
     v1 = (th_after - th_land) / eps
     tau = TAU
     dur = SWING_CANDIDATES[:, None, None]  # (C, 1, 1)
-    t3, t4, t5 = tau**3, tau**4, tau**5
-    h00 = 1 - 10 * t3 + 15 * t4 - 6 * t5
-    h10 = tau - 6 * t3 + 8 * t4 - 3 * t5
-    h01 = 10 * t3 - 15 * t4 + 6 * t5
-    h11 = -4 * t3 + 7 * t4 - 3 * t5
-    theta = (h00[None, :, None, None] * th_lift[:, None] + h10[None, :, None, None] * (dur * v0)[:, None]
-             + h01[None, :, None, None] * th_land[:, None] + h11[None, :, None, None] * (dur * v1)[:, None])  # (C, S, 4, 3)
+    cal = d.cal
+    theta = cruise(tau, th_lift, v0, th_land, v1, dur, SWING_BUDGET * cal.max_accel, SWING_BUDGET * cal.max_jerk)
+    theta = np.moveaxis(theta, 0, 1)  # (C, S, 4, 3)
     # the lift by the femur: k from the foot height's sensitivity to θ2 in the middle of the swing
     bump = 1.0 - (2.0 * quintic(tau) - 1.0) ** 2
     mid = theta[:, len(tau) // 2]  # (C, 4, 3)
@@ -488,8 +533,11 @@ def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, 
 # --- the linear programme's problem, and the ticks ---------------------------------
 
 
+YAW_RAMP = 1.5  # s the heading takes to reach its cruise rate (and to stop)
+
+
 def _yaw_of(d: _Designer, total: float):
-    ramp = min(1.5, total / 3.0)
+    ramp = min(YAW_RAMP, total / 3.0)
 
     def yaw(t):
         return raised_cosine_progress(np.asarray(t, dtype=float), total, ramp, ramp)[0] * d.motion.phi
@@ -500,7 +548,7 @@ def _yaw_of(d: _Designer, total: float):
 def _problem(d: _Designer, timing: Timing, total: float, margin: float, erosion: float) -> tuple[bodypath.Problem, list]:
     """The stances (first and last on C_i, fixed; the others estimated at their anchors) and the rest."""
     m = d.motion
-    ramp = min(1.5, total / 3.0)
+    ramp = min(YAW_RAMP, total / 3.0)
     events = timing.events()
     per_leg: dict[str, list[tuple[float, float]]] = {leg: [] for leg in LEGS}
     for leg, a, b in events:
@@ -524,6 +572,7 @@ def _problem(d: _Designer, timing: Timing, total: float, margin: float, erosion:
         start=to_world(m.pose(0.0), d.com_stance), end=to_world(m.pose(1.0), d.com_stance), sectors=d.ss,
         swings=[(LEG_INDEX[leg], a, b) for leg, a, b in events], blend=timing.blend,
         com_model=d.com_model if d.p.has_masses else None, ground=-d.H, lift=d.step_h,
+        joints=d.ground_joints, joint_budget=d.swing_budget, stance_speed=STANCE_HEADROOM * d.cal.max_speed,
     )
     return prob, events
 
@@ -579,7 +628,7 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
             if b_k - a_k < 2:
                 continue
             ks = np.arange(a_k + 1, b_k)
-            swing = _swing_joints(d, i, theta[:, i], a_k, b_k, n)
+            swing = _swing_joints(d, i, theta[:, i], a_k, b_k, n, body)
             theta[ks, i] = swing
             reach[ks, i] = True
             feet[ks, i] = forward(d.geometry[i], swing)
@@ -601,20 +650,32 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
         planted=planted, theta=theta, com=com_actual, com_height=height, zmp=zmp.zmp(com_actual, height, d.dt), support=hp,
         lp_rounds=sol.rounds,
     )
+    if d.compensate:
+        plan.loads = walk_loads(d.p, theta, body, feet_w, planted, com_actual, plan.zmp, t)
     plan.label = _labels(plan)
     return plan, reach
 
 
-def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int, n: int) -> np.ndarray:
+#: the share of a joint's acceleration and jerk limits a swing's cruise law may use (the
+#: femur's lift comes on top, and the stance ends it meets move with the body's sway)
+SWING_BUDGET = 0.7
+#: the stance's speed a swing keeps at its ends, tried in turn: all of it (nothing jumps), then
+#: less where keeping it would carry a joint past its limit
+BETAS = (1.0, 0.5, 0.0)
+
+
+def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int, n: int, body: np.ndarray) -> np.ndarray:
     """θ (b_k − a_k − 1, 3) of a swing from its last planted tick ``a_k`` to its first ``b_k``.
 
-    In joint space: a quintic Hermite from the lift-off pose to the touchdown pose that
-    leaves and meets the stance with its joints' speed and acceleration (so nothing jumps
-    and the foot lifts and lands at rest in the world), lifted by the hip pitch alone —
-    tilting the femur raises the whole leg, where raising the foot at a fixed reach would
-    bend the knee, the joint that bounds the swing's time. The lift is eq. (3.1)'s shape in
-    time, as large as it takes to clear ``step_height`` in the middle and never to dip below
-    the ground.
+    In joint space, each joint by :func:`~.timelaw.cruise`: it leaves the stance at the
+    stance's speed, blends into a cruise, and blends into the next stance's speed (so
+    nothing jumps and the foot lifts and lands at rest in the world) — a joint at its top
+    speed spends the swing cruising, which is what makes the swing short. The lift is the
+    hip pitch's: tilting the femur raises the whole leg, where raising the foot at a fixed
+    reach would bend the knee, the joint that bounds the swing's time — the knee shares it
+    only where the femur alone would pass its limit (:data:`LIFT_MIX`). It follows eq. (3.1)'s
+    shape in time, as large as it takes to clear ``step_height`` in the middle and never to
+    dip below the ground.
     """
     rate = 1.0 / d.dt
     th0, th1 = theta[a_k], theta[b_k]
@@ -629,56 +690,74 @@ def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int,
     lo, hi = d.cal.lower[leg] + offset, d.cal.upper[leg] + offset
     lo = np.minimum(lo, np.minimum(th0, th1))
     hi = np.maximum(hi, np.maximum(th0, th1))
-    bump = 1.0 - (2.0 * quintic(tau) - 1.0) ** 2  # eq. (3.1)'s shape: 0 at the ends, 1 in the middle
     geo = d.geometry[leg]
+    accel = SWING_BUDGET * d.cal.max_accel[leg]
+    jerk = SWING_BUDGET * d.cal.max_jerk[leg]
     path = None
-    for ease, beta in EASES:
-        base = hermite5(tau, th0, beta * v0, th1, beta * v1, duration, beta * acc0, beta * acc1, ease)
-        # the lift: θ2 less by k·bump, k found so that the middle clears step_height and no tick is
-        # below the ground (the foot height grows with k while the femur tilts up)
-        ground = -d.H
-
-        def lifted(k):
-            q = base.copy()
-            q[:, 1] -= k * bump
-            return q
-
-        def clearance(k):
-            y = forward(geo, lifted(k))[:, 1] - ground
-            return min(float(y[len(y) // 2]) - d.step_h, float(y.min()) + 1e-9)
-
-        k_lo, k_hi = 0.0, 0.5
-        while clearance(k_hi) < 0 and k_hi < 2.0:
-            k_hi *= 2
-        for _ in range(30):
-            mid = 0.5 * (k_lo + k_hi)
-            k_lo, k_hi = (mid, k_hi) if clearance(mid) < 0 else (k_lo, mid)
-        path = lifted(k_hi)
-        if np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9):
-            return path
+    for beta in BETAS:
+        base = cruise(tau, th0, beta * v0, th1, beta * v1, duration, accel, jerk, beta * acc0, beta * acc1)
+        height = _swing_height(d, geo, base, body[a_k : b_k + 1], th0, th1, tau)
+        mid = base[len(tau) // 2]
+        # the knee's share of the lift, when the femur alone would pass its limit: bending it
+        # the way that raises the foot (the tibia leans, its lower end comes up)
+        probe = mid.copy()
+        probe[2] += 1e-3
+        knee_up = 1.0 if forward(geo, probe)[1] > forward(geo, mid)[1] else -1.0
+        for mix in LIFT_MIX:
+            direction = np.array([0.0, -math.cos(mix), knee_up * math.sin(mix)])
+            path = _lift(d, geo, base, height, direction)
+            if np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9):
+                return path
     return path
 
 
-def _swing_path(d: _Designer, leg: int, tau, p0, v0, p1, v1, duration: float, a0=0.0, a1=0.0) -> np.ndarray:
-    """A swing in leg coordinates (φ, r): the Hermite that keeps the stance's speed at both ends,
-    its speed terms scaled down (by the largest β ≤ 1 found) only where they would carry the foot
-    out of its sector's box of φ and r."""
-    ss = d.ss
-    lo_phi = ss.bearing[leg] - d.secs[LEGS[leg]].width / 2
-    hi_phi = ss.bearing[leg] + d.secs[LEGS[leg]].width / 2
-    r_lo, r_hi = d.swing_band[leg]
-    lo = np.array([min(lo_phi, p0[0], p1[0]), min(r_lo, p0[1], p1[1])])
-    hi = np.array([max(hi_phi, p0[0], p1[0]), max(r_hi, p0[1], p1[1])])
-    for ease, beta in EASES:
-        path = hermite5(tau, p0, beta * v0, p1, beta * v1, duration, beta * a0, beta * a1, ease)
-        if np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9):
-            return path
-    return path
+#: the swing's height profile: ``h·(1 − |2s − 1|^p)`` along the way, eq. (3.1) for p = 2; a
+#: flatter top (p = 3) lifts the foot off and sets it down more steeply
+SWING_PROFILE = 3.0
 
 
-#: (ease, β) tried in turn for a swing: full continuity first, the stance's motion killed ever
-#: sooner; only then (a jolt at lift-off and touchdown) its speed scaled down
-EASES = ((1.0, 1.0), (0.6, 1.0), (0.4, 1.0), (0.3, 1.0), (0.2, 1.0), (0.2, 0.5), (0.2, 0.0))
+def _swing_height(d: _Designer, geo, base: np.ndarray, body: np.ndarray, th0, th1, tau) -> np.ndarray:
+    """The foot's height above the ground on each swing tick: eq. (3.1)'s arch,
+    ``h·(1 − |2s − 1|^p)``, with ``s`` the share of its way (in the world, seen from above) the
+    foot has come.
+
+    Taken along the way rather than in time, the foot is still high where it is still moving
+    and comes down only as it slows, with no speed left along the ground when it touches —
+    where the arch in time would have it skim the floor at full speed for the last tenth of
+    the swing. Measured in the simulator, the flatter top of p = 3 (:data:`SWING_PROFILE`)
+    lets planted feet slide least. ``body`` holds the poses from the last planted tick to the
+    first (S + 2); a foot that hardly moves (< 1 cm) follows the time instead."""
+    pts = np.concatenate([th0[None], base, th1[None]])
+    fw = to_world(body, forward(geo, pts)[:, [0, 2]])
+    step = np.linalg.norm(np.diff(fw, axis=0), axis=1)
+    total = float(step.sum())
+    s = np.cumsum(step)[:-1] / total if total >= 1.0 else quintic(tau)
+    return d.step_h * (1.0 - np.abs(2.0 * s - 1.0) ** SWING_PROFILE)
+
+
+#: the knee's share of a swing's lift (an angle: 0 the femur alone), tried in turn
+LIFT_MIX = (0.0, 0.3, 0.6, 0.9)
+
+
+def _lift(d: _Designer, geo, base: np.ndarray, height: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``base`` (S, 3) moved along ``direction`` in joint space, on every tick as far as it takes
+    to put the foot ``height`` (S,) above the ground, whatever the joint-space path below does
+    (between two far-apart footholds a straight line in θ sags a few millimetres below the
+    ground)."""
+    target = -d.H + height
+    lo = np.full(len(base), -0.6)
+    hi = np.full(len(base), 1.6)
+
+    def foot_y(k):
+        return forward(geo, base + k[:, None] * direction)[:, 1]
+
+    # the foot rises as k grows over this range (the femur tilts up, or the knee leans it up)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        up = foot_y(mid) < target
+        lo = np.where(up, mid, lo)
+        hi = np.where(up, hi, mid)
+    return base + (0.5 * (lo + hi))[:, None] * direction
 
 
 def _labels(plan: CrawlPlan) -> list[str]:
@@ -725,12 +804,15 @@ def check_plan(d: _Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -
     room = d.ss.room(plan.feet[..., [0, 2]])
     fail((room < -1e-6) & plan.planted, "sector",
          lambda i: f"{plan.label[i[0]]}: {LEGS[i[1]]}'s planted foot is {-room[i]:.2f} cm outside its sector")
-    q = plan.theta - d.cal.offset
+    reached = plan.theta - d.cal.offset  # where the joints are under their loads
+    q = reached - plan.sag  # what the servos are told
     if np.isfinite(q).all():
-        below = q < d.cal.lower - 1e-9
-        above = q > d.cal.upper + 1e-9
-        fail(below | above, "limit", lambda i: f"{plan.label[i[0]]}: {LEGS[i[1]]}.{i[2] + 1} q {q[i]:+.4f} rad passes its "
-             + ("negative_limit" if below[i] else "positive_limit"))
+        for what, val in (("q", q), ("under its load q", reached)):
+            below = val < d.cal.lower - 1e-9
+            above = val > d.cal.upper + 1e-9
+            fail(below | above, "limit", lambda i, what=what, val=val, below=below: (
+                f"{plan.label[i[0]]}: {LEGS[i[1]]}.{i[2] + 1} {what} {val[i]:+.4f} rad passes its "
+                + ("negative_limit" if below[i] else "positive_limit")))
         qq = q.reshape(len(q), 12)
         seq = np.concatenate([d.q_stance.reshape(1, 12), qq])  # from rest at the neutral stance
         dt = d.dt
@@ -800,53 +882,69 @@ def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str
 
 
 def initial_timing(d: _Designer, order, erosion: float = 0.3) -> Timing:
-    """Swing time from the joints, gaps from the triangles, cycles from the stride the sectors allow."""
+    """Swing time from the joints, gaps from the triangles, cycles from the stride the sectors allow.
+
+    First the longest stride the anchors allow sets how many cycles the walk needs; then,
+    with that many cycles, each stride is a little shorter than the longest (the walk is
+    a whole number of cycles), and the swing time and gaps are found again for it.
+    """
     heads = d.headings()
     ans = [d.anchors_at(h, erosion) for h in heads]
     span = 2.0 * min(float(a.half_span.min()) for a in ans) * STRIDE_USE
-    swing, gaps = 0.35, (0.1, 0.1, 0.1, 0.1)
-    for _ in range(3):
-        cycle = 4 * swing + sum(gaps)
-        rate_u = span / (cycle - swing)
-        swing, blend = _fastest_swing(d, ans, heads, rate_u, cycle)
-        need = np.max([_cycle_gaps(d, order, a, h, swing, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
-        gaps = tuple(float(g) for g in need)
-        cycle = 4 * swing + sum(gaps)
-        if cycle < swing / (1 - MIN_DUTY):  # the duty factor never below 0.75
-            pad = (swing / (1 - MIN_DUTY) - cycle) / 4
-            gaps = tuple(g + pad for g in gaps)
+
+    def settle(stride_of, swing, gaps):
+        """(swing, gaps) for strides ``stride_of(cycle)`` (progress per cycle), a few fixed-point rounds."""
+        for _ in range(3):
+            cycle = 4 * swing + sum(gaps)
+            stride = stride_of(cycle)
+            rate_u = stride / cycle
+            swing = _fastest_swing(d, ans, heads, rate_u, cycle)
+            need = np.max([_cycle_gaps(d, order, a, h, swing, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+            gaps = tuple(float(g) for g in need)
+            cycle = 4 * swing + sum(gaps)
+            if cycle < swing / (1 - MIN_DUTY):  # the duty factor never below 0.75
+                pad = (swing / (1 - MIN_DUTY) - cycle) / 4
+                gaps = tuple(g + pad for g in gaps)
+        return swing, gaps
+
+    # the longest stride: the stance covers the anchors' span, the stride is that stretched by cycle / stance
+    swing, gaps = settle(lambda cycle: span * cycle / (cycle - 0.35), 0.35, (0.1, 0.1, 0.1, 0.1))
     cycle = 4 * swing + sum(gaps)
-    # cycles: the stride per cycle is the stance's span stretched by cycle / stance
     per_cycle = span * cycle / (cycle - swing)
     steps = max(1, int(math.ceil(1.0 / per_cycle - 1e-9)))
+    # the whole number of cycles: each stride 1/steps (less where that would not fit)
+    if steps > 1 or per_cycle > 1.0:
+        swing2, gaps2 = settle(lambda cycle: 1.0 / steps, swing, gaps)
+        cycle2 = 4 * swing2 + sum(gaps2)
+        if (cycle2 - swing2) / cycle2 / steps <= span + 1e-9:  # the stance still fits the anchors' span
+            swing, gaps = swing2, gaps2
     lead = HOLD + max(0.2, max(gaps))
-    return Timing(tuple(order), swing, gaps, steps, lead, lead, blend=blend, tick=d.dt)
+    return Timing(tuple(order), swing, gaps, steps, lead, lead, tick=d.dt)
 
 
+STANCE_HEADROOM = 0.9  # of a joint's top speed a planted leg may use (the programme is first order)
 JOINT_HEADROOM = 0.9  # the swing time is chosen for 90 % of the joints' limits: the body's sway varies
-BLENDS = (0.35,)  # (the leg-coordinate swings have one shape)
 
 
-def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> tuple[float, float]:
-    """The shortest swing time (and its law's blend) whose joints stay within speed, acceleration and jerk."""
-    best = (float(SWING_CANDIDATES[-1]), 0.35)
-    for blend in BLENDS:
-        demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle, blend) for a, h in zip(ans, heads)], axis=0)
-        fine = np.nonzero(demand <= JOINT_HEADROOM)[0]
-        if len(fine) and SWING_CANDIDATES[fine[0]] < best[0]:
-            best = (float(SWING_CANDIDATES[fine[0]]), blend)
-    return best
+def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> float:
+    """The shortest swing time whose joints stay within speed, acceleration and jerk."""
+    demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle) for a, h in zip(ans, heads)], axis=0)
+    fine = np.nonzero(demand <= JOINT_HEADROOM)[0]
+    return float(SWING_CANDIDATES[fine[0]]) if len(fine) else float(SWING_CANDIDATES[-1])
 
 
 STRIDE_USE = 1.0  # the share of the anchors' span the first plan asks for
 
 
-def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, max_attempts: int = 6) -> CrawlPlan:
+def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, max_attempts: int = 6,
+               sag: bool = True) -> CrawlPlan:
     """The continuous crawl for a move ``(dx, dz)`` cm and turn ``phi`` rad; every check passed.
 
     ``order`` is a sequence of the four legs (the swing order), or None for the
-    fastest for the direction. :class:`~spidercal.errors.BadInput` for values that
-    are not numbers or turns beyond a full circle; :class:`~spidercal.errors.Refused`
+    fastest for the direction. With ``sag`` each servo is told to aim past the planned
+    angle by what it gives under its load (:mod:`.loads`), and the checks hold for what
+    it is told and for where it ends up. :class:`~spidercal.errors.BadInput` for values
+    that are not numbers or turns beyond a full circle; :class:`~spidercal.errors.Refused`
     (nothing moved) when no plan passes the checks.
     """
     for name, value in (("dx", dx), ("dz", dz), ("phi", phi)):
@@ -859,7 +957,7 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     motion = Motion(float(dx), float(dz), float(phi))
     if motion.distance == 0 and motion.phi == 0:
         raise Nothing()
-    d = _Designer(profile, motion)
+    d = _Designer(profile, motion, sag=sag)
     _check_neutral_lifts(d)
     order = tuple(order) if order else choose_order(d)
     tm = initial_timing(d, order)
@@ -958,7 +1056,7 @@ def _com_rel_of(plan: CrawlPlan):
 def _stretch_needed(d: _Designer, plan: CrawlPlan) -> dict[int, float]:
     """Per swing (index in time order): how much longer it must be for its joints' speed,
     acceleration and jerk (a time scale s divides them by s, s², s³)."""
-    q = (plan.theta - d.cal.offset).reshape(len(plan.t), 12)
+    q = (plan.theta - d.cal.offset - plan.sag).reshape(len(plan.t), 12)
     if not np.isfinite(q).all():
         return {}
     seq = np.concatenate([d.q_stance.reshape(1, 12), q])
@@ -985,18 +1083,18 @@ def _repair(d: _Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: 
     stretch = dict(tm.stretch)
     need = _stretch_needed(d, plan)
     if kinds & {"joint_speed", "joint_accel", "joint_jerk", "reach", "limit"}:
-        # a leg's swings are alike (the gait repeats): every swing of a leg that needs more time
-        # gets what its worst swing needs, the others keep theirs
-        per_leg: dict[str, float] = {}
-        for k, r in need.items():
-            per_leg[events[k][0]] = max(per_leg.get(events[k][0], 1.0), r)
+        # each swing that needs more time gets what it needs (the first and the last of a leg,
+        # from and to the neutral stance, differ from the cruise's); the neighbours of a swing
+        # that failed by its limits or reach get a little more too
+        grow: dict[int, float] = dict(need)
         for f in failures:
             if f.kind in ("reach", "limit"):
                 for k in set(_swing_at(events, plan.t[np.minimum(f.ticks, len(plan.t) - 1)]).tolist()):
-                    per_leg[events[k][0]] = max(per_leg.get(events[k][0], 1.0), 1.1)
-        for k, (leg, _, _) in enumerate(events):
-            if leg in per_leg:
-                stretch[k] = stretch.get(k, 1.0) * per_leg[leg] * 1.03
+                    if k >= 0:
+                        grow[k] = max(grow.get(k, 1.0), 1.1)
+        for k, r in grow.items():
+            if 0 <= k < len(events):
+                stretch[k] = stretch.get(k, 1.0) * r * 1.03
     if kinds & {"zmp", "com", "body_accel", "body_jerk"}:
         margin += 0.1  # between the programme's samples the margin dipped: keep more
     if "sector" in kinds:

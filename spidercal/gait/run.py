@@ -56,6 +56,18 @@ class Ticks:
     com: np.ndarray | None = None  # (T, 2) the robot's CoM ground point, world
     zmp: np.ndarray | None = None  # (T, 2) its zero-moment point (SPEC §6), world
     zmp_margin: np.ndarray | None = None  # (T,) the ZMP's margin over the support polygon, cm
+    sag: np.ndarray | None = None  # (T, 4, 3) rad each servo gives under its load: theta = offset + q + sag
+    torque_need: np.ndarray | None = None  # (T, 4, 3) share of its stall torque each servo needs
+
+    @property
+    def max_sag(self) -> float | None:
+        """The largest aim-off of any servo, rad."""
+        return float(np.max(np.abs(self.sag))) if self.sag is not None and self.sag.size else None
+
+    @property
+    def max_torque_share(self) -> float | None:
+        """The largest share of its stall torque any servo needs (load and back-EMF; above 1 it lags)."""
+        return float(np.max(self.torque_need)) if self.torque_need is not None and self.torque_need.size else None
 
     @property
     def duration(self) -> float:
@@ -218,7 +230,9 @@ def write_trace(path, profile: Profile, walk) -> None:
     """SPEC §3.3: a header, one frame per tick, a summary; JSON Lines.
 
     Beyond SPEC §3.3's keys, a frame carries ``zmp_margin`` (cm: the zero-moment
-    point over the planted feet) and ``com`` / ``zmp`` (world x, z, cm); the header
+    point over the planted feet), ``com`` / ``zmp`` (world x, z, cm) and, when the
+    servos are aimed past their load's sag, ``sag`` (rad per joint: ``theta`` is where
+    the leg is, ``q`` and ``us`` what is sent, ``theta = offset + q + sag``); the header
     names the ``gait``; the summary adds ``min_zmp_margin`` and ``duration``.
     """
     from ..fileio import atomic_write
@@ -242,6 +256,8 @@ def write_trace(path, profile: Profile, walk) -> None:
             "q": per_leg(ticks.q[k]), "us": per_leg(ticks.us[k]),
             "margin": float(ticks.margin[k]),
         }
+        if ticks.sag is not None:
+            frame["sag"] = per_leg(ticks.sag[k])
         if ticks.zmp_margin is not None:
             frame["zmp_margin"] = float(ticks.zmp_margin[k])
             frame["com"] = [float(v) for v in ticks.com[k]]

@@ -95,3 +95,62 @@ def hermite5(tau: np.ndarray, p0: np.ndarray, v0: np.ndarray, p1: np.ndarray, v1
     return (h00.reshape(shape) * p0 + h01.reshape(shape) * p1
             + g10.reshape(shape) * T * v0 + g20.reshape(shape) * T * T * np.asarray(a0)
             + g11.reshape(shape) * T * v1 + g21.reshape(shape) * T * T * np.asarray(a1))
+
+
+#: the ramp shares a cruise swing may use (of its time, at each end), tried smallest first
+RAMPS = np.array([0.06, 0.08, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5])
+
+
+def _ramp_area(x):
+    """∫0..x of the raised cosine (1 − cos πs)/2, x in [0, 1]."""
+    return x / 2.0 - np.sin(np.pi * x) / (2.0 * np.pi)
+
+
+def cruise_ramp(delta, v0, v1, duration, max_accel, max_jerk):
+    """The ramp share ρ (per element) and the cruise speed of :func:`cruise` for a move of ``delta``.
+
+    The smallest ramp whose acceleration and jerk stay within the bounds gives the lowest
+    cruise speed (the shortest time at a joint's top speed); when none does, the gentlest (½).
+    All arguments broadcast; returns (ρ, v_cruise) shaped like their broadcast.
+    """
+    delta, v0, v1, T = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (delta, v0, v1, duration)))
+    rho = RAMPS.reshape((-1,) + (1,) * delta.ndim)
+    vc = (delta / T - (v0 + v1) * rho / 2.0) / (1.0 - rho)
+    dv = np.maximum(np.abs(vc - v0), np.abs(vc - v1))
+    acc = dv * np.pi / (2.0 * rho * T)
+    jerk = dv * np.pi**2 / (2.0 * (rho * T) ** 2)
+    fine = (acc <= max_accel) & (jerk <= max_jerk)
+    speed = np.where(fine, np.maximum(np.abs(vc), np.maximum(np.abs(v0), np.abs(v1))), np.inf)
+    pick = np.where(fine.any(axis=0), np.argmin(speed, axis=0), len(RAMPS) - 1)
+    chosen = np.take_along_axis(vc, pick[None], axis=0)[0]
+    return RAMPS[pick], chosen
+
+
+def cruise(tau: np.ndarray, p0, v0, p1, v1, duration, max_accel=np.inf, max_jerk=np.inf, a0=0.0, a1=0.0) -> np.ndarray:
+    """From ``p0`` moving at ``v0`` (/s) to ``p1`` moving at ``v1`` in ``duration`` s: the speed
+    blends from ``v0`` to a cruise speed by a raised cosine, holds, and blends into ``v1``.
+
+    A joint at its top speed spends its time cruising: a quintic's peak speed is 1.88×
+    its mean, this law's only ``1/(1 − ρ)`` of it, ρ being the share of the time each
+    blend takes — the smallest that keeps acceleration (``π·Δv/(2ρT)``) and jerk
+    (``π²·Δv/(2ρ²T²)``) within ``max_accel`` and ``max_jerk`` (:func:`cruise_ramp`).
+    Speed is continuous; the acceleration starts at ``a0`` and ends at ``a1`` (a term
+    that fades out within each blend: a foot leaves the ground the way its stance moved it).
+
+    ``tau`` (S,) in [0, 1]; the rest broadcast to (..., D); returns (S, ..., D).
+    """
+    p0, v0, p1, v1, a0, a1 = (np.asarray(a, dtype=float) for a in (p0, v0, p1, v1, a0, a1))
+    T = np.asarray(duration, dtype=float)
+    rho, vc = cruise_ramp(p1 - p0, v0, v1, T, max_accel, max_jerk)
+    s = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0).reshape((-1,) + (1,) * rho.ndim)
+    head = p0 + T * (v0 * s + (vc - v0) * rho * _ramp_area(np.minimum(s / rho, 1.0)))
+    middle = p0 + T * ((v0 + vc) * rho / 2.0 + vc * (s - rho))
+    left = 1.0 - s
+    tail = p1 - T * (v1 * left + (vc - v1) * rho * _ramp_area(np.minimum(left / rho, 1.0)))
+    out = np.where(s < rho, head, np.where(s > 1.0 - rho, tail, middle))
+    # the ends' accelerations: x²/2·(1 − x)³-like terms (value and slope 0 at both ends of the
+    # blend, curvature 1 at its outer end and 0 at its inner one)
+    x = np.minimum(s / rho, 1.0)
+    y = np.minimum(left / rho, 1.0)
+    bend = lambda u: 0.5 * u**2 * (1.0 - u) ** 3  # noqa: E731  (curvature 1 at u = 0, everything 0 at u = 1)
+    return out + bend(x) * (rho * T) ** 2 * a0 + bend(y) * (rho * T) ** 2 * a1

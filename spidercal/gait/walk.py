@@ -95,17 +95,23 @@ class Walk:
             "min_margin": t.min_margin,
             "min_zmp_margin": t.min_zmp_margin,
             "max_body_accel": t.max_body_accel,
+            "max_torque_share": t.max_torque_share,
+            "max_sag": t.max_sag,
             "end": {"x": self.final_pose[0], "z": self.final_pose[1], "yaw": self.final_pose[2]},
             "plan_seconds": self.plan_seconds,
             "attempts": self.attempts,
         }
 
 
-def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "crawl", order=None) -> Walk:
+def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "crawl", order=None,
+              sag: bool = True) -> Walk:
     """Plan and check a walk; :class:`~spidercal.errors.Refused` (nothing moved) when it cannot be walked.
 
     ``order``: None (the fastest for the direction), ``"thesis"`` (the thesis's rule,
-    SPEC §2.7), or four legs.
+    SPEC §2.7), or four legs. ``sag``: aim each servo past its planned angle by what it
+    gives under its load (:mod:`.loads`: τ / ``servo.stiffness``), so that the loaded legs
+    reach the plan; the ticks' ``q`` and ``us`` are then what is sent, ``theta`` and
+    ``feet`` where the legs are, and ``theta = offset + q + sag``.
     """
     from ..errors import BadInput
 
@@ -113,9 +119,9 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
         raise BadInput(f"--gait: {gait!r} is not a gait (crawl or static)")
     started = time.perf_counter()
     if gait == "static":
-        walk = _static(profile, dx, dz, phi, order)
+        walk = _static(profile, dx, dz, phi, order, sag)
     else:
-        walk = _crawl(profile, dx, dz, phi, order)
+        walk = _crawl(profile, dx, dz, phi, order, sag)
     walk.plan_seconds = time.perf_counter() - started
     return walk
 
@@ -142,16 +148,16 @@ def _parse_order(profile: Profile, dx: float, dz: float, order) -> list[str] | N
     return legs
 
 
-def _crawl(profile: Profile, dx: float, dz: float, phi: float, order) -> Walk:
+def _crawl(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool = True) -> Walk:
     from . import crawl
 
     legs = _parse_order(profile, dx, dz, order)
     try:
-        cp = crawl.plan_crawl(profile, dx, dz, phi, order=legs)
+        cp = crawl.plan_crawl(profile, dx, dz, phi, order=legs, sag=sag)
     except crawl.Nothing:
         return _empty(profile, "crawl", (dx, dz, phi), legs or ["RF", "LB", "LF", "RB"])
     cal = profile.calibration()
-    q = cp.theta - cal.offset
+    q = cp.theta - cal.offset - cp.sag
     us = cal.center_us + cal.us_per_rad * (cal.direction * (q - cal.assembly_offset))
     stance = [[leg for i, leg in enumerate(LEGS) if cp.planted[k, i]] for k in range(len(cp.t))]
     ticks = Ticks(
@@ -161,6 +167,9 @@ def _crawl(profile: Profile, dx: float, dz: float, phi: float, order) -> Walk:
     ticks.com = cp.com.copy()
     ticks.zmp = cp.zmp.copy()
     ticks.zmp_margin = support.margins(cp.support, cp.zmp)
+    if cp.loads is not None:
+        ticks.sag = cp.sag.copy()
+        ticks.torque_need = cp.loads.need.copy()
     footfalls = [Footfall(sw.leg, sw.cycle, sw.lift, sw.land, sw.start.copy(), sw.end.copy()) for sw in cp.swings]
     secs = _neutral(profile)
     final = tuple(float(v) for v in cp.body[-1])
@@ -204,7 +213,7 @@ def _empty(profile: Profile, gait: str, command, order) -> Walk:
     return Walk(gait, command, list(order), 0, ticks, [], _neutral(profile), (0.0, 0.0, 0.0))
 
 
-def _static(profile: Profile, dx: float, dz: float, phi: float, order) -> Walk:
+def _static(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool = True) -> Walk:
     """The first generation, with the same per-tick CoM and ZMP figures as the crawl."""
     from .plan import plan_walk as plan_static
     from .run import build_ticks
@@ -218,7 +227,10 @@ def _static(profile: Profile, dx: float, dz: float, phi: float, order) -> Walk:
     ticks = build_ticks(profile, plan)
     if not len(ticks.t):
         return _empty(profile, "static", (dx, dz, phi), plan.order)
-    annotate(profile, ticks, plan_feet=_static_feet(plan, ticks))
+    feet_w = _static_feet(plan, ticks)
+    annotate(profile, ticks, plan_feet=feet_w)
+    if sag:
+        _aim_off(profile, ticks, feet_w)
     footfalls = []
     t_now = 0.0
     k = 0
@@ -231,6 +243,27 @@ def _static(profile: Profile, dx: float, dz: float, phi: float, order) -> Walk:
     end = plan.final_pose
     return Walk("static", (dx, dz, phi), list(plan.order), plan.steps, ticks, footfalls, _neutral(profile),
                 (end.x, end.z, end.yaw))
+
+
+def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray) -> None:
+    """The static gait's servos aimed past the plan by their sag; the commanded ticks checked again."""
+    from .loads import walk_loads
+    from .run import check_ticks, stance_q
+
+    planted = np.array([[leg in st for leg in LEGS] for st in ticks.stance])
+    # the walk starts at rest at the neutral stance: one tick of it before the first
+    t = np.concatenate([[ticks.t[0] - (ticks.t[1] - ticks.t[0]) if len(ticks.t) > 1 else 0.0], ticks.t])
+    cal = profile.calibration()
+    theta0 = (stance_q(profile) + cal.offset)[None]
+    body0 = np.array([[0.0, 0.0, 0.0]])
+    loads = walk_loads(profile, np.concatenate([theta0, ticks.theta]), np.concatenate([body0, ticks.body]),
+                       np.concatenate([feet_w[:1], feet_w]), np.concatenate([np.ones((1, 4), dtype=bool), planted]),
+                       np.concatenate([ticks.com[:1], ticks.com]), np.concatenate([ticks.com[:1], ticks.zmp]), t)
+    ticks.sag = loads.sag[1:]
+    ticks.torque_need = loads.need[1:]
+    ticks.q = ticks.theta - cal.offset - ticks.sag
+    ticks.us = cal.center_us + cal.us_per_rad * (cal.direction * (ticks.q - cal.assembly_offset))
+    check_ticks(profile, ticks, start_q=stance_q(profile))
 
 
 def _static_feet(plan, ticks: Ticks) -> np.ndarray:

@@ -52,7 +52,7 @@ def test_trace_layout(walked):
     assert {"min_zmp_margin", "duration"} <= set(summary)
     assert frames and all(f["type"] == "frame" for f in frames)
     keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}  # SPEC §3.3
-    assert all(set(f) == keys | {"zmp_margin", "com", "zmp"} for f in frames)
+    assert all(set(f) == keys | {"zmp_margin", "com", "zmp", "sag"} for f in frames)
     t = np.array([f["t"] for f in frames])
     assert np.allclose(np.diff(t), 1 / RATE)  # one frame per tick, no gaps
 
@@ -60,13 +60,16 @@ def test_trace_layout(walked):
 def test_every_tick_agrees_with_kinematics_and_the_calibration_chain(walked):
     lines, _ = walked
     for f in lines[1:-1]:
-        theta, q, us, feet = arr(f, "theta"), arr(f, "q"), arr(f, "us"), arr(f, "feet")
+        theta, q, us, feet, sag = arr(f, "theta"), arr(f, "q"), arr(f, "us"), arr(f, "feet"), arr(f, "sag")
         for i, leg in enumerate(LEGS):
             assert np.abs(forward(PROFILE.legs[leg].geometry, theta[i]) - feet[i]).max() < 1e-9
-        assert np.abs(theta - CAL.offset - q).max() < 1e-9
+        # θ is where the leg is, q what its servo is told: it aims past θ by what it gives under its load
+        assert np.abs(theta - CAL.offset - q - sag).max() < 1e-9
+        assert np.abs(sag).max() < 0.06  # a few hundredths of a radian at most
         sigma = CAL.direction * (q - CAL.assembly_offset)
         assert np.abs(CAL.center_us + CAL.us_per_rad * sigma - us).max() < 1e-6
-        assert (q >= CAL.lower - 1e-9).all() and (q <= CAL.upper + 1e-9).all()
+        for angle in (q, theta - CAL.offset):  # what is sent, and where the joint ends up
+            assert (angle >= CAL.lower - 1e-9).all() and (angle <= CAL.upper + 1e-9).all()
 
 
 def test_no_joint_turns_faster_than_its_servo(walked):

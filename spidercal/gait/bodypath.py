@@ -147,7 +147,7 @@ class Solution:
     worst_time: float | None  # where the shortfall is largest, s
     rounds: int
     status: str
-    joint_excess: dict | None = None  # swing index (prob.swings) → rad/s its joints needed beyond their budget
+    joint_excess: dict | None = None  # swing index (prob.swings) → how much longer it would have to be (≥ 1)
 
 
 def _sample_times(prob: Problem, spline: Spline) -> np.ndarray:
@@ -224,7 +224,7 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
     # their budget — paid for dearly, so that it is zero whenever the timing allows
     n_sw = len(prob.swings) if prob.joints is not None else 0
     slack0 = n_var
-    n_var += n_sw
+    n_var += 3 * n_sw  # per swing and joint
     # and one per leg for its planted joints' speed
     n_ss = 4 if prob.joints is not None and prob.stance_speed is not None else 0
     stance_slack0 = n_var
@@ -414,9 +414,9 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
         trust = TRUST_FIRST if rnd == 1 else TRUST * TRUST_SHRINK ** (rnd - 2)
         lo[fv_idx], hi[fv_idx] = points[free_st, 0] - trust, points[free_st, 0] + trust
         lo[fv_idx + 1], hi[fv_idx + 1] = points[free_st, 1] - trust, points[free_st, 1] + trust
-        lo[slack0 : slack0 + n_sw + n_ss] = 0.0
+        lo[slack0 : slack0 + 3 * n_sw + n_ss] = 0.0
         Pq, qq = _objective(spline, coef_index, pinned, n_free, n_var, fv_idx, points[free_st] if free_st else np.zeros((0, 2)))
-        qq[slack0 : slack0 + n_sw + n_ss] = SLACK_COST
+        qq[slack0 : slack0 + 3 * n_sw + n_ss] = SLACK_COST
         res_x, res_status = _qp(Pq, qq, A, b, lo, hi)
         if res_x is None:
             status = res_status
@@ -436,7 +436,13 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
     if x is None:
         return Solution(spline, coef, stances, float("inf"), float("inf"), None, rnd, status)
     peak = float(np.max(np.linalg.norm(spline.evaluate(coef, knots, 2), axis=1)))
-    excess = {w: float(x[slack0 + w]) for w in range(n_sw) if x[slack0 + w] > 1e-3}
+    excess = {}
+    if n_sw:
+        # what each swing's joints would need beyond their budgets, as a time scale: speeds go as 1/T
+        budget, _ = prob.joint_budget(sw_leg, sw_T, prob.ramp)
+        over = x[slack0 : slack0 + 3 * n_sw].reshape(n_sw, 3)
+        scale = np.max((budget + over) / np.maximum(budget, 1e-9), axis=1)
+        excess = {w: float(scale[w]) for w in range(n_sw) if over[w].max() > 1e-3}
     return Solution(spline, coef, stances, peak, 0.0, None, rnd, status, excess)
 
 
@@ -517,9 +523,10 @@ def _joint_rows(rows, prob: Problem, legs, T, sa, sb, on, points, c_est, com_rel
     budget, change = (np.asarray(v, dtype=float) for v in prob.joint_budget(legs, T, rho, 0.5 * (fba + fbb)))
     good = oka & okb & np.isfinite(tha).all(axis=1) & np.isfinite(thb).all(axis=1)
     good &= np.isfinite(nwa).all(axis=(1, 2)) & np.isfinite(nwb).all(axis=(1, 2))
-    slack_col = (slack0 + np.arange(W))[:, None]
+    slack_cols = slack0 + 3 * np.arange(W)[:, None]  # + j: the swing's slack for joint j
     minus_one = -np.ones((W, 1))
     for j in range(3):
+        slack_col = slack_cols + j
         na, nb = nwa[:, j], nwb[:, j]
         # E = Δθ/T − ρ/2·(v_a + v_b), split into its linear part (columns) and the estimate's constant
         e0 = ((thb[:, j] - np.einsum("wd,wd->w", nb, Fb) + np.einsum("wd,wd->w", nb, cb))
@@ -596,10 +603,9 @@ def _objective(spline: Spline, coef_index, pinned, n_free: int, n_var: int, foot
     import scipy.sparse as sp
 
     n, h, K = spline.n, spline.h, spline.count
-    D = sp.lil_matrix((n + 1, K))
-    for j in range(n + 1):
-        D[j, j], D[j, j + 1], D[j, j + 2] = 1.0 / h**2, -2.0 / h**2, 1.0 / h**2
-    D = D.tocsr()
+    j = np.arange(n + 1)
+    D = sp.csr_matrix((np.tile([1.0, -2.0, 1.0], n + 1) / h**2, (np.repeat(j, 3), (j[:, None] + np.arange(3)).ravel())),
+                      shape=(n + 1, K))
     main = np.full(n + 1, 2.0 * h / 3.0)
     main[0] = main[-1] = h / 3.0
     M = sp.diags([main, np.full(n, h / 6.0), np.full(n, h / 6.0)], [0, 1, -1])
@@ -634,12 +640,16 @@ def _qp(P, q, A, b, lo, hi):
     start, index, value, shape = A
     Am = sp.csc_matrix((value, index, start), shape=shape)
     n = shape[1]
-    eye = sp.identity(n, format="csr")
     has_hi, has_lo = np.isfinite(hi), np.isfinite(lo)
-    G = sp.vstack([Am, eye[has_hi], -eye[has_lo]], format="csc")
+    up, down = np.nonzero(has_hi)[0], np.nonzero(has_lo)[0]
+    bounds = sp.csr_matrix((np.concatenate([np.ones(len(up)), -np.ones(len(down))]),
+                            (np.arange(len(up) + len(down)), np.concatenate([up, down]))), shape=(len(up) + len(down), n))
+    G = sp.vstack([Am, bounds], format="csc")
     h = np.concatenate([b, hi[has_hi], -lo[has_lo]])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    # a round is one of a sequence, each linearised at the last: 1e-7 is plenty
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-7
     solver = clarabel.DefaultSolver(P, q, G, h, [clarabel.NonnegativeConeT(len(h))], settings)
     sol = solver.solve()
     status = str(sol.status)

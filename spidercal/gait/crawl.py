@@ -198,7 +198,9 @@ def anchors(ss: SectorSet, secs, shift: np.ndarray, turn: float, erosion: float,
 class Timing:
     """When the legs swing. Seconds.
 
-    The cruise pattern is ``swing`` per swing and ``gaps[j]`` of four feet down
+    The cruise pattern is ``swing`` per swing (``leg_swing`` where a leg's own is
+    shorter: walking diagonally, the legs that move along their sectors' arcs swing
+    faster than the ones that move along their radii) and ``gaps[j]`` of four feet down
     after the ``j``-th leg of ``order``; single swings may take longer
     (``stretch``: swing index in time order → factor, where that swing's joints
     need it) and single gaps more (``extra``: swing index → added seconds).
@@ -217,14 +219,19 @@ class Timing:
     extra: dict = field(default_factory=dict)
     blend: float = 0.2  # how the programme models a swinging foot's progress (timelaw.blended): close to the cruise law
     tick: float = 0.02  # s: every lift and landing falls on a control tick
+    leg_swing: tuple | None = None  # s per leg (LEGS order) where the legs' swings differ; ``swing`` is the longest
+    widened: int = 0  # the gaps were widened once since the last change of cycles (the programme found no path)
+
+    def swing_of(self, leg: str) -> float:
+        return float(self.leg_swing[LEG_INDEX[leg]]) if self.leg_swing is not None else self.swing
 
     @property
     def cycle(self) -> float:
-        return 4 * self.swing + sum(self.gaps)
+        return sum(self.swing_of(leg) for leg in self.order) + sum(self.gaps)
 
     @property
     def duty(self) -> float:
-        return 1.0 - self.swing / self.cycle
+        return 1.0 - max(self.swing_of(leg) for leg in self.order) / self.cycle
 
     def events(self) -> list[tuple[str, float, float]]:
         """(leg, lift, land) of every swing in time order."""
@@ -232,7 +239,7 @@ class Timing:
         out, t, k = [], snap(self.lead), 0
         for _ in range(self.cycles):
             for j, leg in enumerate(self.order):
-                length = max(self.tick, snap(self.swing * self.stretch.get(k, 1.0)))
+                length = max(self.tick, snap(self.swing_of(leg) * self.stretch.get(k, 1.0)))
                 out.append((leg, t, t + length))
                 t = t + length + snap(self.gaps[j] + self.extra.get(k, 0.0))
                 k += 1
@@ -298,6 +305,7 @@ class _Designer:
         self.dt = 1.0 / self.rate
         self.H = float(profile.body.height)
         self.step_h = float(profile.gait.step_height)
+        self.foot_radius = float(profile.body.foot)  # the round tips the planted feet roll on
         self.need = float(profile.gait.stability_margin)
         self.accel = float(profile.gait.max_body_accel)
         self.jerk = float(profile.gait.max_body_jerk)
@@ -429,7 +437,7 @@ def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycl
     stride (``cycle_u`` progress) further on, while the body moves at ``rate_u`` progress
     per second; in between the joints move by the cruise law matched to the stance's
     joint speeds, the femur tilting up to lift the foot by ``step_height``.
-    Returns (len(SWING_CANDIDATES),) ratios (≤ 1: fine).
+    Returns (len(SWING_CANDIDATES), 4) ratios per leg (≤ 1: fine).
     """
     shift = d.motion.relative(heading)
     turn = d.motion.phi
@@ -470,14 +478,14 @@ def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycl
     jer = np.diff(acc, axis=1) / dt
     cal = d.cal
     r = np.maximum.reduce([
-        np.nanmax(np.abs(vel) / cal.max_speed, axis=(1, 2, 3)),
-        np.nanmax(np.abs(acc) / cal.max_accel, axis=(1, 2, 3)),
-        np.nanmax(np.abs(jer) / cal.max_jerk, axis=(1, 2, 3)),
-    ])
-    return np.where(ok0.all(axis=1) & ok1.all(axis=1), r, np.inf)
+        np.nanmax(np.abs(vel) / cal.max_speed, axis=(1, 3)),
+        np.nanmax(np.abs(acc) / cal.max_accel, axis=(1, 3)),
+        np.nanmax(np.abs(jer) / cal.max_jerk, axis=(1, 3)),
+    ])  # (C, 4)
+    return np.where(ok0 & ok1, r, np.inf)
 
 
-def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, gaps, rate_u: float, inset: float) -> np.ndarray:
+def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swings, gaps, rate_u: float, inset: float) -> np.ndarray:
     """The four-feet gap each transition of ``order`` needs (s), from one cruise cycle.
 
     Lays out one steady cycle at ``heading`` (footholds from the anchors), finds
@@ -486,9 +494,9 @@ def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, 
     """
     shift = d.motion.relative(heading)
     turn = d.motion.phi
-    cycle = 4 * swing + sum(gaps)
-    off = np.cumsum([0.0] + [swing + g for g in gaps[:3]])
-    stance = cycle - swing
+    sw = {leg: float(swings[LEG_INDEX[leg]]) for leg in LEGS}  # per leg
+    cycle = sum(sw.values()) + sum(gaps)
+    off = np.cumsum([0.0] + [sw[order[j]] + gaps[j] for j in range(3)])
     pose_at = lambda u: np.array([u * shift[0], u * shift[1], u * turn])  # noqa: E731
     com = d.com_stance
     speed = _gap_speed(d)
@@ -496,7 +504,7 @@ def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, 
     lifts = [(order[j], c * cycle + off[j]) for c in range(3) for j in range(4)]
 
     def foothold(leg, t_land):
-        u_mid = rate_u * (t_land + stance / 2)
+        u_mid = rate_u * (t_land + (cycle - sw[leg]) / 2)  # the middle of its stance
         return to_world(pose_at(u_mid), an.point[LEG_INDEX[leg]])
 
     need = np.zeros(4)
@@ -508,7 +516,7 @@ def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, 
             if other == leg:
                 continue
             # its last landing before this lift
-            lands = [tl + swing for (lg, tl) in lifts if lg == other and tl + swing <= t_lift + 1e-12]
+            lands = [tl + sw[other] for (lg, tl) in lifts if lg == other and tl + sw[other] <= t_lift + 1e-12]
             feet.append(foothold(other, lands[-1]))
         tri = np.array(feet)
         feet4 = np.zeros((2, 4, 2))
@@ -517,13 +525,13 @@ def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swing: float, 
         feet4[:, idx] = tri
         planted[:, LEG_INDEX[leg]] = False
         hp = support.hull_halfplanes(feet4, planted)
-        nominal = np.array([to_world(pose_at(rate_u * t_lift), com), to_world(pose_at(rate_u * (t_lift + swing)), com)])
+        nominal = np.array([to_world(pose_at(rate_u * t_lift), com), to_world(pose_at(rate_u * (t_lift + sw[leg])), com)])
         pts, _ = support.project(hp, nominal, inset)
         refs.append((t_lift, pts))
     for k in range(4):
         (t0, a), (t1, b) = refs[k], refs[k + 1]
         j = order.index(lifts[4 + k][0])
-        gap_time = t1 - (t0 + swing)
+        gap_time = t1 - (t0 + sw[lifts[4 + k][0]])
         nominal_move = np.array([rate_u * gap_time * shift[0], rate_u * gap_time * shift[1]])
         extra = np.linalg.norm((b[0] - a[1]) - nominal_move)
         need[j] = extra / speed
@@ -606,6 +614,7 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
             spans.append((i, j, a_k, b_k))
             swings.append(Swing(LEGS[i], j + 1, float(ends[j]), float(starts[j + 1]), points[i][j].copy(),
                                 points[i][j + 1].copy()))
+    lifts_at = [(span, sw) for span, sw in zip(spans, swings)]  # (built side by side)
     swings.sort(key=lambda sw: sw.lift)
     feet_w = np.empty((n + 1, 4, 2))
     for i in range(4):
@@ -617,13 +626,27 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
     feet = np.empty((n + 1, 4, 3))
     # the body where the whole robot's CoM (the legs' poses move it) is on the planned path:
     # a fixed point, reached in a few rounds (the legs weigh less than the rest)
+    footholds = feet_w.copy()  # where each stance's foot touches down
+    runs = _stance_runs(planted, stance_of)
     for _ in range(COM_ROUNDS if d.p.has_masses else 1):
         body = np.concatenate([com_path - to_world(rot, com_rel), yaw[:, None]], axis=1)
-        fb = to_body(body[:, None, :], feet_w)  # planted feet; swinging ones are replaced below
-        feet[..., 0] = fb[..., 0]
-        feet[..., 2] = fb[..., 1]
-        feet[..., 1] = -d.H
-        theta, reach = d.ik(feet)
+        # a planted foot rolls on its round tip as its tibia tilts: a few rounds of the fixed
+        # point (the roll is a few millimetres and barely moves the joints that make it)
+        roll = np.zeros_like(feet_w)
+        for _r in range(ROLL_ROUNDS if d.foot_radius > 0 else 1):
+            feet_w = footholds + roll
+            fb = to_body(body[:, None, :], feet_w)  # planted feet; swinging ones are replaced below
+            feet[..., 0] = fb[..., 0]
+            feet[..., 2] = fb[..., 1]
+            feet[..., 1] = -d.H
+            theta, reach = d.ik(feet)
+            if d.foot_radius <= 0:
+                break
+            new_roll = _rolling(d.foot_radius, theta, body, runs)
+            moved = float(np.max(np.abs(new_roll - roll)))
+            roll = new_roll
+            if moved < 1e-10:
+                break
         for i, j, a_k, b_k in spans:
             if b_k - a_k < 2:
                 continue
@@ -639,6 +662,10 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
         com_rel = new_rel
         if change < 1e-6:
             break
+    hp = support.hull_halfplanes(feet_w, planted)  # the rolled contact points
+    for (i, _, a_k, b_k), sw in lifts_at:
+        sw.start = feet_w[a_k, i].copy()  # a foot lifts off where it has rolled to
+        sw.end = feet_w[b_k, i].copy()  # and touches down where its stance starts rolling
     # the swinging feet in the world, for plots and the trace
     air = ~planted
     feet_w[air] = to_world(np.broadcast_to(body[:, None, :], (n + 1, 4, 3))[air], feet[..., [0, 2]][air])
@@ -654,6 +681,59 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
         plan.loads = walk_loads(d.p, theta, body, feet_w, planted, com_actual, plan.zmp, t)
     plan.label = _labels(plan)
     return plan, reach
+
+
+ROLL_ROUNDS = 8  # at most, for the planted feet's roll (each round shrinks the change some 30-fold)
+
+
+def _stance_runs(planted: np.ndarray, stance_of: np.ndarray) -> list[tuple[int, int, int]]:
+    """(leg, first tick, last tick) of every stance."""
+    out = []
+    n = len(planted)
+    for i in range(planted.shape[1]):
+        k = 0
+        while k < n:
+            if not planted[k, i]:
+                k += 1
+                continue
+            j = k
+            while j + 1 < n and planted[j + 1, i] and stance_of[j + 1, i] == stance_of[k, i]:
+                j += 1
+            out.append((i, k, j))
+            k = j + 1
+    return out
+
+
+def _rolling(radius: float, theta: np.ndarray, body: np.ndarray, runs) -> np.ndarray:
+    """(T, 4, 2) how far each planted foot's tip has rolled (world, cm) since it touched down.
+
+    The tip of eq. (2.1) is the centre of a ball of ``radius`` that rolls on the floor
+    without slipping. The ball turns with the tibia: about the vertical (joint 1 and the
+    body's yaw: a spin, no roll) and about joints 2 and 3's axis ``a`` (horizontal, across
+    the leg) by ``θ2 + θ3``. Rolling, its centre moves by ``r·ω × ŷ`` — ``r·Δ(θ2 + θ3)``
+    along the leg's horizontal radial direction ``(sin θ1, cos θ1)``, turned into the world
+    by the yaw. A foot held still while its ball turned would have to slide that far.
+    A stance rolls from where it touched down, except the last, which rolls onto its
+    foothold (the neutral stance the walk ends in).
+    """
+    phi = theta[..., 1] + theta[..., 2]
+    radial = np.stack([np.sin(theta[..., 0]), np.cos(theta[..., 0])], axis=-1)  # body frame
+    c, s = np.cos(body[:, 2])[:, None], np.sin(body[:, 2])[:, None]
+    world = np.stack([c * radial[..., 0] + s * radial[..., 1], -s * radial[..., 0] + c * radial[..., 1]], axis=-1)
+    out = np.zeros(theta.shape[:-1] + (2,))
+    last = len(theta) - 1
+    for i, k0, k1 in runs:
+        if k1 <= k0:
+            continue
+        dphi = np.diff(phi[k0 : k1 + 1, i])
+        dphi = np.where(np.isfinite(dphi), dphi, 0.0)
+        mid = 0.5 * (world[k0:k1, i] + world[k0 + 1 : k1 + 1, i])
+        mid = np.where(np.isfinite(mid), mid, 0.0)
+        path = np.concatenate([np.zeros((1, 2)), np.cumsum(radius * dphi[:, None] * mid, axis=0)])
+        if k1 == last and k0 > 0:
+            path = path - path[-1]  # the last stance rolls onto the neutral foothold: the walk ends in the stance
+        out[k0 : k1 + 1, i] = path
+    return out
 
 
 #: the share of a joint's acceleration and jerk limits a swing's cruise law may use (the
@@ -752,7 +832,7 @@ def _lift(d: _Designer, geo, base: np.ndarray, height: np.ndarray, direction: np
         return forward(geo, base + k[:, None] * direction)[:, 1]
 
     # the foot rises as k grows over this range (the femur tilts up, or the knee leans it up)
-    for _ in range(40):
+    for _ in range(26):  # to 3e-8 rad
         mid = 0.5 * (lo + hi)
         up = foot_y(mid) < target
         lo = np.where(up, mid, lo)
@@ -872,7 +952,7 @@ def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str
     span = 2.0 * min(float(a.half_span.min()) for a in ans)
     for cyc in CYCLES:
         rate_u = span / (4 * swing + 0.4 - swing)
-        gaps = np.max([_cycle_gaps(d, cyc, a, h, swing, (0.1,) * 4, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+        gaps = np.max([_cycle_gaps(d, cyc, a, h, np.full(4, swing), (0.1,) * 4, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
         length = 4 * swing + float(np.sum(gaps))
         if length < best_len - 1e-9:
             best, best_len = cyc, length
@@ -881,58 +961,87 @@ def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str
     return tuple(best[first:] + best[:first])
 
 
-def initial_timing(d: _Designer, order, erosion: float = 0.3) -> Timing:
-    """Swing time from the joints, gaps from the triangles, cycles from the stride the sectors allow.
+def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
+    """Timings to plan from: swing times from the joints, gaps from the triangles, cycles from the
+    stride the sectors allow.
 
     First the longest stride the anchors allow sets how many cycles the walk needs; then,
     with that many cycles, each stride is a little shorter than the longest (the walk is
-    a whole number of cycles), and the swing time and gaps are found again for it.
+    a whole number of cycles), and the swing times and gaps are found again for it. That is
+    the cautious timing, always first; a bolder one with fewer cycles follows when its
+    estimate is quicker.
     """
     heads = d.headings()
     ans = [d.anchors_at(h, erosion) for h in heads]
     span = 2.0 * min(float(a.half_span.min()) for a in ans) * STRIDE_USE
 
-    def settle(stride_of, swing, gaps):
-        """(swing, gaps) for strides ``stride_of(cycle)`` (progress per cycle), a few fixed-point rounds."""
+    def settle(stride_of, swings, gaps):
+        """(per-leg swings, gaps) for strides ``stride_of(cycle)`` (progress per cycle), a few fixed-point rounds."""
         for _ in range(3):
-            cycle = 4 * swing + sum(gaps)
+            cycle = float(np.sum(swings)) + sum(gaps)
             stride = stride_of(cycle)
             rate_u = stride / cycle
-            swing = _fastest_swing(d, ans, heads, rate_u, cycle)
-            need = np.max([_cycle_gaps(d, order, a, h, swing, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+            swings = _fastest_swing(d, ans, heads, rate_u, cycle)
+            need = np.max([_cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
             gaps = tuple(float(g) for g in need)
-            cycle = 4 * swing + sum(gaps)
-            if cycle < swing / (1 - MIN_DUTY):  # the duty factor never below 0.75
-                pad = (swing / (1 - MIN_DUTY) - cycle) / 4
+            cycle = float(np.sum(swings)) + sum(gaps)
+            longest = float(np.max(swings))
+            if cycle < longest / (1 - MIN_DUTY):  # the duty factor never below 0.75
+                pad = (longest / (1 - MIN_DUTY) - cycle) / 4
                 gaps = tuple(g + pad for g in gaps)
-        return swing, gaps
+        return swings, gaps
 
     # the longest stride: the stance covers the anchors' span, the stride is that stretched by cycle / stance
-    swing, gaps = settle(lambda cycle: span * cycle / (cycle - 0.35), 0.35, (0.1, 0.1, 0.1, 0.1))
-    cycle = 4 * swing + sum(gaps)
-    per_cycle = span * cycle / (cycle - swing)
+    swings, gaps = settle(lambda cycle: span * cycle / (cycle - 0.35), np.full(4, 0.35), (0.1, 0.1, 0.1, 0.1))
+    cycle = float(np.sum(swings)) + sum(gaps)
+    longest = float(np.max(swings))
+    per_cycle = span * cycle / (cycle - longest)
     steps = max(1, int(math.ceil(1.0 / per_cycle - 1e-9)))
-    # the whole number of cycles: each stride 1/steps (less where that would not fit)
-    if steps > 1 or per_cycle > 1.0:
-        swing2, gaps2 = settle(lambda cycle: 1.0 / steps, swing, gaps)
-        cycle2 = 4 * swing2 + sum(gaps2)
-        if (cycle2 - swing2) / cycle2 / steps <= span + 1e-9:  # the stance still fits the anchors' span
-            swing, gaps = swing2, gaps2
+    # a whole number of cycles, each stride 1/N: the anchors' span is a cautious bound (the body's
+    # sway and the free footholds often fit a longer stance), so the fewer cycles with longer
+    # strides whose estimate is quickest are planned too (the programme says whether they fit)
+    cautious = settle(lambda cycle: 1.0 / steps, swings, gaps) if steps > 1 or per_cycle > 1.0 else (swings, gaps)
+    c0 = float(np.sum(cautious[0])) + sum(cautious[1])
+    if (c0 - float(np.max(cautious[0]))) / c0 / steps > span + 1e-9:
+        cautious = (swings, gaps)  # the refitted stance would not fit the anchors' span
+    out = [_timing(d, order, steps, *cautious)]
+    best = None
+    fewest = max(1, int(math.ceil(1.0 / (per_cycle * STRIDE_STRETCH) - 1e-9)))
+    for n in range(steps - 1, fewest - 1, -1):
+        cand = settle(lambda cycle, n=n: 1.0 / n, swings, gaps)
+        c = float(np.sum(cand[0])) + sum(cand[1])
+        if (c - float(np.max(cand[0]))) / c / n > span * STRIDE_STRETCH + 1e-9:
+            continue  # the stance would be longer than even the stretched span
+        estimate = out[0].total if best is None else best.total
+        tm = _timing(d, order, n, *cand)
+        if tm.total < estimate - 1e-9:
+            best = tm
+    if best is not None:
+        out.append(best)
+    return out
+
+
+def _timing(d: _Designer, order, cycles: int, swings, gaps) -> Timing:
     lead = HOLD + max(0.2, max(gaps))
-    return Timing(tuple(order), swing, gaps, steps, lead, lead, tick=d.dt)
+    return Timing(tuple(order), float(np.max(swings)), tuple(gaps), cycles, lead, lead, tick=d.dt,
+                  leg_swing=tuple(float(v) for v in swings))
 
 
 STANCE_HEADROOM = 0.9  # of a joint's top speed a planted leg may use (the programme is first order)
 JOINT_HEADROOM = 0.9  # the swing time is chosen for 90 % of the joints' limits: the body's sway varies
 
 
-def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> float:
-    """The shortest swing time whose joints stay within speed, acceleration and jerk."""
-    demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle) for a, h in zip(ans, heads)], axis=0)
-    fine = np.nonzero(demand <= JOINT_HEADROOM)[0]
-    return float(SWING_CANDIDATES[fine[0]]) if len(fine) else float(SWING_CANDIDATES[-1])
+def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> np.ndarray:
+    """Per leg (LEGS order) the shortest swing time whose joints stay within speed, acceleration and jerk."""
+    demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle) for a, h in zip(ans, heads)], axis=0)  # (C, 4)
+    fine = demand <= JOINT_HEADROOM
+    first = np.where(fine.any(axis=0), np.argmax(fine, axis=0), len(SWING_CANDIDATES) - 1)
+    return SWING_CANDIDATES[first].astype(float)
 
 
+EXCESS_ROUNDS = 2  # at most, per attempt: swings lengthened where the programme says their joints need it
+EXCESS_SHARE = 0.5  # of the lengthening the programme asks for (it is first order and errs long)
+STRIDE_STRETCH = 1.25  # how far beyond the anchors' span a stance may be planned (the programme decides)
 STRIDE_USE = 1.0  # the share of the anchors' span the first plan asks for
 
 
@@ -960,7 +1069,27 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     d = _Designer(profile, motion, sag=sag)
     _check_neutral_lifts(d)
     order = tuple(order) if order else choose_order(d)
-    tm = initial_timing(d, order)
+    # the cautious timing, and where fewer, longer strides look quicker, that one too: the
+    # quicker plan that passes every check wins
+    found: list[CrawlPlan] = []
+    failures: list[Failure] = []
+    for k, tm in enumerate(initial_timings(d, order)):
+        plan, why = _search(d, tm, max_attempts if k == 0 else ALTERNATIVE_ATTEMPTS)
+        if plan is not None:
+            found.append(plan)
+        elif not failures:
+            failures = why
+    if found:
+        return min(found, key=lambda p: p.duration)
+    worst = failures[0]
+    raise Refused(f"{worst.message}; no plan passed every check after {max_attempts} tries; nothing moved")
+
+
+ALTERNATIVE_ATTEMPTS = 3  # tries for the bolder timing (fewer cycles); the cautious one gets max_attempts
+
+
+def _search(d: _Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | None, list[Failure]]:
+    """Plan, check and repair from timing ``tm``: the first plan that passes every check, or the failures."""
     margin, erosion = d.need + LP_BUFFER, LP_EROSION
     failures: list[Failure] = []
     previous: tuple[bodypath.Solution, CrawlPlan] | None = None
@@ -972,6 +1101,21 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
             _warm_start(prob, previous[0])
             coef = _resample(previous[0], total)
         sol = bodypath.solve(prob, coef=coef)
+        for _ in range(EXCESS_ROUNDS):
+            # the programme could not keep some swings' joints within their speed: those swings
+            # get the time it says they need, and the programme runs again from where it was
+            grow = {k: f for k, f in (sol.joint_excess or {}).items() if f > 1.01}
+            if sol.status != "ok" or not grow:
+                break
+            stretch = dict(tm.stretch)
+            for k, f in grow.items():
+                stretch[k] = stretch.get(k, 1.0) * (1.0 + EXCESS_SHARE * (f - 1.0))
+            tm = replace(tm, stretch=stretch)
+            total = math.ceil(tm.total * d.rate - 1e-9) / d.rate
+            previous_sol = sol
+            prob, events = _problem(d, tm, total, margin, erosion)
+            _warm_start(prob, previous_sol)
+            sol = bodypath.solve(prob, coef=_resample(previous_sol, total))
         plan = None
         if sol.status != "ok" or sol.shortfall > 1e-6:
             failures = [Failure("stance", np.zeros(1, dtype=int),
@@ -982,15 +1126,14 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
             failures = check_plan(d, plan, reach)
             if not failures:
                 plan.attempts = attempt
-                return plan
+                return plan, []
             previous = (sol, plan)
         if _DEBUG:
             print(f"attempt {attempt}: {tm.order} swing {tm.swing:.2f} gaps {np.round(tm.gaps, 2)} N {tm.cycles} "
                   f"lp {sol.status} rounds {sol.rounds} shortfall {sol.shortfall:.3f}: "
                   + "; ".join(f"{f.kind}×{len(f.ticks)}: {f.message}" for f in failures))
         tm, margin, erosion = _repair(d, tm, plan, failures, margin, erosion)
-    worst = failures[0]
-    raise Refused(f"{worst.message}; no plan passed every check after {max_attempts} tries; nothing moved")
+    return None, failures
 
 
 def _check_neutral_lifts(d: _Designer) -> None:
@@ -1077,8 +1220,11 @@ def _repair(d: _Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: 
     """Slow down where the checks failed."""
     kinds = {f.kind for f in failures}
     if plan is None:
-        # the linear programme found no body path: shorter strides and a little more time to cross
-        return replace(tm, cycles=tm.cycles + 1, gaps=tuple(g + 0.02 for g in tm.gaps)), margin, erosion
+        # the programme found no body path: first a little more time to cross between the
+        # triangles; the second time, shorter strides as well
+        if not tm.widened:
+            return replace(tm, gaps=tuple(g + 0.03 for g in tm.gaps), widened=1), margin, erosion
+        return replace(tm, cycles=tm.cycles + 1, gaps=tuple(g + 0.02 for g in tm.gaps), widened=0), margin, erosion
     events = tm.events()
     stretch = dict(tm.stretch)
     need = _stretch_needed(d, plan)

@@ -85,21 +85,38 @@ def _world(body, foot):
     return np.array([body["x"] + c * x + s * z, body["z"] - s * x + c * z])
 
 
-def test_standing_feet_stay_put_on_the_ground(walked):
+def _radial(body, theta):
+    """A leg's horizontal radial direction in the world: (sin θ1, cos θ1) turned by the yaw."""
+    c, s = math.cos(body["yaw"]), math.sin(body["yaw"])
+    x, z = math.sin(theta[0]), math.cos(theta[0])
+    return np.array([c * x + s * z, -s * x + c * z])
+
+
+def test_standing_feet_roll_without_slipping(walked):
+    """A planted foot is a ball of body.foot_radius under the tip: as the tibia tilts by Δ(θ2 + θ3)
+    the tip rolls r·Δ(θ2 + θ3) along the leg's radial direction — and does not otherwise move."""
     lines, _ = walked
-    planted = {}
+    r = PROFILE.body.foot
+    previous = {}
+    rolled = []
     for f in lines[1:-1]:
         for leg in LEGS:
             foot = f["feet"][leg]
+            theta = f["theta"][leg]
             if leg in f["stance"]:
                 assert foot[1] == pytest.approx(-H, abs=1e-9)
                 here = _world(f["body"], foot)
-                if leg in planted:
-                    assert np.abs(here - planted[leg]).max() < 1e-6, (f["phase"], leg)
-                planted[leg] = here
+                if leg in previous:
+                    body0, theta0, there = previous[leg]
+                    u = 0.5 * (_radial(body0, theta0) + _radial(f["body"], theta))
+                    roll = r * ((theta[1] + theta[2]) - (theta0[1] + theta0[2])) * u
+                    assert np.abs(here - there - roll).max() < 1e-6, (f["phase"], leg)
+                    rolled.append(float(np.linalg.norm(roll)))
+                previous[leg] = (f["body"], theta, here)
             else:
-                planted.pop(leg, None)
+                previous.pop(leg, None)
                 assert foot[1] >= -H - 1e-9  # a swinging foot is never below the ground
+    assert max(rolled) > 0  # the feet do roll: this test would see a foot that slid
 
 
 def test_three_feet_down_keeps_the_margin(walked):

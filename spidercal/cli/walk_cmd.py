@@ -26,7 +26,11 @@ the joints' speed, acceleration and jerk stay within the profile's limits.
 then stands still while a leg swings.
 
 The plan is printed first (steps, swing order, expected duration and speed,
-the smallest CoM and ZMP margins); nothing moves if it cannot be walked.
+the smallest CoM and ZMP margins, how hard the servos work); nothing moves if
+it cannot be walked. Loaded servos give a little (torque / servo.stiffness):
+each is told to aim past its planned angle by that much, so that the legs
+reach the plan (--no-sag sends the plan as it is); the feet roll on their
+round tips (body.foot_radius).
 --plan prints it and exits; --json prints it (and, after a walk, the result)
 as JSON. Values may carry units: 20cm, 0.2m, 15deg, 0.3rad. Turns up to ±360°
 in one command. The robot first stands (neutral stance), then walks, and ends
@@ -54,6 +58,9 @@ def walk(
     order: str = typer.Option("auto", "--order", help="Swing order: auto (the fastest for the direction), thesis (SPEC §2.7), or four legs, e.g. RF,LB,LF,RB."),
     plan_only: bool = typer.Option(False, "--plan", help="Print the plan and exit: nothing connects, nothing moves."),
     as_json: bool = typer.Option(False, "--json", help="Print the plan (and the walk's result) as JSON."),
+    sag: bool = typer.Option(True, "--sag/--no-sag", help="Aim each loaded servo past its planned angle by what it "
+                             "gives under the load (torque / servo.stiffness), so the legs reach the plan "
+                             "(the default); --no-sag sends the plan as it is."),
     trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run and sim: no real-time pacing."),
@@ -88,7 +95,7 @@ def walk(
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
     p = load_for_motion(profile)
-    w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order)
+    w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order, sag=sag)
     out = console()
     summary = w.summary()
     if as_json and plan_only:
@@ -164,6 +171,11 @@ def _plan_line(w, p) -> str:
                  + ("—" if zm is None else f"{zm:.2f} cm") + f" (required {need:g})")
     if s["max_body_accel"] is not None:
         parts.append(f"body up to {s['max_body_accel'] / 100:.2f} m/s²")
+    if s["max_torque_share"] is not None:
+        part = f"servos up to {s['max_torque_share']:.0%} of their stall torque"
+        part += (f", aimed up to {s['max_sag']:.3f} rad past the plan for their sag" if s["max_sag"]
+                 else ", sent as planned (--no-sag)")
+        parts.append(part)
     parts.append(f"planned in {w.plan_seconds:.1f} s")
     return "; ".join(parts)
 

@@ -282,7 +282,7 @@ class CrawlPlan:
     label: list[str] = field(default_factory=list)
     attempts: int = 1
     lp_rounds: int = 0
-    loads: "Loads | None" = None  # what the joints carry (None: the plan is commanded as it is)
+    loads: "Loads | None" = None  # what the joints carry, and how far each servo is aimed past the plan
 
     @property
     def duration(self) -> float:
@@ -290,7 +290,8 @@ class CrawlPlan:
 
     @property
     def sag(self) -> np.ndarray:
-        """(T, 4, 3) rad each servo gives under its load; its target is θ − offset − sag."""
+        """(T, 4, 3) rad each servo is aimed past the plan for what it gives under its load (its target is
+        θ − offset − sag; zero where the plan is sent as it is)."""
         return self.loads.sag if self.loads is not None else np.zeros_like(self.theta)
 
 
@@ -677,8 +678,9 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
         planted=planted, theta=theta, com=com_actual, com_height=height, zmp=zmp.zmp(com_actual, height, d.dt), support=hp,
         lp_rounds=sol.rounds,
     )
-    if d.compensate:
-        plan.loads = walk_loads(d.p, theta, body, feet_w, planted, com_actual, plan.zmp, t)
+    plan.loads = walk_loads(d.p, theta, body, feet_w, planted, com_actual, plan.zmp, t)
+    if not d.compensate:
+        plan.loads.sag = np.zeros_like(theta)  # sent as planned: the servos will give under their loads
     plan.label = _labels(plan)
     return plan, reach
 
@@ -998,8 +1000,9 @@ def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
     per_cycle = span * cycle / (cycle - longest)
     steps = max(1, int(math.ceil(1.0 / per_cycle - 1e-9)))
     # a whole number of cycles, each stride 1/N: the anchors' span is a cautious bound (the body's
-    # sway and the free footholds often fit a longer stance), so the fewer cycles with longer
-    # strides whose estimate is quickest are planned too (the programme says whether they fit)
+    # sway and the free footholds often fit a longer stance), so fewer cycles with longer strides
+    # are weighed, and one more with shorter strides (a shorter swing, where the joints bound it):
+    # the one whose estimate is quickest is planned too (the programme says whether it fits)
     cautious = settle(lambda cycle: 1.0 / steps, swings, gaps) if steps > 1 or per_cycle > 1.0 else (swings, gaps)
     c0 = float(np.sum(cautious[0])) + sum(cautious[1])
     if (c0 - float(np.max(cautious[0]))) / c0 / steps > span + 1e-9:
@@ -1007,7 +1010,7 @@ def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
     out = [_timing(d, order, steps, *cautious)]
     best = None
     fewest = max(1, int(math.ceil(1.0 / (per_cycle * STRIDE_STRETCH) - 1e-9)))
-    for n in range(steps - 1, fewest - 1, -1):
+    for n in [steps + 1] + list(range(steps - 1, fewest - 1, -1)):  # one more (shorter, quicker swings) or fewer
         cand = settle(lambda cycle, n=n: 1.0 / n, swings, gaps)
         c = float(np.sum(cand[0])) + sum(cand[1])
         if (c - float(np.max(cand[0]))) / c / n > span * STRIDE_STRETCH + 1e-9:

@@ -229,8 +229,7 @@ def _static(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool
         return _empty(profile, "static", (dx, dz, phi), plan.order)
     feet_w = _static_feet(plan, ticks)
     annotate(profile, ticks, plan_feet=feet_w)
-    if sag:
-        _aim_off(profile, ticks, feet_w)
+    _aim_off(profile, ticks, feet_w, sag)
     footfalls = []
     t_now = 0.0
     k = 0
@@ -245,8 +244,9 @@ def _static(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool
                 (end.x, end.z, end.yaw))
 
 
-def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray) -> None:
-    """The static gait's servos aimed past the plan by their sag; the commanded ticks checked again."""
+def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray, sag: bool = True) -> None:
+    """The static gait's loads; with ``sag`` its servos aimed past the plan by their sag, and the
+    commanded ticks checked again."""
     from .loads import walk_loads
     from .run import check_ticks, stance_q
 
@@ -259,8 +259,10 @@ def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray) -> None:
     loads = walk_loads(profile, np.concatenate([theta0, ticks.theta]), np.concatenate([body0, ticks.body]),
                        np.concatenate([feet_w[:1], feet_w]), np.concatenate([np.ones((1, 4), dtype=bool), planted]),
                        np.concatenate([ticks.com[:1], ticks.com]), np.concatenate([ticks.com[:1], ticks.zmp]), t)
-    ticks.sag = loads.sag[1:]
+    ticks.sag = loads.sag[1:] if sag else np.zeros_like(ticks.theta)
     ticks.torque_need = loads.need[1:]
+    if not sag:
+        return
     ticks.q = ticks.theta - cal.offset - ticks.sag
     ticks.us = cal.center_us + cal.us_per_rad * (cal.direction * (ticks.q - cal.assembly_offset))
     check_ticks(profile, ticks, start_q=stance_q(profile))

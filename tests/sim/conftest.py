@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import pytest
 
-from spidercal.gait.plan import plan_walk
-from spidercal.gait.run import build_ticks, stance_q
+from spidercal.gait.run import stance_q
+from spidercal.gait.walk import plan_walk
 from spidercal.kinematics import JOINTS, LEGS
 from spidercal.profile import load
 from spidercal.rig import Rig
@@ -46,18 +46,17 @@ class Walked:
     backend: SimBackend
 
 
-def walk(dx: float, dz: float, phi: float, profile=None, robot=None, **sim) -> Walked:
-    """The current gait's walk (plan_walk + build_ticks), streamed through the Rig and its
-    safety gate into the simulator at the walk's own timing, then held 0.5 s."""
+def walk(dx: float, dz: float, phi: float, profile=None, robot=None, gait: str = "crawl", sag: bool = True,
+         **sim) -> Walked:
+    """A walk (plan_walk, the crawl unless ``gait`` says otherwise), streamed through the Rig and
+    its safety gate into the simulator at the walk's own timing, then held 0.5 s."""
     profile = profile or load()
-    plan = plan_walk(profile, dx, dz, phi)
-    ticks = build_ticks(profile, plan)
+    planned = plan_walk(profile, dx, dz, phi, gait=gait, sag=sag)
     backend = SimBackend(profile=profile, robot=robot, **sim)
     rig = Rig(profile, backend, realtime=False)
     rig.connect()
     rig.move(stance_target(profile))
     backend.reset_metrics()
-    rig.stream(ticks.q)
-    end = plan.final_pose
-    expected = (end.x, end.z, end.yaw)
-    return Walked(backend.report(expected=expected), expected, ticks.duration, backend)
+    rig.stream(planned.ticks.q)
+    expected = planned.final_pose
+    return Walked(backend.report(expected=expected), expected, planned.duration, backend)

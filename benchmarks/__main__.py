@@ -87,20 +87,25 @@ def bench_ik(quick: bool) -> list[dict]:
 
 
 def bench_planning(quick: bool) -> dict:
-    from spidercal.gait.plan import plan_walk
-    from spidercal.gait.run import build_ticks
+    """Plan + ticks + checks for the 2 m + 180° walk, both gaits (the crawl's time includes its
+    quadratic programmes, the loads, the roll and every check)."""
+    from spidercal.gait.walk import plan_walk
     from spidercal.profile import load
 
     p = load()
-    result = {}
+    out = {"walk": "2 m forward with a 180° turn at 50 Hz"}
+    for gait in ("crawl", "static"):
+        result = {}
 
-    def run():
-        plan = plan_walk(p, 0.0, 200.0, math.pi)
-        result["ticks"] = len(build_ticks(p, plan).t)
+        def run():
+            w = plan_walk(p, 0.0, 200.0, math.pi, gait=gait)
+            result["ticks"] = len(w.ticks.t)
+            result["attempts"] = w.attempts
 
-    seconds = median_time(run, 3 if quick else 5)
-    return {"walk": "2 m forward with a 180° turn at 50 Hz", "ticks": result["ticks"], "seconds": seconds,
-            "ticks_per_s": result["ticks"] / seconds}
+        seconds = median_time(run, 1 if quick else (3 if gait == "crawl" else 5))
+        out[gait] = {"ticks": result["ticks"], "seconds": seconds, "ticks_per_s": result["ticks"] / seconds,
+                     "attempts": result["attempts"]}
+    return out
 
 
 # --- 3. command latency ------------------------------------------------------------------
@@ -134,8 +139,8 @@ def bench_latency(quick: bool) -> list[dict]:
 def bench_streaming(quick: bool) -> dict:
     from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
     from spidercal.backends.maestro import MaestroBackend
-    from spidercal.gait.plan import plan_walk
-    from spidercal.gait.run import build_ticks, stance_q
+    from spidercal.gait.run import stance_q
+    from spidercal.gait.walk import plan_walk
     from spidercal.kinematics import JOINTS, LEGS
     from spidercal.profile import load
     from spidercal.rig import Rig
@@ -146,7 +151,7 @@ def bench_streaming(quick: bool) -> dict:
     path, stop = start_pty_thread(emulator, log=lambda line: rx.append(bytes.fromhex(line[3:])) if line.startswith("rx ") else None)
     try:
         rig = Rig(p, MaestroBackend(path, channels=12, baud=115200))
-        ticks = build_ticks(p, plan_walk(p, 0.0, 12.0 if quick else 46.0, 0.0))  # ~10 s at full size
+        ticks = plan_walk(p, 0.0, 12.0 if quick else 110.0, 0.0).ticks  # ~10 s at full size
         stamps: list[float] = []
         with rig:
             q0 = stance_q(p)
@@ -176,20 +181,82 @@ def bench_streaming(quick: bool) -> dict:
     }
 
 
-# --- 5. gait speed -----------------------------------------------------------------------
+# --- 5. gait speed: the crawl beside the first generation ------------------------------
+
+WALKS = {
+    "forward": (0.0, 100.0, 0.0),
+    "sideways": (100.0, 0.0, 0.0),
+    "diagonal": (70.71, 70.71, 0.0),
+    "backward": (0.0, -100.0, 0.0),
+    "turn 180°": (0.0, 0.0, math.pi),
+    "turn 360°": (0.0, 0.0, 2 * math.pi),
+    "2 m + 180°": (0.0, 200.0, math.pi),
+}
+QUICK_WALKS = {"forward": (0.0, 30.0, 0.0), "turn 90°": (0.0, 0.0, math.pi / 2)}
 
 
-def bench_gait() -> list[dict]:
-    from spidercal.gait.plan import plan_walk
-    from spidercal.gait.run import build_ticks
+def bench_gait(quick: bool = False) -> list[dict]:
+    """Each walk planned by both gaits on the dry-run: speed (or turn rate), margins, the body's
+    acceleration, the servos' torque share."""
+    from spidercal.gait.walk import plan_walk
     from spidercal.profile import load
 
     p = load()
     rows = []
-    for name, (dx, dz) in {"forward": (0.0, 50.0), "sideways": (50.0, 0.0), "diagonal": (35.36, 35.36)}.items():
-        ticks = build_ticks(p, plan_walk(p, dx, dz, 0.0))
-        shift = sum(1 for ph in ticks.phase if "shift" in ph) / len(ticks.phase)
-        rows.append({"direction": name, "cm_per_s": math.hypot(dx, dz) / ticks.duration, "shift_share": shift})
+    for name, (dx, dz, phi) in (QUICK_WALKS if quick else WALKS).items():
+        row = {"walk": name, "command": [dx, dz, phi]}
+        for gait in ("crawl", "static"):
+            w = plan_walk(p, dx, dz, phi, gait=gait)
+            row[gait] = {"seconds": w.duration, "cm_per_s": w.speed, "deg_per_s": math.degrees(w.turn_rate),
+                         "min_margin": w.ticks.min_margin, "min_zmp_margin": w.ticks.min_zmp_margin,
+                         "max_body_accel": w.ticks.max_body_accel, "max_torque_share": w.ticks.max_torque_share,
+                         "steps": w.steps, "plan_seconds": w.plan_seconds}
+        row["ratio"] = row["static"]["seconds"] / row["crawl"]["seconds"]  # how much sooner the crawl arrives
+        rows.append(row)
+    return rows
+
+
+# --- 6. the physics simulator: what the walks really do -----------------------------------
+
+
+def bench_sim(quick: bool = False) -> list[dict]:
+    """Each walk streamed at its own timing through the Rig into the MuJoCo model of the robot:
+    the crawl (servos aimed past their sag), and the first generation beside it (as it was:
+    the plan sent as it is)."""
+    try:
+        from spidercal.sim import SimBackend
+    except ImportError:  # pragma: no cover - mujoco is in the test extra
+        return [{"sim": "not installed: pip install '.[sim]'"}]
+    from spidercal.gait.run import stance_q
+    from spidercal.gait.walk import plan_walk
+    from spidercal.kinematics import JOINTS, LEGS
+    from spidercal.profile import load
+    from spidercal.rig import Rig
+
+    p = load()
+    q0 = stance_q(p)
+    rows = []
+    for name, (dx, dz, phi) in (QUICK_WALKS if quick else WALKS).items():
+        row = {"walk": name, "command": [dx, dz, phi],
+               "tolerance_cm": 1.0 + 0.02 * math.hypot(dx, dz), "tolerance_deg": 2.0 + 0.05 * math.degrees(abs(phi))}
+        for gait in ("crawl", "static"):
+            w = plan_walk(p, dx, dz, phi, gait=gait, sag=gait == "crawl")  # the first generation as it was
+            backend = SimBackend(profile=p)
+            rig = Rig(p, backend, realtime=False)
+            t0 = time.perf_counter()
+            with rig:
+                rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
+                backend.reset_metrics()
+                rig.stream(w.ticks.q)
+                r = backend.report(expected=w.final_pose)
+            row[gait] = {"max_slip_cm": r.max_slip, "end_error_cm": r.position_error, "yaw_error_deg": r.yaw_error,
+                         "max_tilt_deg": max(r.max_roll, r.max_pitch), "body_contacts": r.body_contacts,
+                         "seconds": w.duration, "wall_seconds": time.perf_counter() - t0}
+        c = row["crawl"]
+        row["crawl_within_targets"] = bool(c["max_slip_cm"] <= 0.5 and c["end_error_cm"] <= row["tolerance_cm"]
+                                           and abs(c["yaw_error_deg"]) <= row["tolerance_deg"] and c["max_tilt_deg"] <= 5.0
+                                           and c["body_contacts"] == 0)
+        rows.append(row)
     return rows
 
 
@@ -204,7 +271,8 @@ def main() -> int:
         "planning": bench_planning(args.quick),
         "latency": bench_latency(args.quick),
         "streaming": bench_streaming(args.quick),
-        "gait": bench_gait(),
+        "gait": bench_gait(args.quick),
+        "sim": bench_sim(args.quick),
     }
     print("IK (closed form, vectorised, RF leg, random reachable targets)")
     for row in results["ik"]:
@@ -217,7 +285,9 @@ def main() -> int:
         else:
             print(f"  ikpy: {row['ikpy']}")
     pl = results["planning"]
-    print(f"planning: {pl['walk']}: {pl['ticks']} ticks in {pl['seconds'] * 1000:.0f} ms = {pl['ticks_per_s']:,.0f} ticks/s")
+    for gait in ("crawl", "static"):
+        g = pl[gait]
+        print(f"planning ({gait}): {pl['walk']}: {g['ticks']} ticks in {g['seconds'] * 1000:.0f} ms = {g['ticks_per_s']:,.0f} ticks/s")
     print("command latency (median)")
     for row in results["latency"]:
         print(f"  {row['command']:<32} {row['median_ms']:7.1f} ms  (+{row['over_python_ms']:.1f} ms over python)")
@@ -226,9 +296,22 @@ def main() -> int:
           f"({st['achieved_hz']:.1f} Hz); lateness p50 {st['lateness_ms']['p50']:.2f} ms, p99 {st['lateness_ms']['p99']:.2f} ms, "
           f"max {st['lateness_ms']['max']:.2f} ms; {st['frames_received']} frames received, {st['bytes_per_frame']:.0f} bytes each, "
           f"{st['link_use']:.0%} of a 115200-baud link")
-    print("gait speed (dry-run plan, bundled robot)")
+    print("gait (dry-run plans, bundled robot): crawl | first generation")
     for row in results["gait"]:
-        print(f"  {row['direction']:<9} {row['cm_per_s']:5.2f} cm/s  body shifts {row['shift_share']:.0%} of the time")
+        c, o = row["crawl"], row["static"]
+        moves = math.hypot(*row["command"][:2]) > 0
+        rate = (lambda g: f"{g['cm_per_s']:5.2f} cm/s") if moves else (lambda g: f"{g['deg_per_s']:5.1f} °/s ")
+        print(f"  {row['walk']:<11} {rate(c)}, ZMP {c['min_zmp_margin']:+.2f} cm, body {c['max_body_accel'] / 100:4.2f} m/s²"
+              f"  |  {rate(o)}, ZMP {o['min_zmp_margin']:+.2f} cm, body {o['max_body_accel'] / 100:5.2f} m/s²  ({row['ratio']:.2f}x sooner)")
+    print("in the physics simulator, at the walks' own timing: crawl | first generation")
+    for row in results["sim"]:
+        if "walk" not in row:
+            print(f"  {row['sim']}")
+            continue
+        c, o = row["crawl"], row["static"]
+        print(f"  {row['walk']:<11} slip {c['max_slip_cm']:.2f} cm, end {c['end_error_cm']:.2f} cm / {c['yaw_error_deg']:+.1f}°, "
+              f"tilt {c['max_tilt_deg']:.1f}°{'' if row['crawl_within_targets'] else ' (OUTSIDE the targets)'}"
+              f"  |  slip {o['max_slip_cm']:.2f} cm, end {o['end_error_cm']:.2f} cm / {o['yaw_error_deg']:+.1f}°, tilt {o['max_tilt_deg']:.1f}°")
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     print(f"written to {args.json}")

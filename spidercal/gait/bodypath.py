@@ -207,8 +207,10 @@ class _Rows:
         return (start.astype(np.int32), rows_.astype(np.int32), vals, (self.n, n_var)), np.concatenate(self.b)
 
 
-def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Solution:
-    """The sequence of linear programmes; returns the last round's solution."""
+def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_trust: float = TRUST_FIRST) -> Solution:
+    """The sequence of programmes; returns the last round's solution. A warm start (``coef``
+    and the stances' points from an earlier solution) needs fewer rounds and a smaller
+    ``first_trust``."""
     spline = Spline(prob.total, max(4, int(math.ceil(prob.total / KNOT))))
     K = spline.count
     free_coef = np.arange(3, K - 3)  # pinned: 0–2 at the start, K−3..K−1 at the end
@@ -411,7 +413,7 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None) -> Sol
         lo = np.full(n_var, -np.inf)
         hi = np.full(n_var, np.inf)
         fv_idx = st_var[free_st]
-        trust = TRUST_FIRST if rnd == 1 else TRUST * TRUST_SHRINK ** (rnd - 2)
+        trust = first_trust if rnd == 1 else min(first_trust, TRUST) * TRUST_SHRINK ** (rnd - 2)
         lo[fv_idx], hi[fv_idx] = points[free_st, 0] - trust, points[free_st, 0] + trust
         lo[fv_idx + 1], hi[fv_idx + 1] = points[free_st, 1] - trust, points[free_st, 1] + trust
         lo[slack0 : slack0 + 3 * n_sw + n_ss] = 0.0

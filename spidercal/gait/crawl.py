@@ -1042,6 +1042,7 @@ def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> np.
     return SWING_CANDIDATES[first].astype(float)
 
 
+WARM_ROUNDS = 4  # programme rounds when starting from an earlier solution
 EXCESS_ROUNDS = 2  # at most, per attempt: swings lengthened where the programme says their joints need it
 EXCESS_SHARE = 0.5  # of the lengthening the programme asks for (it is first order and errs long)
 STRIDE_STRETCH = 1.25  # how far beyond the anchors' span a stance may be planned (the programme decides)
@@ -1072,15 +1073,18 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     d = _Designer(profile, motion, sag=sag)
     _check_neutral_lifts(d)
     order = tuple(order) if order else choose_order(d)
-    # the cautious timing, and where fewer, longer strides look quicker, that one too: the
-    # quicker plan that passes every check wins
+    # the cautious timing, and where another number of cycles looks quicker, that one too —
+    # first: when it passes as it stands, it is the walk; else the quicker plan that passes
+    timings = initial_timings(d, order)
     found: list[CrawlPlan] = []
     failures: list[Failure] = []
-    for k, tm in enumerate(initial_timings(d, order)):
+    for k, tm in reversed(list(enumerate(timings))):
         plan, why = _search(d, tm, max_attempts if k == 0 else ALTERNATIVE_ATTEMPTS)
         if plan is not None:
             found.append(plan)
-        elif not failures:
+            if k > 0 and plan.attempts == 1:
+                break
+        elif k == 0 or not failures:
             failures = why
     if found:
         return min(found, key=lambda p: p.duration)
@@ -1099,11 +1103,11 @@ def _search(d: _Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | No
     for attempt in range(1, max_attempts + 1):
         total = math.ceil(tm.total * d.rate - 1e-9) / d.rate
         prob, events = _problem(d, tm, total, margin, erosion)
-        coef = None
-        if previous is not None:
+        if previous is not None:  # a repair of the last plan: start from it
             _warm_start(prob, previous[0])
-            coef = _resample(previous[0], total)
-        sol = bodypath.solve(prob, coef=coef)
+            sol = bodypath.solve(prob, rounds=WARM_ROUNDS, coef=_resample(previous[0], total), first_trust=bodypath.TRUST)
+        else:
+            sol = bodypath.solve(prob)
         for _ in range(EXCESS_ROUNDS):
             # the programme could not keep some swings' joints within their speed: those swings
             # get the time it says they need, and the programme runs again from where it was
@@ -1118,7 +1122,7 @@ def _search(d: _Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | No
             previous_sol = sol
             prob, events = _problem(d, tm, total, margin, erosion)
             _warm_start(prob, previous_sol)
-            sol = bodypath.solve(prob, coef=_resample(previous_sol, total))
+            sol = bodypath.solve(prob, rounds=WARM_ROUNDS, coef=_resample(previous_sol, total), first_trust=bodypath.TRUST)
         plan = None
         if sol.status != "ok" or sol.shortfall > 1e-6:
             failures = [Failure("stance", np.zeros(1, dtype=int),

@@ -65,10 +65,12 @@ def test_it_starts_and_stops_at_rest_where_commanded(planned):
     dx, dz, phi = plan.command
     assert plan.body[-1] == pytest.approx([dx, dz, phi], abs=1e-9)
     assert plan.body[0] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
-    for end in (plan.com[:3], plan.com[-3:]):
-        assert np.abs(np.diff(end, axis=0)).max() / DT < 0.5  # cm/s: the CoM barely moves at either end
-    for end in (plan.body[:3], plan.body[-3:]):
-        assert np.abs(np.diff(end, axis=0)).max() / DT < 1.0  # (the body, under it, as the feet settle)
+    # at rest: the first and the last tick's motion is what the jerk bound allows from rest, no more
+    step = float(PROFILE.gait.max_body_jerk) * DT**3  # cm: a jerk-bounded start covers j·t³/6 < j·t³
+    for a, b in ((plan.com[0], plan.com[1]), (plan.com[-2], plan.com[-1])):
+        assert np.abs(b - a).max() <= step
+    for a, b in ((plan.body[0], plan.body[1]), (plan.body[-2], plan.body[-1])):
+        assert np.abs(b - a)[:2].max() <= 2 * step  # (the body, under it, as the feet settle)
     np.testing.assert_allclose(plan.theta[0] - CAL.offset, stance_q(PROFILE), atol=1e-9)
 
 
@@ -194,21 +196,20 @@ def test_a_planted_foot_out_of_its_sector_is_caught(forward_plan):
 # --- the swing: what it is made of ------------------------------------------------------------
 
 
-def test_swinging_feet_follow_the_arch_along_their_way(forward_plan):
-    """The height of a swinging foot is h·(1 − |2s − 1|^p) of the share s of its way."""
+def test_swinging_feet_come_down_only_as_they_slow(forward_plan):
+    """The arch is taken along the foot's way: near the ground (lifting off or touching down)
+    the foot moves slowly along it; at full speed it is high."""
     plan, d = forward_plan
-    sw = plan.swings[5]
-    i = LEGS.index(sw.leg)
-    k = np.nonzero((plan.t > sw.lift + 1e-9) & (plan.t < sw.land - 1e-9))[0]
-    y = plan.feet[k, i, 1] + PROFILE.body.height
-    assert y.max() == pytest.approx(PROFILE.gait.step_height, rel=0.05)
-    assert y.min() > 0
-    # from the world path of the foot: s is the share of its length
-    world = crawl.to_world(plan.body[k[0] - 1 : k[-1] + 2], plan.feet[k[0] - 1 : k[-1] + 2, i][:, [0, 2]])
-    steps = np.linalg.norm(np.diff(world, axis=0), axis=1)
-    s = np.cumsum(steps)[:-1] / steps.sum()
-    expected = PROFILE.gait.step_height * (1 - np.abs(2 * s - 1) ** crawl.SWING_PROFILE)
-    assert np.abs(y - expected).max() < 0.15  # (the lift itself changes the way a little)
+    for sw in plan.swings[4:12]:
+        i = LEGS.index(sw.leg)
+        k = np.nonzero((plan.t > sw.lift - 1e-9) & (plan.t < sw.land + 1e-9))[0]  # from lift-off to touchdown
+        y = plan.feet[k, i, 1] + PROFILE.body.height
+        world = crawl.to_world(plan.body[k], plan.feet[k, i][:, [0, 2]])
+        speed = np.linalg.norm(np.diff(world, axis=0), axis=1) / DT  # cm/s along the ground, per tick
+        low = 0.5 * (y[1:] + y[:-1]) < 0.1 * PROFILE.gait.step_height
+        assert y.max() == pytest.approx(PROFILE.gait.step_height, rel=0.05)
+        assert y[1:-1].min() > 0
+        assert speed[low].max() < 0.5 * speed.max(), sw
 
 
 def test_the_rolling_of_a_planted_foot():

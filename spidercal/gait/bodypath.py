@@ -1,4 +1,4 @@
-"""Footholds and the body's path, solved together: one linear programme per walk.
+"""Footholds and the body's path, solved together: a short sequence of convex programmes per walk.
 
 Given when each leg swings (the gait's timing), this module finds where every
 foot is planted and how the centre of mass moves, all at once:
@@ -9,25 +9,29 @@ foot is planted and how the centre of mass moves, all at once:
   rest (the first and last three coefficients are pinned to the standing CoM);
 - every **foothold** between the first and the last (the neutral stance C_i at the
   start and at the end) is a free point;
-- sampled every ``SAMPLE`` s and at every lift and landing, the constraints:
+- sampled twice in every knot interval and at every lift and landing, the constraints:
 
   - the CoM and the zero-moment point ``c − (h/g)·c''`` at least the margin inside
-    the polygon of the planted feet (its edges' directions taken from the previous
-    round: a sequence of linear programmes, each close to the last);
+    the polygon of the planted feet (the edges bilinear in the feet and the point,
+    taken to first order at the previous round's answer);
   - every planted foot inside its reach sector, seen from the body (``body = c −
     R·com``, R the yaw; the sector's straight edges exactly, its arcs as tangents at
     the previous round's foot);
-  - ``|c''| ≤ a`` (an octagon) and ``|c'''| ≤ max_body_jerk`` on every knot interval;
+  - ``|c''| ≤ a`` (an octagon) at the knots and ``|c'''| ≤ max_body_jerk`` on every
+    knot interval;
+  - the joints, to first order through the IK's Jacobian: every swing's cruise speed
+    and its blends from and into the stances within what the joints can do, and every
+    planted leg's joints within their speed (:func:`_joint_rows`, :func:`_stance_rows`;
+    relaxed by slack that costs dearly, and reported: the caller gives a swing that
+    needed it more time);
 
 - and the objective: the smoothest body, ``∫|c''|² dt`` (exact for the spline),
   plus a small pull of each foothold toward the previous round's.
 
-It is a convex quadratic programme, solved by Clarabel (an interior-point
-solver: a few hundred variables, a few thousand sparse rows, ~0.1 s). The
-polygon rows are bilinear in the feet and the CoM, taken to first order around
-the previous round's answer, with a trust region that shrinks round by round,
-so the rounds settle. The caller (:mod:`.crawl`) chooses the timing and checks
-the result on every control tick.
+Each round is a convex quadratic programme, solved by Clarabel (an interior-point
+solver: a few hundred variables, some thousand sparse rows, 0.1–0.4 s); a trust
+region that shrinks round by round lets the rounds settle. The caller
+(:mod:`.crawl`) chooses the timing and checks the result on every control tick.
 """
 
 from __future__ import annotations
@@ -37,7 +41,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics import LEGS
 from .timelaw import blended as swing_law
 
 _DEBUG = bool(__import__("os").environ.get("SPIDERCAL_CRAWL_DEBUG"))
@@ -306,7 +309,7 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
     coef[:3], coef[K - 3 :] = prob.start, prob.end
     ss = prob.sectors
     kappa = prob.height / 981.0
-    status, x, prev = "ok", None, None
+    status, x = "ok", None
     rnd = 0
     for rnd in range(1, rounds + 1):
         c_est = np.einsum("sk,skd->sd", w0, coef[i0[:, None] + np.arange(4)])
@@ -574,7 +577,6 @@ def _model_com(prob: Problem, points, c_est, cy, sy, on, air_prev, air_next, air
     share of the mass; two rounds of the fixed point body = c − R·com(feet(body)).
     """
     ss = prob.sectors
-    S = len(c_est)
     for _ in range(2):
         def to_body_frame(F):
             d = F - c_est[:, None, :]

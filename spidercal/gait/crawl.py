@@ -6,26 +6,30 @@ turning evenly along it (:class:`Motion`). What is new is how the body moves.
 
 **Timing.** Each leg swings once per cycle in a fixed order (:func:`choose_order`:
 the fastest family for the direction, e.g. the lateral sequence walking
-forward), with a swing time set by the slowest joint at its speed, acceleration
-and jerk limits (:func:`_joint_demand`) and a four-feet gap after each swing
-where the centre of mass has to cross from one support triangle to the next
-(:func:`_cycle_gaps`). The duty factor is at least 0.75.
+forward), each leg's swing as short as its slowest joint allows at its speed,
+acceleration and jerk limits (:func:`_joint_demand`), and a four-feet gap after
+each swing where the centre of mass has to cross from one support triangle to
+the next (:func:`_cycle_gaps`). The duty factor is at least 0.75. The stride
+comes from the sectors and a whole number of cycles; a bolder timing (another
+number of cycles) is planned first when it looks quicker (:func:`initial_timings`).
 
-**Footholds and body, together.** Given the timing, one sequence of linear
+**Footholds and body, together.** Given the timing, a short sequence of convex
 programmes (:mod:`.bodypath`) places every foothold and shapes the centre of
 mass's path: the CoM and the zero-moment point at least ``stability_margin``
 inside the planted feet, every planted foot in its reach sector, the body's
-acceleration and jerk bounded, start and stop at rest in the neutral stance.
-Feet are planted where their stance fits the body's sway — the robot sways
-several centimetres toward each support triangle, and each foot's stance is
-placed for the sway it will see.
+acceleration and jerk bounded, the joints of every swing and every planted
+leg within what they can do, start and stop at rest in the neutral stance.
+The robot sways several centimetres toward each support triangle, and each
+foot's stance is placed for the sway it will see.
 
 **Ticks and checks.** The plan is then sampled at ``gait.rate_hz`` (:func:`build`):
 the body under the CoM (with masses in the profile, under the whole robot's
-CoM: the legs move it), swings along eq. (3.1) with a jerk-bounded time law,
-IK, and every check on every tick (:func:`check_plan`). When a check fails the
-failing part is slowed down and planned again; when nothing works the walk is
-refused before anything moves, naming what failed.
+CoM: the legs move it), the planted feet rolling on their round tips, swings in
+joint space by a cruise law lifted to eq. (3.1)'s arch along the foot's way,
+IK, the loads and each servo's sag (:mod:`.loads`), and every check on every
+tick (:func:`check_plan`). When a check fails the failing part is slowed down
+and planned again; when nothing works the walk is refused before anything
+moves, naming what failed.
 """
 
 from __future__ import annotations
@@ -324,25 +328,6 @@ class _Designer:
         self.hip_range = [profile.hip_range(leg) for leg in LEGS]
         self.geometry = [profile.legs[leg].geometry for leg in LEGS]
         self._anchor_cache: dict = {}
-        self._swing_band = None
-
-    @property
-    def swing_band(self) -> list[tuple[float, float]]:
-        """Per leg, the radial band (cm) a swinging foot may pass through: the widest band the leg
-        serves from the ground to the swing top within its limits (reach.largest_sector), less a
-        little — wider than the sector, which keeps room for the body's shifts."""
-        if self._swing_band is None:
-            from ..reach import largest_sector
-
-            out = []
-            for i, leg in enumerate(LEGS):
-                ls = largest_sector(self.p, leg, step=0.05, n_y=11)
-                if ls.r_off is None:
-                    out.append((float(self.ss.r_inner[i]), float(self.ss.r_outer[i])))
-                else:
-                    out.append((min(ls.r_off + 0.2, float(self.ss.r_inner[i])), max(ls.r_off + ls.r_reach - 0.2, float(self.ss.r_outer[i]))))
-            self._swing_band = out
-        return self._swing_band
 
     # anchors per heading (the body-frame direction of the walk turns with the body)
     def headings(self) -> np.ndarray:
@@ -930,20 +915,6 @@ def _swing_at(events, times: np.ndarray) -> np.ndarray:
     return np.where(inside, k, np.minimum(k + 1, len(events) - 1))
 
 
-def _gap_after(events, times: np.ndarray) -> np.ndarray:
-    """Index of the swing whose following gap is nearest each time (−1: the lead, len: the tail)."""
-    mids = [e[1] - 0.0 for e in events]
-    lands = np.array([e[2] for e in events])
-    lifts = np.array(mids)
-    # the gap after swing k runs from lands[k] to lifts[k + 1]; its centre:
-    centres = np.concatenate([[lifts[0] / 2], (lands[:-1] + lifts[1:]) / 2, [lands[-1] + 0.2]])
-    idx = np.argmin(np.abs(times[:, None] - centres[None, :]), axis=1)
-    return idx - 1
-
-
-# --- the planner -----------------------------------------------------------------------
-
-
 def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str]:
     """The cyclic order whose cruise cycle is shortest for this walk, started by the leg with the
     least room behind its neutral foothold (it lifts before the body has moved much)."""
@@ -1186,21 +1157,6 @@ def _resample(sol: bodypath.Solution, total: float) -> np.ndarray | None:
     # coefficient j sits near time (j − 1)·h
     tj = np.clip((np.arange(spline.count) - 1) * spline.h, 0.0, total) * (sol.spline.total / total)
     return sol.spline.evaluate(sol.coef, np.clip(tj, 0.0, sol.spline.total))
-
-
-def _com_rel_of(plan: CrawlPlan):
-    """The whole robot's CoM in the body frame over the last plan, as a function of time."""
-    yaw = plan.body[:, 2]
-    c, s = np.cos(yaw), np.sin(yaw)
-    d = plan.com - plan.body[:, :2]
-    rel = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], axis=-1)
-    t = plan.t
-
-    def com_rel(times):
-        times = np.asarray(times, dtype=float) * (t[-1] / max(float(np.max(times)), 1e-9)) if len(times) else times
-        return np.stack([np.interp(times, t, rel[:, 0]), np.interp(times, t, rel[:, 1])], axis=-1)
-
-    return com_rel
 
 
 def _stretch_needed(d: _Designer, plan: CrawlPlan) -> dict[int, float]:

@@ -127,24 +127,3 @@ def project(halfplanes: np.ndarray, points: np.ndarray, inset: np.ndarray | floa
     out[todo] = np.where(found[:, None], cands[np.arange(len(todo)), best], q)
     feasible[todo] = found
     return out, feasible
-
-
-def push_inside(halfplanes: np.ndarray, points: np.ndarray, inset: np.ndarray | float, sweeps: int = 2) -> np.ndarray:
-    """Cheap approximate projection: push each point across each violated edge in turn.
-
-    A few sweeps of cyclic projections onto the half-planes (each one exact);
-    it lands inside, or close, and is what an iterative smoothing needs between
-    its steps. :func:`project` gives the exact nearest point.
-    """
-    hp = np.asarray(halfplanes, dtype=float)
-    p = np.array(points, dtype=float)
-    inset = np.asarray(inset, dtype=float)
-    c = hp[..., 2] + (inset.reshape(-1, 1) if inset.ndim else inset)
-    for _ in range(sweeps):
-        for k in range(hp.shape[1]):
-            nx, nz, ck = hp[:, k, 0], hp[:, k, 1], c[:, k]
-            short = ck - (nx * p[:, 0] + nz * p[:, 1])
-            short = np.where(np.isfinite(short) & (short > 0), short, 0.0)
-            p[:, 0] += short * nx
-            p[:, 1] += short * nz
-    return p

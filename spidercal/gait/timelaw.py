@@ -64,39 +64,6 @@ def raised_cosine_progress(t: np.ndarray, total: float, up: float, down: float) 
     return np.clip(u, 0.0, 1.0), rate
 
 
-def hermite5(tau: np.ndarray, p0: np.ndarray, v0: np.ndarray, p1: np.ndarray, v1: np.ndarray, duration: float,
-             a0: np.ndarray | float = 0.0, a1: np.ndarray | float = 0.0, ease: float = 1.0) -> np.ndarray:
-    """A quintic Hermite from ``p0`` (moving at ``v0`` /s, accelerating at ``a0`` /s²) to ``p1`` (``v1``, ``a1``).
-
-    ``tau`` in [0, 1] (S,); points, velocities and accelerations (..., D) broadcast;
-    returns (S, ..., D). A swinging foot that leaves and meets the ground moving
-    exactly as its stance does: no jump in any joint's speed or acceleration at
-    lift-off or touchdown.
-
-    The path is the rest-to-rest quintic from p0 to p1 plus the end conditions'
-    terms, which act only over the first and the last ``ease`` share of the time
-    (the same basis functions, compressed). ``ease = 1`` is the classic quintic
-    Hermite; a smaller one kills the stance's motion sooner — a foot lifting
-    while it still moves outward goes less far out before it turns.
-    """
-    t = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
-    e = float(min(max(ease, 1e-3), 1.0))
-    t3, t4, t5 = t**3, t**4, t**5
-    h00 = 1 - 10 * t3 + 15 * t4 - 6 * t5
-    h01 = 10 * t3 - 15 * t4 + 6 * t5
-    x = np.clip(t / e, 0.0, 1.0)  # the start's share
-    y = np.clip((t - (1.0 - e)) / e, 0.0, 1.0)  # the end's share
-    g10 = x - 6 * x**3 + 8 * x**4 - 3 * x**5  # value 0, slope 1, curvature 0 at 0; all 0 at 1
-    g20 = 0.5 * x**2 - 1.5 * x**3 + 1.5 * x**4 - 0.5 * x**5  # curvature 1 at 0
-    g11 = -4 * y**3 + 7 * y**4 - 3 * y**5  # all 0 at 0; value 0, slope 1 at 1
-    g21 = 0.5 * y**3 - y**4 + 0.5 * y**5  # curvature 1 at 1
-    shape = (-1,) + (1,) * np.ndim(p0)
-    T = duration * e  # the compressed basis's own time scale
-    return (h00.reshape(shape) * p0 + h01.reshape(shape) * p1
-            + g10.reshape(shape) * T * v0 + g20.reshape(shape) * T * T * np.asarray(a0)
-            + g11.reshape(shape) * T * v1 + g21.reshape(shape) * T * T * np.asarray(a1))
-
-
 #: the ramp shares a cruise swing may use (of its time, at each end), tried smallest first
 RAMPS = np.array([0.06, 0.08, 0.1, 0.125, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5])
 

@@ -613,7 +613,7 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
     # the body where the whole robot's CoM (the legs' poses move it) is on the planned path:
     # a fixed point, reached in a few rounds (the legs weigh less than the rest)
     footholds = feet_w.copy()  # where each stance's foot touches down
-    runs = _stance_runs(planted, stance_of)
+    runs = support.stance_runs(planted, stance_of)
     for _ in range(COM_ROUNDS if d.p.has_masses else 1):
         body = np.concatenate([com_path - to_world(rot, com_rel), yaw[:, None]], axis=1)
         # a planted foot rolls on its round tip as its tibia tilts: a few rounds of the fixed
@@ -671,24 +671,6 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
 
 
 ROLL_ROUNDS = 8  # at most, for the planted feet's roll (each round shrinks the change some 30-fold)
-
-
-def _stance_runs(planted: np.ndarray, stance_of: np.ndarray) -> list[tuple[int, int, int]]:
-    """(leg, first tick, last tick) of every stance."""
-    out = []
-    n = len(planted)
-    for i in range(planted.shape[1]):
-        k = 0
-        while k < n:
-            if not planted[k, i]:
-                k += 1
-                continue
-            j = k
-            while j + 1 < n and planted[j + 1, i] and stance_of[j + 1, i] == stance_of[k, i]:
-                j += 1
-            out.append((i, k, j))
-            k = j + 1
-    return out
 
 
 def _rolling(radius: float, theta: np.ndarray, body: np.ndarray, runs) -> np.ndarray:

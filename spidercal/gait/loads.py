@@ -54,23 +54,16 @@ def load_weights(planted: np.ndarray, t: np.ndarray, ramp: float = LOAD_RAMP) ->
     """(T, 4) how much of a share each planted foot takes: 1 in mid-stance, fading smoothly to
     nearly 0 at its landing and its lift-off (``ramp`` s); 0 in the air. A foot planted from the
     first tick (or to the last) has no fade at that end: it stood there before."""
+    from .support import stance_runs
+
     planted = np.asarray(planted, dtype=bool)
     n = len(t)
     w = np.zeros(planted.shape)
-    for i in range(planted.shape[1]):
-        k = 0
-        while k < n:
-            if not planted[k, i]:
-                k += 1
-                continue
-            j = k
-            while j < n and planted[j, i]:
-                j += 1
-            seg = t[k:j]
-            up = np.ones(j - k) if k == 0 else _smooth(np.clip((seg - t[k]) / ramp, 0.0, 1.0))
-            down = np.ones(j - k) if j == n else _smooth(np.clip((t[j - 1] - seg) / ramp, 0.0, 1.0))
-            w[k:j, i] = np.maximum(np.minimum(up, down), _EPS)
-            k = j
+    for i, k, last in stance_runs(planted):
+        seg = t[k : last + 1]
+        up = np.ones(len(seg)) if k == 0 else _smooth(np.clip((seg - t[k]) / ramp, 0.0, 1.0))
+        down = np.ones(len(seg)) if last == n - 1 else _smooth(np.clip((t[last] - seg) / ramp, 0.0, 1.0))
+        w[k : last + 1, i] = np.maximum(np.minimum(up, down), _EPS)
     return w
 
 

@@ -127,3 +127,23 @@ def project(halfplanes: np.ndarray, points: np.ndarray, inset: np.ndarray | floa
     out[todo] = np.where(found[:, None], cands[np.arange(len(todo)), best], q)
     feasible[todo] = found
     return out, feasible
+
+
+def stance_runs(planted: np.ndarray, stance_of: np.ndarray | None = None) -> list[tuple[int, int, int]]:
+    """(leg, first tick, last tick) of every stance in ``planted`` (T, 4): a run of planted
+    ticks, split where ``stance_of`` (T, 4; which stance a tick stands on) changes."""
+    planted = np.asarray(planted, dtype=bool)
+    out = []
+    n = len(planted)
+    for i in range(planted.shape[1]):
+        k = 0
+        while k < n:
+            if not planted[k, i]:
+                k += 1
+                continue
+            j = k
+            while j + 1 < n and planted[j + 1, i] and (stance_of is None or stance_of[j + 1, i] == stance_of[k, i]):
+                j += 1
+            out.append((i, k, j))
+            k = j + 1
+    return out

@@ -968,7 +968,7 @@ def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
         c = float(np.sum(cand[0])) + sum(cand[1])
         if (c - float(np.max(cand[0]))) / c / n > span * STRIDE_STRETCH + 1e-9:
             continue  # the stance would be longer than even the stretched span
-        estimate = out[0].total if best is None else best.total
+        estimate = out[0].total * (1.0 - BOLDER_GAIN) if best is None else best.total
         tm = _timing(d, order, n, *cand)
         if tm.total < estimate - 1e-9:
             best = tm
@@ -1045,6 +1045,7 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     raise Refused(f"{worst.message}; no plan passed every check after {max_attempts} tries; nothing moved")
 
 
+BOLDER_GAIN = 0.05  # a bolder timing is tried only when its estimate is this much quicker
 ALTERNATIVE_ATTEMPTS = 3  # tries for the bolder timing (fewer cycles); the cautious one gets max_attempts
 
 

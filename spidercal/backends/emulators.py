@@ -32,7 +32,26 @@ QUS_PER_S_PER_SPEED_UNIT = 100.0
 # 1000 µs per 90° → 666.7 µs in 0.16 s ≈ 4167 µs/s.
 HOBBY_SERVO_US_PER_S = (1000.0 / 90.0) * 60.0 / 0.16
 
-PROTOCOL_ERROR = 0x0010  # Maestro error bit 4: serial protocol error
+# Maestro error bits (Pololu's manual, "Errors"); Get Errors reports and clears them.
+SIGNAL_ERROR = 0x0001  # bit 0: serial signal error (a framing error: wrong baud rate)
+OVERRUN_ERROR = 0x0002  # bit 1: serial overrun
+RX_BUFFER_FULL = 0x0004  # bit 2: serial RX buffer full
+CRC_ERROR = 0x0008  # bit 3: a packet's CRC byte was wrong
+PROTOCOL_ERROR = 0x0010  # bit 4: serial protocol error
+TIMEOUT_ERROR = 0x0020  # bit 5: no valid command within the serial timeout
+
+#: the Maestro's serial modes (Maestro Control Center, Serial Settings)
+SERIAL_MODES = ("usb-dual-port", "usb-chained", "uart-detect-baud", "uart-fixed-baud")
+
+
+def crc7(message: bytes) -> int:
+    """Pololu's CRC-7 (polynomial 0x91, bit-reversed) over a command packet."""
+    crc = 0
+    for byte in message:
+        crc ^= byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0x91 if crc & 1 else crc >> 1
+    return crc
 
 
 def us_to_qus(us: float) -> int:
@@ -57,10 +76,11 @@ class ServoChannel:
 
     ``target`` is the commanded pulse width (int, quarter-µs; 0 = off) and
     ``position`` the pulse width being sent now (float, quarter-µs; 0 = off).
-    ``speed`` is in Maestro units (0.25 µs per 10 ms; 0 = unlimited, which still
-    moves at :data:`HOBBY_SERVO_US_PER_S`); ``acceleration`` is stored but does not
-    shape the motion. Non-zero targets are clamped to ``[min_target, max_target]``
-    (quarter-µs).
+    ``speed`` is in Maestro units (0.25 µs per 10 ms); 0 = unlimited, which moves at
+    ``free_rate`` (quarter-µs/s; infinite on a Maestro: the pulse jumps to the target).
+    ``acceleration`` is in Maestro units (0.25 µs per 10 ms per 80 ms, 0–255; 0 = none):
+    the pulse's rate ramps up and down at it, as a Maestro's does. Non-zero targets are
+    clamped to ``[min_target, max_target]`` (quarter-µs).
     """
 
     min_target: int
@@ -69,13 +89,20 @@ class ServoChannel:
     position: float = 0.0
     speed: float = 0.0
     acceleration: int = 0
+    free_rate: float = math.inf
+    velocity: float = 0.0  # quarter-µs/s, signed, while accelerating
 
     @property
     def rate(self) -> float:
-        """Current slew rate, quarter-µs per second."""
+        """Current slew-rate limit, quarter-µs per second."""
         if self.speed > 0:
             return self.speed * QUS_PER_S_PER_SPEED_UNIT
-        return HOBBY_SERVO_US_PER_S * 4
+        return self.free_rate
+
+    @property
+    def accel(self) -> float:
+        """Acceleration limit, quarter-µs/s² (inf when none): 1 unit = 0.25 µs / 10 ms / 80 ms."""
+        return self.acceleration * 1250.0 if self.acceleration > 0 else math.inf
 
     @property
     def moving(self) -> bool:
@@ -87,25 +114,48 @@ class ServoChannel:
         A channel that was off starts pulsing at the target at once.
         """
         if target == 0:
-            self.target, self.position = 0, 0.0
+            self.target, self.position, self.velocity = 0, 0.0, 0.0
             return 0
         self.target = min(max(target, self.min_target), self.max_target)
-        if self.position == 0:
-            self.position = float(self.target)
+        if self.position == 0 or math.isinf(self.rate) and math.isinf(self.accel):
+            self.position = float(self.target)  # off before, or no limit: the pulse jumps
         return self.target
 
     def stop(self) -> None:
         """Hold where the pulse width is now."""
         self.target = round(self.position)
         self.position = float(self.target)
+        self.velocity = 0.0
 
     def advance(self, dt: float) -> None:
-        """Move ``position`` toward ``target`` for ``dt`` seconds at :attr:`rate`."""
+        """Move ``position`` toward ``target`` for ``dt`` seconds at :attr:`rate`
+        (and, with an acceleration, ramping the rate up and down at :attr:`accel`)."""
         if dt <= 0 or not self.moving:
+            self.velocity = 0.0 if not self.moving else self.velocity
             return
-        step = self.rate * dt
-        gap = self.target - self.position
-        self.position = float(self.target) if abs(gap) <= step else self.position + math.copysign(step, gap)
+        if math.isinf(self.accel):
+            step = self.rate * dt
+            gap = self.target - self.position
+            self.position = float(self.target) if abs(gap) <= step else self.position + math.copysign(step, gap)
+            return
+        # trapezoidal ramp in 1 ms sub-steps: speed up, cruise at the limit, slow down so as
+        # to stop at the target (v² = 2·a·gap)
+        a, top = self.accel, self.rate
+        h = 0.001
+        while dt > 1e-12 and self.moving:
+            step_t = min(h, dt)
+            dt -= step_t
+            gap = self.target - self.position
+            sign = 1.0 if gap > 0 else -1.0
+            v = self.velocity * sign  # speed toward the target (negative: moving away)
+            brake = math.sqrt(2 * a * abs(gap))
+            v = min(v + a * step_t, top, brake) if v < brake else max(v - a * step_t, brake)
+            move = v * step_t
+            if move >= abs(gap) or abs(gap) < 0.5 and v < a * h:
+                self.position, self.velocity = float(self.target), 0.0
+            else:
+                self.position += sign * move
+                self.velocity = sign * v
 
 
 class _Clocked:
@@ -170,9 +220,26 @@ class MaestroEmulator(_Clocked):
     ``channels`` is 6, 12, 18 or 24; ``device_number`` (0–127) is the address that
     Pololu-protocol packets must carry; ``min_us``/``max_us`` clamp every non-zero
     target (the factory default is 992–2000 µs). Every channel is off at start.
-    Malformed input sets the serial-protocol-error bit (0x0010) in :attr:`errors`,
-    which Get Errors reports and clears. Raises ``ValueError`` for an impossible
-    ``channels`` or ``device_number``.
+
+    As a real Maestro behaves (Pololu's user's guide):
+
+    - speed 0 means no limit: the pulse jumps to its target; a speed limits the rate,
+      an acceleration (Pololu's units) ramps it up and down;
+    - malformed input sets the serial-protocol-error bit; a wrong CRC byte (with
+      ``crc``) the CRC bit; no valid command for ``serial_timeout`` s the timeout bit;
+      Get Errors reports and clears them. **Any error sends every servo home**, and
+      the factory home is "off": the servos go limp;
+    - ``serial_mode`` "uart-detect-baud" (the factory setting) or "uart-fixed-baud":
+      the USB command port is not connected to the command processor, bytes on it are
+      ignored; "usb-dual-port" and "usb-chained" answer on it;
+    - 0xAA starts a Pololu-protocol packet; a command byte where the device number
+      should be is a protocol error and is not executed.
+
+    Faults for tests: ``lie_position`` ``{channel: (µs, times)}`` answers Get Position
+    with a made-up pulse (``times`` replies; 0 = always); ``freeze_after`` s after the
+    first byte the controller stops reading (the line's buffer fills, nothing answers);
+    ``echo`` sends every byte back before any reply (a port with echo on).
+    Raises ``ValueError`` for an impossible ``channels``, ``device_number`` or mode.
     """
 
     def __init__(
@@ -183,16 +250,52 @@ class MaestroEmulator(_Clocked):
         log: Log | None = None,
         min_us: float = 992.0,
         max_us: float = 2000.0,
+        serial_mode: str = "usb-dual-port",
+        crc: bool = False,
+        serial_timeout: float = 0.0,
+        lie_position: dict[int, tuple[float, int]] | None = None,
+        freeze_after: float | None = None,
+        echo: bool = False,
     ):
         if channels not in (6, 12, 18, 24):
             raise ValueError(f"a Maestro has 6, 12, 18 or 24 channels, not {channels}")
         if not 0 <= device_number <= 127:
             raise ValueError(f"Maestro device number must be 0-127, not {device_number}")
+        if serial_mode not in SERIAL_MODES:
+            raise ValueError(f"serial mode must be one of {', '.join(SERIAL_MODES)}, not {serial_mode!r}")
         low, high = us_to_qus(min_us), us_to_qus(max_us)
         super().__init__([ServoChannel(low, high) for _ in range(channels)], clock, log)
         self.device_number = device_number
+        self.serial_mode = serial_mode
+        self.crc = crc
+        self.serial_timeout = serial_timeout
+        self.lies = {ch: [us, times] for ch, (us, times) in (lie_position or {}).items()}
+        self.freeze_after = freeze_after
+        self.echo = echo
         self.errors = 0
+        self._first_byte: float | None = None
+        self._last_command = clock()
         self._reset_parser()
+
+    @property
+    def frozen(self) -> bool:
+        """True once ``freeze_after`` has passed since the first byte: nothing is read any more."""
+        return self.freeze_after is not None and self._first_byte is not None and self._clock() - self._first_byte >= self.freeze_after
+
+    def _update(self) -> None:
+        super()._update()
+        if self.serial_timeout > 0 and self._clock() - self._last_command > self.serial_timeout:
+            self._last_command = self._clock()
+            self._error(TIMEOUT_ERROR, f"serial timeout: no valid command in {self.serial_timeout:g} s")
+
+    def _error(self, bit: int, text: str) -> None:
+        """Set an error bit; like a real Maestro, any error sends the servos home (off)."""
+        self.errors |= bit
+        self._note(text)
+        if any(c.target for c in self.channels_state):
+            for channel in self.channels_state:
+                channel.set_target(0)
+            self._note("error: every servo sent home (off: limp)")
 
     # parser state: a command byte with its data so far, or the Pololu header so far
     def _reset_parser(self) -> None:
@@ -201,30 +304,49 @@ class MaestroEmulator(_Clocked):
         self._device: int | None = None  # None = compact protocol
         self._pololu_stage = 0  # 1: device number expected, 2: command expected
         self._skipping = False  # after an unknown command: drop its data bytes
+        self._packet = bytearray()  # the packet's bytes so far, for its CRC
 
     def _protocol_error(self, text: str) -> None:
-        self.errors |= PROTOCOL_ERROR
-        self._note(f"protocol error: {text}")
+        self._error(PROTOCOL_ERROR, f"protocol error: {text}")
 
     def feed(self, data: bytes) -> bytes:
         """Consume serial bytes (any chunking); return the reply bytes they ask for."""
         reply = bytearray()
         with self._lock:
+            if data and self._first_byte is None:
+                self._first_byte = self._clock()
+            if self.serial_mode.startswith("uart"):
+                self._note(f"ignored {len(data)} byte(s) on the USB command port: serial mode {self.serial_mode}")
+                return bytes(data) if self.echo else b""
             for byte in data:
+                if self.echo:
+                    reply.append(byte)
                 self._feed_byte(byte, reply)
         return bytes(reply)
 
     def _feed_byte(self, byte: int, reply: bytearray) -> None:
+        if self.crc and self._command is not None and len(self._data) == self._expected_length():
+            self._check_crc(byte, reply)
+            return
         if byte & 0x80:
+            if self._pololu_stage == 1:
+                # 0xAA, then a command byte where the device number belongs: not executed
+                self._protocol_error(f"device number expected after 0xAA, got 0x{byte:02X}; dropped")
+                self._reset_parser()
+                self._skipping = True
+                return
             if self._command is not None or self._pololu_stage:
                 what = _MAESTRO_COMMANDS[self._command][0] if self._command is not None else "Pololu header"
                 self._protocol_error(f"data byte expected, got 0x{byte:02X}; partial {what} dropped")
             self._reset_parser()
             if byte == _POLOLU_START:
                 self._pololu_stage = 1
+                self._packet = bytearray((byte,))
             else:
                 self._begin(byte, reply)
             return
+        if self._pololu_stage or self._command is not None:
+            self._packet.append(byte)
         if self._pololu_stage == 1:
             self._device, self._pololu_stage = byte, 2
         elif self._pololu_stage == 2:
@@ -232,7 +354,7 @@ class MaestroEmulator(_Clocked):
             self._begin(byte | 0x80, reply)
         elif self._command is not None:
             self._data.append(byte)
-            if len(self._data) == self._expected_length():
+            if len(self._data) == self._expected_length() and not self.crc:
                 self._finish(reply)
         elif not self._skipping:
             self._protocol_error(f"data byte 0x{byte:02X} without a command")
@@ -248,8 +370,19 @@ class MaestroEmulator(_Clocked):
                 self._protocol_error(f"unknown command 0x{command:02X}{extra}")
             return
         self._command = command
-        if self._expected_length() == 0:
+        if not self._packet:
+            self._packet = bytearray((command,))
+        if self._expected_length() == 0 and not self.crc:
             self._finish(reply)
+
+    def _check_crc(self, byte: int, reply: bytearray) -> None:
+        """With CRC on, every packet ends with its CRC-7; a wrong one drops the packet."""
+        packet = bytes(self._packet)
+        if byte != crc7(packet):
+            self._reset_parser()
+            self._error(CRC_ERROR, f"CRC error: packet {packet.hex(' ')} ended with 0x{byte:02X}, not 0x{crc7(packet):02X}")
+            return
+        self._finish(reply)
 
     def _expected_length(self) -> int:
         assert self._command is not None
@@ -268,6 +401,7 @@ class MaestroEmulator(_Clocked):
             self._note(f"ignored {name}: addressed to device {device}, this is device {self.device_number}")
             return
         self._update()
+        self._last_command = self._clock()
         self._execute(command, name, data, reply)
 
     def _channel(self, ch: int, name: str) -> ServoChannel | None:
@@ -304,8 +438,16 @@ class MaestroEmulator(_Clocked):
             if channel is None:
                 return
             position = round(channel.position)
+            lie = self.lies.get(data[0])
+            if lie is not None:
+                true, position = position, us_to_qus(lie[0])
+                lie[1] -= 1
+                if lie[1] == 0:
+                    del self.lies[data[0]]
+                self._note(f"get position ch {data[0]} -> {position / 4:.2f} µs (a lie: it is at {true / 4:.2f} µs)")
+            else:
+                self._note(f"get position ch {data[0]} -> {position / 4:.2f} µs")
             reply += bytes((position & 0xFF, position >> 8 & 0xFF))
-            self._note(f"get position ch {data[0]} -> {position / 4:.2f} µs")
         elif command == 0x93:
             moving = any(c.moving for c in self.channels_state)
             reply.append(1 if moving else 0)
@@ -351,7 +493,7 @@ class Ssc32Emulator(_Clocked):
 
     def __init__(self, clock: Clock = time.monotonic, log: Log | None = None, version: str = "SSC32-V2.50USB"):
         low, high = us_to_qus(SSC32_MIN_US), us_to_qus(SSC32_MAX_US)
-        super().__init__([ServoChannel(low, high) for _ in range(SSC32_CHANNELS)], clock, log)
+        super().__init__([ServoChannel(low, high, free_rate=HOBBY_SERVO_US_PER_S * 4) for _ in range(SSC32_CHANNELS)], clock, log)
         self.version = version
         self._line = bytearray()
 
@@ -451,6 +593,9 @@ def serve_pty(
             log(f"pty ready at {path}")
         on_ready(path)
         while not stop_event.is_set():
+            if getattr(emulator, "frozen", False):  # a hung controller reads nothing more
+                stop_event.wait(0.01)
+                continue
             readable, _, _ = select.select([master], [], [], 0.005)
             if not readable:
                 continue

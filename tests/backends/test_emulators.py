@@ -198,14 +198,9 @@ def test_servos_are_off_at_power_up(maestro):
     assert [maestro.feed(get_position(ch)) for ch in range(12)] == [b"\x00\x00"] * 12
 
 
-def test_unlimited_speed_still_takes_hobby_servo_time(maestro, clock):
+def test_speed_0_moves_the_pulse_at_once(maestro, clock):
+    # Pololu: "a speed of 0 makes the speed unlimited": the pulse jumps, the servo follows
     maestro.feed(set_target(0, 1000) + set_target(0, 2000))
-    assert maestro.feed(MOVING) == b"\x01"
-    # ≈ 4167 µs/s: 1000 µs takes 0.24 s
-    clock.now += 0.12
-    assert maestro.position_us(0) == pytest.approx(1500.0, abs=1.0)
-    assert maestro.feed(MOVING) == b"\x01"
-    clock.now += 0.13
     assert word(maestro.feed(get_position(0))) == 8000
     assert maestro.feed(MOVING) == b"\x00"
 
@@ -251,10 +246,11 @@ def test_go_home_turns_every_channel_off(maestro):
 def test_interrupted_command_sets_protocol_error_and_get_errors_clears_it(maestro):
     assert maestro.feed(ERRORS) == b"\x00\x00"
     maestro.feed(set_target(2, 1500))
-    # Set Target cut short by Get Position: the partial command is dropped, 0x90 starts anew
+    # Set Target cut short by Get Position: the partial command is dropped, 0x90 starts anew;
+    # the error sends every servo home, and the factory home is "off": channel 2 is limp
     reply = maestro.feed(bytes.fromhex("84 02 90 02"))
-    assert reply == bytes.fromhex("70 17")
-    assert maestro.target_us(2) == 1500.0
+    assert reply == bytes.fromhex("00 00")
+    assert maestro.target_us(2) == 0.0
     assert maestro.errors == 0x0010
     assert maestro.feed(ERRORS) == b"\x10\x00"
     assert maestro.feed(ERRORS) == b"\x00\x00"
@@ -278,7 +274,8 @@ def test_every_decoded_command_is_logged(clock):
     assert lines[0] == "set target ch 2 = 1500.00 µs"
     assert lines[1] == "get position ch 2 -> 1500.00 µs"
     assert lines[2].startswith("protocol error: data byte expected, got 0x90")
-    assert len(lines) == 3  # the Get Position just begun is not finished yet
+    assert lines[3] == "error: every servo sent home (off: limp)"
+    assert len(lines) == 4  # the Get Position just begun is not finished yet
 
 
 STREAM = (
@@ -309,7 +306,8 @@ def test_any_chunking_gives_the_same_replies_and_state(cuts):
     edges = [0, *sorted(cuts), len(STREAM)]
     reply = b"".join(emulator.feed(STREAM[a:b]) for a, b in zip(edges, edges[1:]))
     assert reply == STREAM_REPLY
-    assert [emulator.target_us(ch) for ch in (1, 2, 3, 6, 7)] == [2000.0, 1500.0, 0.0, 1100.0, 1900.0]
+    # the protocol error (84 05 90 05) sent channels 1 and 2 home (off); 6 and 7 came after
+    assert [emulator.target_us(ch) for ch in (1, 2, 3, 6, 7)] == [0.0, 0.0, 0.0, 1100.0, 1900.0]
 
 
 def test_bytes_one_by_one_match_the_whole(clock):

@@ -14,22 +14,89 @@ Bring-up rules, all here:
 - Ctrl-C (KeyboardInterrupt) stops streaming at once: the servos **hold** the
   last frame sent (they stay powered); ``relax`` turns pulses off;
 - a communication error mid-move stops and propagates (exit 3); nothing here
-  writes the profile.
+  writes the profile;
+- **a reading is data, not truth**: a position read from the controller that lies
+  outside the joint's limits (or its nominal travel, while recording limits), or
+  that disagrees with the target the controller was last sent (remembered between
+  commands), is not used as a ramp's start. Such a servo is *unknown*: its move is
+  one target, paced by the controller's own speed limit set to the first-move speed
+  — whatever the servo's real position, no pulse past a limit leaves and nothing
+  turns faster than that. :attr:`Rig.notes` says so;
+- **liveness**: while frames stream the controller is asked how it is
+  (:meth:`Backend.check`) at least every ``POLL_PERIOD``; no answer or an error
+  stops the stream (exit 3);
+- **readback**: :meth:`Rig.verify` reads the pulses back after a move and says
+  where they differ from the targets, and why.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import time
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Iterable
 
 from .backends.base import Backend
 from .errors import Refused
+from .fileio import atomic_write
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
 
 ALL_SERVOS: list[Servo] = [(leg, j) for leg in LEGS for j in JOINTS]
 POWER_UP_PAUSE = 0.25  # s between servos coming on
+POLL_PERIOD = 0.25  # s: the controller is checked at least this often while streaming
+SETTLE_TIME = 0.5  # s a move's pulses may take, beyond the move itself, to read back at their targets
+READBACK_POLL = 0.02  # s between readings while waiting for them to settle
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """A servo whose read-back pulse is not the target it was sent."""
+
+    servo: Servo
+    target_us: float
+    read_us: float | None
+    why: str
+
+    def __str__(self) -> str:
+        read = "off" if self.read_us is None else f"{self.read_us:.1f} µs"
+        return f"{self.servo[0]}.{self.servo[1]}: sent {self.target_us:.1f} µs, the controller holds {read}: {self.why}"
+
+
+class TargetMemory:
+    """The pulses a controller was last sent, kept between commands (a JSON file in the state
+    folder), so that the next command can tell a reading that disagrees with them."""
+
+    def __init__(self, path: Path | None, key: str):
+        self.path, self.key = path, key
+
+    def load(self) -> dict[int, float]:
+        if self.path is None or not self.path.exists():
+            return {}
+        try:
+            doc = json.loads(self.path.read_text(encoding="utf-8"))
+            return {int(ch): float(us) for ch, us in doc.get(self.key, {}).items() if math.isfinite(float(us))}
+        except (OSError, ValueError, TypeError, AttributeError):
+            return {}  # a memory that cannot be read is no memory: readings are then checked by limits only
+
+    def save(self, targets: dict[int, float]) -> None:
+        if self.path is None:
+            return
+        try:
+            doc = json.loads(self.path.read_text(encoding="utf-8")) if self.path.exists() else {}
+            if not isinstance(doc, dict):
+                doc = {}
+        except (OSError, ValueError):
+            doc = {}
+        doc[self.key] = {str(ch): us for ch, us in sorted(targets.items()) if us}
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(self.path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"))
+        except OSError:
+            pass  # the memory is a help, not a duty: the next command checks readings by limits
 
 
 class Rig:
@@ -40,6 +107,8 @@ class Rig:
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
         realtime: bool = True,
+        memory: Path | None = None,
+        memory_key: str | None = None,
     ):
         self.profile = profile
         self.backend = backend
@@ -48,18 +117,31 @@ class Rig:
         self.sleep = sleep
         self.realtime = realtime
         self.commanded: dict[Servo, float | None] = {s: None for s in ALL_SERVOS}
+        self.readings: dict[Servo, float | None] = {}  # µs, as last read from the controller
+        self.sent: dict[int, float] = {}  # channel → µs last sent, this command or (memory) before
+        self.unknown: set[Servo] = set()  # pulsing, but where is not known
+        self.doubts: dict[Servo, str] = {}  # why, for each unknown servo
+        self.notes: list[str] = []  # what the readings said that was not believed
+        self.memory = TargetMemory(memory, memory_key or backend.name) if memory is not None else None
         self.first_move = True
         self.identity = ""
         self.on_frame: Callable[[dict[Servo, float]], None] | None = None
+        self._last_check = 0.0
 
     # --- connection ------------------------------------------------------
     def connect(self) -> str:
         self.identity = self.backend.connect()
+        if self.memory is not None:
+            self.sent = self.memory.load()
         self.read_back()
         return self.identity
 
     def close(self) -> None:
-        self.backend.close()
+        try:
+            if self.memory is not None and self.backend.connected:
+                self.memory.save(self.sent)
+        finally:
+            self.backend.close()
 
     def __enter__(self) -> "Rig":
         self.connect()
@@ -69,20 +151,105 @@ class Rig:
         self.close()
 
     def read_back(self, servos: Iterable[Servo] | None = None) -> dict[Servo, float | None]:
-        """Ask the controller what each servo outputs now; update what we believe (q)."""
+        """Ask the controller what each servo outputs now; update what we believe (q).
+
+        A reading outside the servo's nominal travel or the controller's pulse range, or
+        one that disagrees with the pulse last sent while nothing moves, is not believed:
+        the servo is :attr:`unknown` and a note says why.
+        """
         servos = list(servos or ALL_SERVOS)
         by_channel = {self.gate.joints[s].channel: s for s in servos}
         found = self.backend.positions(sorted(by_channel))
+        still = None
         out = {}
         for ch, us in found.items():
             servo = by_channel[ch]
-            q = None if us is None else self.gate.joints[servo].q_from_us(us)
+            self.readings[servo] = us
+            self.unknown.discard(servo)
+            if us is None:
+                self.commanded[servo] = None
+                self.sent.pop(ch, None)
+                out[servo] = None
+                continue
+            spec = self.gate.joints[servo]
+            q = spec.q_from_us(us)
+            doubt = self._doubt(servo, us)
+            if doubt is None and ch in self.sent and abs(self.sent[ch] - us) > self.backend.readback_tolerance_us:
+                if still is None:
+                    still = not self.backend.moving()
+                if still:
+                    doubt = f"it was last sent {self.sent[ch]:.1f} µs and nothing is moving"
+            if doubt is not None:
+                self.unknown.add(servo)
+                self.doubts[servo] = f"{servo[0]}.{servo[1]} reads {us:.1f} µs, but {doubt}"
+                self.notes.append(
+                    f"{self.doubts[servo]}: the reading is not trusted; "
+                    f"its first move is paced by the controller at {FIRST_MOVE_SPEED:g} rad/s from wherever it is"
+                )
             self.commanded[servo] = q
             out[servo] = q
         return out
 
+    def _doubt(self, servo: Servo, us: float, recording_limits: bool = True) -> str | None:
+        """Why a reading cannot be right (None: it can): past the servo's travel, the pulse
+        range, or (unless recording limits) the joint's limits."""
+        spec = self.gate.joints[servo]
+        lo, hi = self.gate.pulse_range
+        if not math.isfinite(us) or not lo - 1e-6 <= us <= hi + 1e-6:
+            return f"that is outside the controller's {lo:g}–{hi:g} µs"
+        if abs(spec.sigma(spec.q_from_us(us))) > spec.travel / 2 + 1e-9:
+            return "that is past the servo's nominal travel"
+        if not recording_limits:
+            q = spec.q_from_us(us)
+            if not spec.lower - 1e-9 <= q <= spec.upper + 1e-9:
+                a, b = sorted((spec.us(spec.lower), spec.us(spec.upper)))
+                return f"that is past its limits ({a:.0f}–{b:.0f} µs)"
+        return None
+
     def pulse_of(self, servo: Servo) -> float | None:
-        return self.backend.positions([self.gate.joints[servo].channel])[self.gate.joints[servo].channel]
+        """The pulse the servo outputs now, as read (µs; None when off)."""
+        ch = self.gate.joints[servo].channel
+        us = self.backend.positions([ch])[ch]
+        self.readings[servo] = us
+        return us
+
+    def verify(self, servos: Iterable[Servo], within: float = SETTLE_TIME) -> list[Mismatch]:
+        """Read the servos' pulses back until each is at the target it was sent (within the
+        controller's resolution) or ``within`` seconds pass; the ones that are not, and why."""
+        want = {}
+        for s in servos:
+            ch = self.gate.joints[s].channel
+            if ch in self.sent:  # sent by this command, or (remembered) by the one before
+                want[s] = self.sent[ch]
+            elif self.commanded.get(s) is not None:
+                want[s] = self.gate.joints[s].us(self.commanded[s])
+        servos = list(want)
+        if not servos:
+            return []
+        tolerance = self.backend.readback_tolerance_us
+        deadline = self.clock() + within
+        while True:
+            read = {s: self.pulse_of(s) for s in servos}
+            off = {s: us for s, us in read.items() if us is None or abs(us - want[s]) > tolerance}
+            if not off or self.clock() >= deadline:
+                break
+            if hasattr(self.backend, "hold"):
+                self.backend.hold(READBACK_POLL)  # simulated time passes only when asked
+            else:
+                self.sleep(READBACK_POLL)
+        if not off:
+            return []
+        moving = self.backend.moving()
+        out = []
+        for servo, us in off.items():
+            if us is None:
+                why = "it is off (no pulses): did the controller reset, or send its servos home?"
+            elif moving:
+                why = f"still on its way after {within:g} s more than the move's own time (a speed or acceleration set on the controller?)"
+            else:
+                why = f"it stopped short ({self.backend.range_hint})"
+            out.append(Mismatch(servo, want[servo], us, why))
+        return out
 
     def recalibrate(self, profile: Profile) -> None:
         """Take a changed calibration: each servo keeps its pulse, so its q is re-read."""
@@ -110,18 +277,67 @@ class Rig:
         off = [s for s in target if self.commanded.get(s) is None]
         for servo in target:
             self.gate.check_target(servo, target[servo], recording_limits)
-        running = {s: q for s, q in target.items() if s not in off}
+        # a servo whose reading is past where it may be (for this move) is not ramped from it
+        for servo in target:
+            us = self.readings.get(servo)
+            if servo not in off and servo not in self.unknown and us is not None and self.commanded[servo] == self.gate.joints[servo].q_from_us(us):
+                doubt = self._doubt(servo, us, recording_limits)
+                if doubt is not None:
+                    self.unknown.add(servo)
+                    self.notes.append(
+                        f"{servo[0]}.{servo[1]} reads {us:.1f} µs, but {doubt}: the reading is not trusted; "
+                        f"its move is paced by the controller at {FIRST_MOVE_SPEED:g} rad/s from wherever it is"
+                    )
+        unknown = [s for s in target if s in self.unknown and s not in off]
+        running = {s: q for s, q in target.items() if s not in off and s not in unknown}
         start = {s: self.commanded[s] for s in running}
         frames = self.gate.plan(start, running, speed_limit, recording_limits) if running else []
-        self._set_speed_backstop(target, speed_limit)
+        self._set_speed_backstop(running, speed_limit)
+        self._set_speed_backstop(off, speed_limit)
+        pace = FIRST_MOVE_SPEED if speed_limit is None else min(speed_limit, FIRST_MOVE_SPEED)
+        if unknown:
+            self._set_speed_backstop(unknown, pace)
         for servo in off:
             self._send({servo: target[servo]})
             self.commanded[servo] = target[servo]
             if self.realtime:
                 self.sleep(POWER_UP_PAUSE)
+        if unknown:
+            # one target each; the controller's speed limit paces it from the true position
+            self._send({s: target[s] for s in unknown})
+            slowest = 0.0
+            for servo in unknown:
+                spec = self.gate.joints[servo]
+                far = max(abs(target[servo] - spec.lower), abs(target[servo] - spec.upper), abs(target[servo] - self.commanded[servo]))
+                slowest = max(slowest, far / self.gate.speed_for(servo, pace))
+                self.commanded[servo] = target[servo]
+            self._await(slowest)
+            self.unknown.difference_update(unknown)
         self._stream(frames)
         self.first_move = False
-        return len(frames) + len(off)
+        return len(frames) + len(off) + (1 if unknown else 0)
+
+    def _await(self, seconds: float) -> None:
+        """Let a controller-paced move run (checking the controller) until it is done or
+        ``seconds`` pass."""
+        deadline = self.clock() + seconds
+        while self.clock() < deadline:
+            self._check(force=True)
+            if not self.backend.moving():
+                return
+            if hasattr(self.backend, "hold"):
+                self.backend.hold(POLL_PERIOD)
+            elif self.realtime:
+                self.sleep(POLL_PERIOD)
+            else:
+                return
+
+    def _check(self, force: bool = False) -> None:
+        """The controller's liveness check, at most every POLL_PERIOD unless forced."""
+        now = self.clock()
+        if force or now - self._last_check >= POLL_PERIOD:
+            self._last_check = now
+            self.backend.check()
 
     def _set_speed_backstop(self, servos: Iterable[Servo], speed_limit: float | None) -> None:
         """The controller's own speed limit, so that even a lost frame cannot race."""
@@ -131,22 +347,31 @@ class Rig:
             self.backend.set_speed(spec.channel, us_per_s)
 
     def _send(self, frame: dict[Servo, float]) -> None:
-        self.backend.set_targets(self.gate.pulses(frame))
+        pulses = self.gate.pulses(frame)
+        self.backend.set_targets(pulses)
+        self.sent.update(pulses)
         if self.on_frame is not None:
             self.on_frame(frame)
 
     def _stream(self, frames: list[dict[Servo, float]]) -> None:
         period = 1.0 / self.gate.rate_hz
+        every = max(1, int(self.gate.rate_hz * POLL_PERIOD))  # without real time: by frame count
         t0 = self.clock()
+        self._last_check = t0
         for k, frame in enumerate(frames):
             if self.realtime:
                 due = t0 + k * period
                 wait = due - self.clock()
                 if wait > 0:
                     self.sleep(wait)
+                self._check()
+            elif k % every == every - 1:
+                self._check(force=True)
             self._send(frame)
             for servo, q in frame.items():
                 self.commanded[servo] = q
+        if frames:
+            self._check(force=True)
 
     def stream(self, q_ticks, progress: Callable[[int], None] | None = None) -> None:
         """Send precomputed frames (``q_ticks``: (T, 4, 3) rad, legs × joints) at ``rate_hz``.
@@ -163,21 +388,32 @@ class Rig:
         start = {s: q for s, q in self.commanded.items() if q is not None}
         if len(start) != len(ALL_SERVOS):
             raise Refused("some servos are off: stand first (spidercal stand), then walk; nothing moved")
+        doubtful = sorted(s for s in ALL_SERVOS if s in self.unknown or self._doubt(s, self.gate.joints[s].us(start[s]), False))
+        if doubtful:
+            names = ", ".join(f"{leg}.{j}" for leg, j in doubtful)
+            raise Refused(f"{names}: where the controller says they are is not believable (past a limit, or not what "
+                          "it was sent): stand first (spidercal stand), then walk; nothing moved")
         for servo, q in frames[0].items():
             self.gate.check_target(servo, q)
         self.gate.check_frames(frames, start)
         self._set_speed_backstop(ALL_SERVOS, None)
         period = 1.0 / self.gate.rate_hz
+        every = max(1, int(self.gate.rate_hz * POLL_PERIOD))
         t0 = self.clock()
+        self._last_check = t0
         for k, frame in enumerate(frames):
             if self.realtime:
                 wait = t0 + k * period - self.clock()
                 if wait > 0:
                     self.sleep(wait)
+                self._check()
+            elif k % every == every - 1:
+                self._check(force=True)
             self._send(frame)
             self.commanded.update(frame)
             if progress is not None:
                 progress(k)
+        self._check(force=True)
 
     def relax(self, servos: Iterable[Servo] | None = None) -> None:
         """Pulses off: the servos go limp (nothing is checked: off is always safe)."""
@@ -185,3 +421,5 @@ class Rig:
         self.backend.relax(sorted(self.gate.joints[s].channel for s in servos))
         for servo in servos:
             self.commanded[servo] = None
+            self.sent.pop(self.gate.joints[servo].channel, None)
+            self.unknown.discard(servo)

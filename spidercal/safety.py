@@ -175,10 +175,9 @@ class SafetyGate:
         for i, servo in enumerate(servos):
             spec = self.joints[servo]
             if not recording_limits:
+                # the start too: a reading past a limit is never a ramp's start (the rig moves
+                # such a servo by one target, paced by the controller)
                 lo, hi = spec.lower, spec.upper
-                if start is not None and servo in start:
-                    # a joint found outside its limits may come back in, never go further out
-                    lo, hi = min(lo, start[servo]), max(hi, start[servo])
                 if q[:, i].min() < lo - 1e-9 or q[:, i].max() > hi + 1e-9:
                     raise Refused(f"{servo_label(servo)}: a planned frame passes its limits; nothing moved")
             allowed = self.speed_for(servo, speed_limit) / self.rate_hz

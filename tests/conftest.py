@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import tempfile
 import sys
 from pathlib import Path
 
@@ -61,6 +62,10 @@ def run_cli(*args: str, cwd: Path | None = None, env: dict | None = None, input:
     full_env["COLUMNS"] = "160"
     if env:
         full_env.update(env)
+    if not full_env.get("SPIDERCAL_STATE") and "XDG_STATE_HOME" not in (env or {}):
+        # never the user's state folder (the dry-run state, the controllers' remembered
+        # targets): a fresh one per command unless the test gives its own
+        full_env["XDG_STATE_HOME"] = tempfile.mkdtemp(prefix="spidercal-state-")
     return subprocess.run(
         [sys.executable, "-m", "spidercal", *args],
         capture_output=True,

@@ -121,7 +121,7 @@ def one_error_line(result) -> str:
 
 
 JOG_LINE = re.compile(
-    r"(?P<servo>[A-Z]{2}\.\d) at q (?P<q>[+-]\d+\.\d{4}) rad \(σ (?P<sigma>[+-]\d+\.\d{4}) rad, (?P<us>\d+\.\d) µs\) on (?P<on>.*)"
+    r"(?P<servo>[A-Z]{2}\.\d) at q (?P<q>[+-]\d+\.\d{4}) rad \(σ (?P<sigma>[+-]\d+\.\d{4}) rad, (?P<us>\d+\.\d) µs, read back\) on (?P<on>.*)"
 )
 
 
@@ -170,7 +170,7 @@ def bench(cli, tmp_path, reference_text):
     profile.write_text(reference_text, encoding="utf-8")
     xdg = tmp_path / "xdg-state"
     yield Bench(cli, profile, tmp_path / "dry-run.json", xdg)
-    assert not xdg.exists(), "a command wrote the default dry-run state instead of the test's"
+    assert not (xdg / "spidercal" / "dry-run.json").exists(), "a command wrote the default dry-run state instead of the test's"
 
 
 # --- jog -----------------------------------------------------------------------------

@@ -77,9 +77,11 @@ def test_check_frames_refuses_a_fast_or_out_of_range_sequence():
         GATE.check_frames([{("RF", 1): 0.78}, {("RF", 1): 0.80}])
 
 
-def test_a_joint_outside_its_limits_may_come_back_but_not_go_further():
+def test_a_ramp_never_starts_past_a_limit():
+    # a reading past a limit is data, not truth: the gate plans no ramp from it (the rig
+    # sends such a servo one target and lets the controller's speed limit pace it)
     lo, hi = PROFILE.limits("RF", 1)
-    frames = GATE.plan({("RF", 1): hi + 0.05}, {("RF", 1): hi - 0.1}, speed_limit=1.0)
-    assert frames[-1][("RF", 1)] == pytest.approx(hi - 0.1)
+    with pytest.raises(Refused, match="RF.1: a planned frame passes its limits"):
+        GATE.plan({("RF", 1): hi + 0.05}, {("RF", 1): hi - 0.1}, speed_limit=1.0)
     with pytest.raises(Refused):
-        GATE.check_frames([{("RF", 1): hi + 0.06}], start={("RF", 1): hi + 0.05})
+        GATE.check_frames([{("RF", 1): hi - 0.01}], start={("RF", 1): hi + 0.05})

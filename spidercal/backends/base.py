@@ -25,6 +25,11 @@ class Backend(abc.ABC):
 
     #: registry name ("dry-run", "maestro", "ssc32")
     name: str = ""
+    #: how far (µs) a read-back pulse may be from the target it reached: the controller's
+    #: resolution (a Maestro's quarter-µs, an SSC-32's 10 µs ``QP``)
+    readback_tolerance_us: float = 1.0
+    #: why a pulse may stop short of its target, and what to do, for messages
+    range_hint: str = "the controller clamps pulses to its own range; controller.min_us/max_us in the profile must lie within it"
 
     def __init__(self, channels: int):
         self.channels = channels
@@ -77,6 +82,14 @@ class Backend(abc.ABC):
     def errors(self) -> int:
         """Error bits the controller reports (and clears); 0 when it has none."""
         return 0
+
+    def check(self) -> None:
+        """Liveness: ask the controller how it is, and check the answer.
+
+        Raises :class:`~spidercal.errors.DeviceError` (exit 3) when it does not answer in
+        time, answers nonsense (an echo is not an answer), or reports an error. Called at
+        least twice a second while frames stream.
+        """
 
     def relax(self, channels: Iterable[int]) -> None:
         """Pulses off: the servos go limp."""

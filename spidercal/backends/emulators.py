@@ -50,7 +50,7 @@ def crc7(message: bytes) -> int:
     for byte in message:
         crc ^= byte
         for _ in range(8):
-            crc = (crc >> 1) ^ 0x91 if crc & 1 else crc >> 1
+            crc = (crc ^ 0x91) >> 1 if crc & 1 else crc >> 1
     return crc
 
 
@@ -237,8 +237,9 @@ class MaestroEmulator(_Clocked):
 
     Faults for tests: ``lie_position`` ``{channel: (µs, times)}`` answers Get Position
     with a made-up pulse (``times`` replies; 0 = always); ``freeze_after`` s after the
-    first byte the controller stops reading (the line's buffer fills, nothing answers);
-    ``echo`` sends every byte back before any reply (a port with echo on).
+    first byte (or at :meth:`freeze`) the controller stops reading (the line's buffer
+    fills, nothing answers); :meth:`inject_error` sets an error bit as the line would.
+    For a port that echoes, wrap it in :class:`Echo`.
     Raises ``ValueError`` for an impossible ``channels``, ``device_number`` or mode.
     """
 
@@ -255,7 +256,6 @@ class MaestroEmulator(_Clocked):
         serial_timeout: float = 0.0,
         lie_position: dict[int, tuple[float, int]] | None = None,
         freeze_after: float | None = None,
-        echo: bool = False,
     ):
         if channels not in (6, 12, 18, 24):
             raise ValueError(f"a Maestro has 6, 12, 18 or 24 channels, not {channels}")
@@ -271,7 +271,7 @@ class MaestroEmulator(_Clocked):
         self.serial_timeout = serial_timeout
         self.lies = {ch: [us, times] for ch, (us, times) in (lie_position or {}).items()}
         self.freeze_after = freeze_after
-        self.echo = echo
+        self._frozen_now = False
         self.errors = 0
         self._first_byte: float | None = None
         self._last_command = clock()
@@ -279,8 +279,22 @@ class MaestroEmulator(_Clocked):
 
     @property
     def frozen(self) -> bool:
-        """True once ``freeze_after`` has passed since the first byte: nothing is read any more."""
+        """True once ``freeze_after`` has passed since the first byte (or after :meth:`freeze`):
+        nothing is read any more."""
+        if self._frozen_now:
+            return True
         return self.freeze_after is not None and self._first_byte is not None and self._clock() - self._first_byte >= self.freeze_after
+
+    def freeze(self) -> None:
+        """Hang now: read nothing more, answer nothing (the servos hold their pulses)."""
+        self._frozen_now = True
+        self._note("frozen: reading nothing more")
+
+    def inject_error(self, bit: int, text: str = "injected") -> None:
+        """An error as the line or a script would cause it: the bit is set, the servos go home."""
+        with self._lock:
+            self._update()
+            self._error(bit, f"error 0x{bit:04X}: {text}")
 
     def _update(self) -> None:
         super()._update()
@@ -317,10 +331,8 @@ class MaestroEmulator(_Clocked):
                 self._first_byte = self._clock()
             if self.serial_mode.startswith("uart"):
                 self._note(f"ignored {len(data)} byte(s) on the USB command port: serial mode {self.serial_mode}")
-                return bytes(data) if self.echo else b""
+                return b""
             for byte in data:
-                if self.echo:
-                    reply.append(byte)
                 self._feed_byte(byte, reply)
         return bytes(reply)
 
@@ -564,6 +576,25 @@ class Ssc32Emulator(_Clocked):
             self.channels_state[ch].speed = speed_units_from_us_per_s(rate)
         moves = " ".join(f"#{ch}P{self.channels_state[ch].target / 4:.0f}" for ch, _, _ in servos)
         self._note(f"group move {moves} in {duration:.3f} s" if duration else f"group move {moves}")
+
+
+# ---------------------------------------------------------------------------------------
+# A port that echoes
+
+
+class Echo:
+    """A line that sends back every byte it receives, then whatever ``emulator`` answers
+    (``None``: nothing more — a loopback plug, or a terminal with echo on)."""
+
+    def __init__(self, emulator: Emulator | None = None):
+        self.emulator = emulator
+
+    @property
+    def frozen(self) -> bool:
+        return bool(getattr(self.emulator, "frozen", False))
+
+    def feed(self, data: bytes) -> bytes:
+        return bytes(data) + (self.emulator.feed(data) if self.emulator is not None else b"")
 
 
 # ---------------------------------------------------------------------------------------

@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
-from ..errors import DeviceError
-from .serialport import SerialBackend, read_exactly, write_all
+from ..errors import DeviceError, DeviceTimeout
+from .serialport import READ_TIMEOUT, EchoError, SerialBackend, read_exactly, write_all
 
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
@@ -33,6 +33,29 @@ GO_HOME = 0xA2
 POLOLU_START = 0xAA
 
 MAX_QUARTER_US = 0x3FFF  # 14 bits: 4095.75 µs
+
+#: Get Errors bits (Pololu's Maestro user's guide, "Errors")
+ERROR_BITS = (
+    "serial signal error (framing: a wrong baud rate?)",
+    "serial overrun error",
+    "serial RX buffer full",
+    "serial CRC error (CRC is on in the Maestro's serial settings)",
+    "serial protocol error (a malformed command)",
+    "serial timeout error (the Maestro's serial timeout passed without a command)",
+    "script stack error",
+    "script call stack error",
+    "script program counter error",
+)
+SERIAL_MODE_HINT = (
+    "a Maestro answers on its USB command port only in serial mode \"USB Dual Port\" or \"USB Chained\" "
+    "(the factory \"UART, detect baud rate\" ignores it: set it in Maestro Control Center, Serial Settings)"
+)
+
+
+def decode_errors(bits: int) -> str:
+    """Get Errors bits → their names, e.g. "serial protocol error (…), serial timeout error (…)"."""
+    names = [text for k, text in enumerate(ERROR_BITS) if bits >> k & 1]
+    return ", ".join(names) or "none"
 # Set Speed: 0.25 µs per 10 ms → 1 unit = 25 µs/s; Set Acceleration: 0.25 µs per 10 ms per 80 ms
 SPEED_UNIT = 25.0  # µs/s
 ACCEL_UNIT = 312.5  # µs/s²
@@ -79,6 +102,9 @@ def pololu(command: bytes, device_number: int) -> bytes:
 
 class MaestroBackend(SerialBackend):
     name = "maestro"
+    readback_tolerance_us = 0.5  # quarter-µs targets and positions
+    range_hint = ("a Maestro clamps every target to its channel's Min and Max (factory 992–2000 µs): "
+                  "widen them in Maestro Control Center, Channel Settings")
 
     def __init__(self, port: str, channels: int = 12, baud: int = 115200, device_number: int | None = None):
         if channels not in (6, 12, 18, 24):
@@ -92,23 +118,48 @@ class MaestroBackend(SerialBackend):
     def protocol(self) -> str:
         return "compact" if self.device_number is None else f"Pololu protocol, device {self.device_number}"
 
+    _last = b""  # the last command sent, to tell an echo from an answer
+
     def _send(self, command: bytes, what: str) -> None:
         if self.device_number is not None:
             command = pololu(command, self.device_number)
+        self._last = command
         write_all(self.port, command, what)
 
     def connect(self) -> str:
         self.open()
         try:
             self.port.reset_input_buffer()
-            errors = self.errors()  # any Maestro answers Get Errors
+            errors = self.errors()  # any Maestro answers Get Errors (an echo is caught here)
+        except EchoError:
+            self._drop_port()
+            raise
+        except DeviceTimeout as exc:
+            self._drop_port()
+            device = "" if self.device_number is None else f", device number {self.device_number} (--device-number; Maestro Control Center, Serial Settings)"
+            raise DeviceTimeout(
+                f"{self.url}: no Maestro answered Get Errors within {READ_TIMEOUT:g} s ({self.protocol}, {self.baud} baud{device}). "
+                f"Is it the Maestro's command port (the first of its two)? {SERIAL_MODE_HINT}"
+            ) from None
         except DeviceError as exc:
-            self.port.close()
-            self.port = None
+            self._drop_port()
             raise DeviceError(f"{exc} — no Maestro answered Get Errors on {self.url} ({self.protocol}, {self.baud} baud)") from None
         self.connected = True
-        state = "no errors" if errors == 0 else f"error bits 0x{errors:04X} (cleared)"
+        state = "no errors" if errors == 0 else f"errors it had (now cleared): {decode_errors(errors)}"
         return f"Pololu Maestro on {self.url}: {self.channels} channels, {self.protocol}, {self.baud} baud, {state}"
+
+    def _drop_port(self) -> None:
+        self.port.close()
+        self.port = None
+
+    def check(self) -> None:
+        """Get Errors, answered in time and zero; else stop: any error has sent the servos home."""
+        bits = self.errors()
+        if bits:
+            raise DeviceError(
+                f"{self.url}: the Maestro reports {decode_errors(bits)} (0x{bits:04X}); on any error a Maestro "
+                "sends its servos home, which is \"off\" unless set otherwise: the servos are limp"
+            )
 
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         # Contiguous runs go out as Set Multiple Targets on a Mini Maestro (12+ channels).
@@ -148,7 +199,7 @@ class MaestroBackend(SerialBackend):
         for ch in channels:
             self._check_channel(ch)
             self._send(bytes((GET_POSITION, ch)), f"Get Position for channel {ch}")
-            lo, hi = read_exactly(self.port, 2, f"Get Position for channel {ch}")
+            lo, hi = read_exactly(self.port, 2, f"Get Position for channel {ch}", self._last)
             q = lo | (hi << 8)
             if q > MAX_QUARTER_US:
                 raise DeviceError(f"{self.url}: garbled answer to Get Position for channel {ch}: {lo:02X} {hi:02X}")
@@ -157,14 +208,14 @@ class MaestroBackend(SerialBackend):
 
     def moving(self) -> bool:
         self._send(bytes((GET_MOVING_STATE,)), "Get Moving State")
-        (state,) = read_exactly(self.port, 1, "Get Moving State")
+        (state,) = read_exactly(self.port, 1, "Get Moving State", self._last)
         if state not in (0, 1):
             raise DeviceError(f"{self.url}: garbled answer to Get Moving State: {state:02X}")
         return state == 1
 
     def errors(self) -> int:
         self._send(bytes((GET_ERRORS,)), "Get Errors")
-        lo, hi = read_exactly(self.port, 2, "Get Errors")
+        lo, hi = read_exactly(self.port, 2, "Get Errors", self._last)
         value = lo | (hi << 8)
         if value >> 9:  # the Maestro defines bits 0–8 only
             raise DeviceError(f"{self.url}: garbled answer to Get Errors: {lo:02X} {hi:02X}")

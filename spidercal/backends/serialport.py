@@ -52,21 +52,36 @@ def describe_open_error(url: str, exc: Exception) -> str:
     return f"{url}: cannot open: {text}"
 
 
-def read_exactly(port, count: int, what: str) -> bytes:
-    """Read ``count`` bytes or raise: :class:`DeviceTimeout` when fewer arrive in time."""
-    import serial
+class EchoError(DeviceError):
+    """The port sent back what we wrote: a loopback, a terminal with echo on, not a controller."""
 
+
+def read_exactly(port, count: int, what: str, sent: bytes = b"") -> bytes:
+    """Read ``count`` bytes or raise: :class:`DeviceTimeout` when fewer arrive in time,
+    :class:`EchoError` when the reply begins with the bytes just ``sent``."""
     try:
         data = port.read(count)
     except _port_errors() as exc:
         reason = getattr(exc, "strerror", None) or exc
         raise DeviceError(f"{port.name}: lost the controller while reading {what}: {reason}") from None
+    if is_echo(data, sent):
+        raise EchoError(echo_message(port.name, what, data))
     if len(data) != count:
         raise DeviceTimeout(
             f"{port.name}: no answer to {what} ({len(data)} of {count} bytes in {port.timeout:g} s): "
             "is it the right port, baud rate and protocol?"
         )
     return data
+
+
+def is_echo(reply: bytes, sent: bytes) -> bool:
+    n = min(len(reply), len(sent))
+    return n > 0 and reply[:n] == sent[:n]
+
+
+def echo_message(name: str, what: str, reply: bytes) -> str:
+    return (f"{name}: the answer to {what} is an echo of what was sent ({reply.hex(' ')}): this port "
+            "sends back what it receives (a loopback, or echo on), no controller answered")
 
 
 def _port_errors() -> tuple[type[BaseException], ...]:

@@ -12,9 +12,10 @@ from __future__ import annotations
 from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
-from .serialport import SerialBackend, read_exactly, write_all
+from .serialport import EchoError, SerialBackend, echo_message, is_echo, read_exactly, write_all
 
 MIN_US, MAX_US = 500, 2500
+MAX_TIME_MS = 65535  # the longest T a group move can carry
 
 
 def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None, duration: float | None = None) -> bytes:
@@ -30,12 +31,17 @@ def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None
             text += f"S{max(1, int(speeds[ch]))}"
         parts.append(text)
     if duration is not None and duration > 0:
-        parts.append(f"T{int(round(duration * 1000))}")
+        ms = int(round(duration * 1000))
+        if ms > MAX_TIME_MS:
+            raise ValueError(f"a group move of {duration:g} s is longer than the SSC-32's T can time (65.535 s)")
+        parts.append(f"T{ms}")
     return ("".join(parts) + "\r").encode("ascii")
 
 
 class Ssc32Backend(SerialBackend):
     name = "ssc32"
+    readback_tolerance_us = 6.0  # QP answers the pulse in 10 µs steps
+    range_hint = "an SSC-32 gives 500–2500 µs only: controller.min_us/max_us in the profile must lie within it"
 
     def __init__(self, port: str, channels: int = 32, baud: int = 9600):
         if baud not in (9600, 38400, 115200):
@@ -55,6 +61,10 @@ class Ssc32Backend(SerialBackend):
             self.port = None
             raise
         text = reply.rstrip(b"\r\n").decode("ascii", "replace").strip()
+        if is_echo(reply, b"VER\r"):
+            self.port.close()
+            self.port = None
+            raise EchoError(echo_message(self.url, "VER", reply))
         if not reply.endswith(b"\r") or not text or not text.isprintable():
             self.port.close()
             self.port = None
@@ -83,16 +93,24 @@ class Ssc32Backend(SerialBackend):
             self._check_channel(ch)
         if not channels:
             return {}
-        write_all(self.port, (" ".join(f"QP {ch}" for ch in channels) + "\r").encode("ascii"), "QP")
-        data = read_exactly(self.port, len(channels), "QP")
+        sent = (" ".join(f"QP {ch}" for ch in channels) + "\r").encode("ascii")
+        write_all(self.port, sent, "QP")
+        data = read_exactly(self.port, len(channels), "QP", sent)
+        bad = [b for b in data if b and not MIN_US // 10 <= b <= MAX_US // 10]
+        if bad:
+            raise DeviceError(f"{self.url}: garbled answer to QP: {data.hex(' ')} (a pulse is 0 or 50–250 tens of µs)")
         return {ch: (None if b == 0 else b * 10.0) for ch, b in zip(channels, data)}
 
     def moving(self) -> bool:
         write_all(self.port, b"Q\r", "Q")
-        reply = read_exactly(self.port, 1, "Q")
+        reply = read_exactly(self.port, 1, "Q", b"Q\r")
         if reply not in (b".", b"+"):
             raise DeviceError(f"{self.url}: garbled answer to Q: {reply!r}")
         return reply == b"+"
+
+    def check(self) -> None:
+        """``Q`` answered in time with "." or "+" (the SSC-32 has no error register)."""
+        self.moving()
 
     def _check_channel(self, ch: int) -> None:
         if not 0 <= ch < self.channels:

@@ -38,10 +38,26 @@ def state_option():
 
 
 def open_rig(profile, backend: str, port, baud, device_number, state, realtime: bool = True):
+    """A Rig on the backend asked for. Between commands it remembers the pulses each
+    controller was last sent (``targets.json`` beside the dry-run state), so that a
+    reading that disagrees with them is caught; the simulator starts afresh each time."""
     from ..backends import backend_for
+    from ..backends.dryrun import default_state_path
     from ..rig import Rig
 
-    return Rig(profile, backend_for(backend, profile, port, baud, device_number, state), realtime=realtime)
+    device = backend_for(backend, profile, port, baud, device_number, state)
+    memory = None
+    if backend != "sim":
+        memory = (Path(state).parent if state else default_state_path().parent) / "targets.json"
+    where = getattr(device, "url", None) or str(getattr(device, "state_path", ""))
+    return Rig(profile, device, realtime=realtime, memory=memory, memory_key=f"{backend}:{where}")
+
+
+def print_notes(rig) -> None:
+    """What the controller's readings said that was not believed, on stderr."""
+    for note in rig.notes:
+        console(stderr=True).print(f"spidercal: note: {note}", soft_wrap=True, highlight=False)
+    rig.notes.clear()
 
 
 def load_for_motion(profile_name):
@@ -99,16 +115,36 @@ def emulate(
     device_number: int = typer.Option(12, "--device-number", help="Maestro: its Pololu-protocol device number."),
     min_us: float = typer.Option(992.0, "--min-us", help="Maestro: channel minimum, µs (factory 992)."),
     max_us: float = typer.Option(2000.0, "--max-us", help="Maestro: channel maximum, µs (factory 2000)."),
+    serial_mode: str = typer.Option("usb-dual-port", "--serial-mode", help="Maestro: usb-dual-port, usb-chained, or the factory uart-detect-baud (which ignores the USB command port)."),
+    crc: bool = typer.Option(False, "--crc", help="Maestro: every command must end with its CRC-7 byte."),
+    serial_timeout: float = typer.Option(0.0, "--serial-timeout", help="Maestro: seconds without a command before a timeout error (0: none)."),
+    lie_position: Optional[List[str]] = typer.Option(None, "--lie-position", metavar="CH:US[:N]", help="Fault: Maestro Get Position on channel CH answers US µs, N times (default 1; 0 = always)."),
+    freeze_after: Optional[float] = typer.Option(None, "--freeze-after", metavar="S", help="Fault: Maestro stops reading S seconds after the first byte (a hung controller)."),
+    echo: bool = typer.Option(False, "--echo", help="Fault: the port sends back every byte it receives, before any answer."),
     log: Optional[Path] = typer.Option(None, "--log", help="Write every decoded command to this file."),
 ) -> None:
     """A virtual servo controller on a pseudo-terminal: prints its device path and
-    serves until Ctrl-C. Rehearse bring-up with it: --backend maestro --port PATH."""
+    serves until Ctrl-C. Rehearse bring-up with it: --backend maestro --port PATH.
+    The Maestro behaves as a real one does (speed 0 jumps, acceleration ramps, any error
+    sends the servos home, serial modes, CRC, serial timeout); the fault options make it
+    lie, hang or echo, to see what spidercal does then."""
     import threading
     import time as _time
 
     from ..backends import emulators
     from ..errors import BadInput
 
+    lies = {}
+    for text in lie_position or []:
+        parts = text.split(":")
+        try:
+            if len(parts) not in (2, 3):
+                raise ValueError
+            lies[int(parts[0])] = (float(parts[1]), int(parts[2]) if len(parts) == 3 else 1)
+        except ValueError:
+            raise BadInput(f"--lie-position: {text!r} is not CH:US or CH:US:N (e.g. 0:2150)") from None
+    if kind is Emulated.ssc32 and (lies or freeze_after is not None or crc or serial_timeout or serial_mode != "usb-dual-port"):
+        raise BadInput("--lie-position, --freeze-after, --crc, --serial-timeout and --serial-mode are Maestro options")
     log_file = open(log, "a", encoding="utf-8") if log else None
 
     def write_log(text: str) -> None:
@@ -120,9 +156,16 @@ def emulate(
         if kind is Emulated.maestro:
             if channels not in (6, 12, 18, 24):
                 raise BadInput(f"--channels: a Maestro has 6, 12, 18 or 24 channels, not {channels}")
-            emu = emulators.MaestroEmulator(channels=channels, device_number=device_number, log=write_log, min_us=min_us, max_us=max_us)
+            try:
+                emu = emulators.MaestroEmulator(channels=channels, device_number=device_number, log=write_log, min_us=min_us, max_us=max_us,
+                                                serial_mode=serial_mode, crc=crc, serial_timeout=serial_timeout,
+                                                lie_position=lies, freeze_after=freeze_after)
+            except ValueError as exc:
+                raise BadInput(f"emulate maestro: {exc}") from None
         else:
             emu = emulators.Ssc32Emulator(log=write_log)
+        if echo:
+            emu = emulators.Echo(emu)
         stop = threading.Event()
         out = console()
 
@@ -183,11 +226,19 @@ def jog(
             if not math.isfinite(us):
                 raise BadInput(f"--us: {us} is not a pulse width")
             target = rig.gate.check_pulse((leg, joint), us)
+        print_notes(rig)
         rig.move({(leg, joint): target}, speed_limit=speed)
+        print_notes(rig)
         spec = rig.gate.joints[(leg, joint)]
+        # readback: the controller says where the pulse is; a clamp or a reset shows here
+        missed = rig.verify([(leg, joint)])
+        if missed:
+            from ..errors import DeviceError
+
+            raise DeviceError(f"{missed[0]} (asked for q {no_negative_zero(target):+.4f} rad)")
         out.print(
             f"{leg}.{joint} at q {no_negative_zero(target):+.4f} rad (σ {no_negative_zero(spec.sigma(target)):+.4f} rad, "
-            f"{spec.us(target):.1f} µs) on {rig.identity}"
+            f"{spec.us(target):.1f} µs, read back) on {rig.identity}"
         )
 
 
@@ -244,7 +295,7 @@ def record(
 ) -> None:
     """Record a servo's zero (sets assembly_offset), a limit, or flip its direction,
     at its current position; saved atomically with a backup and a history entry."""
-    from ..errors import BadInput
+    from ..errors import BadInput, Refused
     from ..profile import load, parse_servo, save_profile
     from ..profile.save import backup_path
 
@@ -270,7 +321,14 @@ def record(
     else:
         rig = open_rig(p, backend, port, baud, device_number, state)
         with rig:
+            # record only where the servo got to: the pulse read back must be the one it was
+            # last sent (a controller clamps to its own range; a reset turns pulses off)
+            missed = rig.verify([(leg, joint)])
             us = rig.pulse_of((leg, joint))
+            if missed:
+                raise Refused(f"{missed[0]}; nothing recorded")
+            if (leg, joint) in rig.unknown:
+                raise Refused(f"{rig.doubts[(leg, joint)]}: the reading is not trusted; nothing recorded (jog it to the position again)")
         source = f"at {us:.2f} µs via {backend}" if us is not None else source
     key, value = record_value(p, leg, joint, what, us)
     entry = p.record(key, value, note=f"spidercal record {leg}.{joint} {what.value} {source}")
@@ -300,7 +358,9 @@ def _pose_command(pose: str, profile, speed, backend, port, baud, device_number,
     target = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
     rig = open_rig(p, backend, port, baud, device_number, state)
     with rig:
+        print_notes(rig)
         frames = rig.move(target, speed_limit=speed)
+        print_notes(rig)
     console().print(f"{pose}: all twelve servos in place ({frames} frames) on {rig.identity}")
 
 

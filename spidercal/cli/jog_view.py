@@ -56,6 +56,7 @@ class JogSession:
     show_help: bool = False
     confirm_quit: bool = False
     done: bool = False
+    readback: Any = None  # a Mismatch when the controller does not hold what it was sent
 
     # --- what the keys do ------------------------------------------------
     @property
@@ -67,7 +68,13 @@ class JogSession:
         return f"{self.servo[0]}.{self.servo[1]}"
 
     def move_to(self, q: float) -> None:
+        self.readback = None
         self.rig.move({self.servo: q}, speed_limit=self.speed, recording_limits=True)
+        if self.rig.notes:
+            self.message = self.rig.notes[-1]
+            self.rig.notes.clear()
+        missed = self.rig.verify([self.servo])
+        self.readback = missed[0] if missed else None
 
     def nudge(self, sign: int) -> None:
         if self.q is None:
@@ -90,6 +97,12 @@ class JogSession:
         q = self.q
         if what != "direction" and q is None:
             raise Refused(f"{self.name} is off: move it to the position first")
+        if what != "direction":
+            # only where the servo is: the controller must hold the pulse it was sent
+            missed = self.rig.verify([self.servo])
+            self.readback = missed[0] if missed else None
+            if missed:
+                raise Refused(f"not recorded: {missed[0]}")
         us = None if q is None else self.rig.gate.joints[self.servo].us(q)
         key, value = record_value(self.profile, *self.servo, Record(what), us)
         self.record(key.rsplit(".", 1)[1], value, what)
@@ -118,6 +131,7 @@ class JogSession:
     def switch(self, delta: int) -> None:
         i = ALL_SERVOS.index(self.servo)
         self.servo = ALL_SERVOS[(i + delta) % len(ALL_SERVOS)]
+        self.readback = None
         self.message = f"now jogging {self.name}"
 
     def handle(self, key: str) -> None:
@@ -160,6 +174,7 @@ class JogSession:
             self.switch(-1)
         elif key == " ":
             self.rig.relax([self.servo])
+            self.readback = None
             self.message = f"{self.name} relaxed (pulses off)"
         elif key == "u":
             self.undo()
@@ -216,7 +231,9 @@ def build_view(session: JogSession):
     grid.add_row("limits", f"negative {spec.lower:+.4f}   positive {spec.upper:+.4f} rad   "
                  f"(travel ±{math.degrees(spec.travel / 2):.1f}° of the servo)")
     grid.add_row("", limits_bar(session))
-    if q is not None:
+    if session.readback is not None:
+        grid.add_row("read back", Text(f"NOT THERE: {session.readback}", style="bold red"))
+    elif q is not None:
         if q <= spec.lower + 1e-9 or q >= spec.upper - 1e-9:
             side = "negative" if q <= spec.lower + 1e-9 else "positive"
             past = q < spec.lower - 1e-9 or q > spec.upper + 1e-9

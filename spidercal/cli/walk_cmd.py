@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, load_for_motion, open_rig, port_option, state_option
+from .bringup_cmd import backend_option, baud_option, device_option, load_for_motion, open_rig, port_option, print_notes, state_option
 from .common import angle, console, length, profile_option
 
 WALK_HELP = """\
@@ -128,7 +128,9 @@ def walk(
         from ..kinematics import JOINTS, LEGS
 
         q0 = stance_q(p)
+        print_notes(rig)
         rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
+        print_notes(rig)
         with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                       TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
             task = bar.add_task("walking", total=len(ticks.t))

@@ -189,6 +189,10 @@ class SimBackend(Backend):
     """
 
     name = "sim"
+    # positions read back are the simulated joints' true angles: a servo of finite stiffness
+    # under the robot's weight sits up to ~0.05 rad (≈30 µs) off its target, as a real one does
+    readback_tolerance_us = 40.0
+    range_hint = "the simulated servo is held off its target by its load (its stiffness in the profile)"
 
     def __init__(self, channels: int | None = None, profile: Profile | None = None, robot: Profile | None = None, *,
                  foot_radius: float | None = None, friction: float = 1.0, timestep: float = 0.001, settle: float = 0.5):

@@ -492,3 +492,79 @@ def test_pty_ssc32_version(served):
         assert port.read_until(b"\r") == b"SSC32-V2.50USB\r"
         port.write(b"#0P1500\rQP0\r")
         assert port.read(1) == bytes([150])
+
+
+# --- a Maestro as it really behaves (issue 9) -----------------------------------------------
+
+
+def set_acceleration(ch: int, units: int) -> bytes:
+    return bytes([0x89, ch, units & 0x7F, units >> 7])
+
+
+def test_acceleration_ramps_the_pulse_up_and_down(maestro, clock):
+    # Pololu: acceleration 1 = 0.25 µs per 10 ms per 80 ms = 312.5 µs/s²; 4 → 1250 µs/s²
+    maestro.feed(set_target(0, 1000) + set_acceleration(0, 4) + set_target(0, 2000))
+    clock.now += 0.2  # accelerating from rest: ½·a·t² = 25 µs
+    assert maestro.position_us(0) == pytest.approx(1025.0, abs=1.5)
+    clock.now += 0.2  # 0.4 s: 100 µs
+    assert maestro.position_us(0) == pytest.approx(1100.0, abs=2.0)
+    # 1000 µs with no speed limit: a triangle, 2·√(500/625) ≈ 1.79 s; arrives at rest
+    clock.now += 1.3
+    assert 1500 < maestro.position_us(0) < 2000 and maestro.moving
+    clock.now += 0.2
+    assert maestro.position_us(0) == 2000.0 and not maestro.moving
+
+
+def test_the_factory_serial_mode_ignores_the_command_port(clock):
+    lines: list[str] = []
+    maestro = MaestroEmulator(clock=clock, serial_mode="uart-detect-baud", log=lines.append)
+    assert maestro.feed(ERRORS + set_target(0, 1500) + get_position(0)) == b""
+    assert maestro.target_us(0) == 0.0
+    assert "serial mode uart-detect-baud" in lines[-1]
+    with pytest.raises(ValueError, match="serial mode must be one of"):
+        MaestroEmulator(serial_mode="usb")
+
+
+def test_crc_mode_wants_the_crc7_byte_and_drops_a_wrong_one(clock):
+    from spidercal.backends.emulators import crc7
+
+    maestro = MaestroEmulator(clock=clock, crc=True)
+    # Pololu's worked example: 83 01 → CRC 0x17 (their manual, "Cyclic Redundancy Check")
+    assert crc7(bytes.fromhex("83 01")) == 0x17
+    good = set_target(0, 1500)
+    maestro.feed(good + bytes([crc7(good)]))
+    assert maestro.target_us(0) == 1500.0
+    assert maestro.feed(ERRORS + bytes([crc7(ERRORS)])) == b"\x00\x00"
+    bad = set_target(0, 1600)
+    maestro.feed(bad + bytes([crc7(bad) ^ 1]))
+    assert maestro.errors & 0x0008 and maestro.target_us(0) == 0.0  # dropped, and the error sent it home
+
+
+def test_a_serial_timeout_sets_its_bit_and_sends_the_servos_home(clock):
+    maestro = MaestroEmulator(clock=clock, serial_timeout=1.0)
+    maestro.feed(set_target(0, 1500))
+    clock.now += 0.9
+    assert maestro.target_us(0) == 1500.0 and maestro.position_us(0) == 1500.0
+    clock.now += 0.2
+    assert maestro.position_us(0) == 0.0  # home is "off": limp
+    assert word(maestro.feed(ERRORS)) == 0x0020
+
+
+def test_0xaa_then_a_command_byte_is_a_protocol_error_not_a_command(maestro):
+    maestro.feed(bytes([0xAA]) + set_target(0, 1500))
+    assert maestro.target_us(0) == 0.0
+    assert word(maestro.feed(ERRORS)) == 0x0010
+
+
+def test_injected_faults_lie_freeze_and_echo(clock):
+    from spidercal.backends.emulators import Echo
+
+    maestro = MaestroEmulator(clock=clock, lie_position={0: (2150.0, 1)}, freeze_after=5.0)
+    maestro.feed(set_target(0, 1500))
+    assert word(maestro.feed(get_position(0))) == 2150 * 4  # the lie, once
+    assert word(maestro.feed(get_position(0))) == 1500 * 4
+    assert not maestro.frozen
+    clock.now += 5.0
+    assert maestro.frozen  # the pty server reads nothing more from now on
+    assert Echo().feed(b"VER\r") == b"VER\r"
+    assert Echo(MaestroEmulator(clock=clock)).feed(ERRORS) == ERRORS + b"\x00\x00"

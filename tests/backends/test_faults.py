@@ -116,8 +116,9 @@ def test_maestro_where_nothing_answers(silent_pty, closing):
         backend.connect()
     assert time.monotonic() - started < 3.0  # the read timeout, not a hang
     message = str(info.value)
-    assert "no answer to Get Errors" in message
-    assert f"no Maestro answered Get Errors on {silent_pty}" in message
+    assert message.startswith(f"{silent_pty}: no Maestro answered Get Errors within 0.2 s (compact, 115200 baud)")
+    # the likeliest cause on a new Maestro: its factory serial mode ignores the command port
+    assert '"USB Dual Port" or "USB Chained"' in message and '"UART, detect baud rate" ignores it' in message
     assert "\n" not in message
     assert backend.connected is False and backend.port is None
     # the port was let go: a second try meets the same silence, not a busy port
@@ -128,7 +129,7 @@ def test_maestro_where_nothing_answers(silent_pty, closing):
 def test_cli_maestro_where_nothing_answers(cli, silent_pty, profile):
     before = profile.read_bytes()
     r = cli(*jog_args(silent_pty, profile))
-    one_error_line(r, silent_pty, "no answer to Get Errors", "no Maestro answered")
+    one_error_line(r, silent_pty, "no Maestro answered Get Errors", "USB Dual Port")
     assert r.stdout == ""
     assert profile.read_bytes() == before
 

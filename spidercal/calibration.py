@@ -16,9 +16,13 @@ answers in (so a script can answer them too).
 from __future__ import annotations
 
 import json
+import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+from .errors import Refused
 
 from .fileio import atomic_write
 from .kinematics import JOINTS, LEGS
@@ -91,3 +95,120 @@ class CalibrationSession:
 def servo_order(only: list[tuple[str, int]] | None = None) -> list[tuple[str, int]]:
     every = [(leg, j) for leg in LEGS for j in JOINTS]
     return [s for s in every if only is None or s in only]
+
+
+# --- what a record changes ---------------------------------------------------------------
+
+RECORDS = ("zero", "negative-limit", "positive-limit", "direction")
+
+
+@dataclass(frozen=True)
+class RecordChange:
+    """One value a record sets: ``path`` in the profile, its ``value``, and ``why`` when it
+    follows from another change (a limit kept where it was on the robot)."""
+
+    path: str
+    value: Any
+    why: str = ""
+
+
+def record_changes(profile: Profile, leg: str, joint: int, what: str, us: float | None) -> list[RecordChange]:
+    """What recording ``what`` at pulse ``us`` (the servo's position now) sets — the value
+    itself first, then what must move with it so that nothing else changes on the robot.
+
+    The chain (SPEC §1.4): σ = direction·(q − assembly_offset), µs = center + k·σ.
+
+    - **zero**: this pulse becomes q = 0, i.e. ``assembly_offset' = −direction·σ``. An explicit
+      limit L sits at the pulse of σ = direction·(L − a); to stay at that pulse it shifts by
+      the same amount, L' = L + (a' − a). (Implicit limits, a ∓ range, follow by themselves.)
+    - **a limit**: the q of this pulse under the current calibration.
+    - **direction**: flipped. The same pulse now means the mirror image around a, q' − a = −(q − a),
+      so the limits swap sides and mirror: negative' = 2a − positive, positive' = 2a − negative
+      (an implicit one stays implicit).
+
+    Raises :class:`Refused` for a record that makes no sense (the servo off, past its travel,
+    a limit on the wrong side of the zero, a zero past a limit).
+    """
+    if what not in RECORDS:
+        raise ValueError(f"what must be one of {RECORDS}, not {what!r}")
+    base = f"legs.{leg}.joints[{joint - 1}]"
+    jt = profile.joint(leg, joint)
+    a = float(jt.assembly_offset)
+    neg = None if jt.negative_limit is None else float(jt.negative_limit)
+    pos = None if jt.positive_limit is None else float(jt.positive_limit)
+    name = f"{leg}.{joint}"
+    if what == "direction":
+        out = [RecordChange(f"{base}.direction", -jt.direction)]
+        if neg is not None or pos is not None:
+            new_neg = None if pos is None else _clean(2 * a - pos)
+            new_pos = None if neg is None else _clean(2 * a - neg)
+            why = "mirrored with the direction (the same pulses on the robot)"
+            out.append(RecordChange(f"{base}.negative_limit", new_neg, why))
+            out.append(RecordChange(f"{base}.positive_limit", new_pos, why))
+        return out
+    if us is None:
+        raise Refused(f"{name} is off (no pulses): move it to the position first (jog), then record")
+    if not math.isfinite(us):
+        raise Refused(f"{name}: {us} µs is not a pulse; nothing recorded")
+    servo = profile.servo_for(leg, joint)
+    sigma = (us - servo.center_us) / servo.us_per_rad
+    if abs(sigma) > servo.travel / 2 + 1e-9:
+        raise Refused(f"{name}: {us:.1f} µs is past the servo's nominal travel; nothing recorded")
+    if what == "zero":
+        new_a = round(-jt.direction * sigma, 4) + 0.0
+        shift = new_a - a
+        out = [RecordChange(f"{base}.assembly_offset", new_a)]
+        why = f"shifted {shift:+.4f} rad with the zero (the same pulse on the robot)"
+        for key, limit, side in (("negative_limit", neg, -1), ("positive_limit", pos, +1)):
+            if limit is None:
+                continue
+            moved = _shifted(getattr(jt, key), shift)
+            if side * moved <= 0:
+                raise Refused(
+                    f"{name}: the new zero would be past its {key} (which would sit at q {moved:+.4f} rad): "
+                    "record the limits again first, or check the position; nothing recorded"
+                )
+            if abs(shift) > 1e-12:
+                out.append(RecordChange(f"{base}.{key}", moved, why))
+        return out
+    q = round(jt.direction * sigma + a, 4) + 0.0
+    if what == "negative-limit" and not q < 0:
+        raise Refused(f"{name}: q {q:+.4f} rad is not below the joint's zero, where a negative limit must be; nothing recorded")
+    if what == "positive-limit" and not q > 0:
+        raise Refused(f"{name}: q {q:+.4f} rad is not above the joint's zero, where a positive limit must be; nothing recorded")
+    key = "negative_limit" if what == "negative-limit" else "positive_limit"
+    return [RecordChange(f"{base}.{key}", q)]
+
+
+def _shifted(value: Any, shift: float) -> float:
+    """``value + shift``; an expression keeps its text (``-0.25pi`` → ``-0.25pi-0.1``)."""
+    from .profile.model import Expr
+
+    from .units import evaluate
+
+    moved = _clean(float(value) + shift)
+    text = getattr(value, "text", None)
+    if text is None:
+        return moved
+    # fold into a trailing constant: 0.34pi+0.02 shifted +0.0111 → 0.34pi+0.0311
+    m = re.fullmatch(r"(.*[^\d.\s][^+-]*?)\s*([+-]\s*\d+(?:\.\d*)?)", text)
+    head, const = (m.group(1), float(m.group(2).replace(" ", ""))) if m else (text, 0.0)
+    const = round(const + shift, 6)
+    text = head + (f"{const:+.6f}".rstrip("0").rstrip(".") if const else "")
+    return Expr(evaluate(text).value, text)  # the value exactly as the file will read back
+
+
+def _clean(x: float) -> float:
+    """A float without the noise of its arithmetic (1e-9 rad is 0.6 nano-µs of pulse)."""
+    return round(x, 9) + 0.0
+
+
+def describe_changes(changes: list[RecordChange], profile_before: Profile) -> list[str]:
+    """"key old → new" per change, with why for the ones that follow from the record."""
+    out = []
+    for c in changes:
+        old = profile_before.get(c.path)
+        old_text = "(default)" if old is None else str(getattr(old, "text", old))
+        new_text = "(default)" if c.value is None else str(getattr(c.value, "text", c.value))
+        out.append(f"{c.path.rsplit('.', 1)[1]}: {old_text} → {new_text}" + (f" ({c.why})" if c.why else ""))
+    return out

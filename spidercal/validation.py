@@ -317,14 +317,20 @@ class _Checker:
                 a = float(joint.assembly_offset)
                 half = servo.half_tooth
                 if abs(a) > half + 1e-12:
+                    # the horn sits n whole teeth off: moving it back n teeth (toward −q for a
+                    # positive offset) leaves a − n·tooth, within half a tooth
                     tooth = 2 * half
-                    better = a - math.copysign(tooth, a)
+                    n = round(a / tooth)
+                    better = a - n * tooth
+                    teeth = "one tooth" if abs(n) == 1 else f"{abs(n)} teeth"
+                    toward = "negative" if n > 0 else "positive"
                     self.warning(
                         "geometry",
                         ("legs", leg, "joints", j - 1, "assembly_offset"),
                         f"{leg}.{j} assembly_offset {a:+.3f} rad ({math.degrees(a):+.1f}°) is more than half a "
                         f"spline tooth (±{math.degrees(half):.1f}° with {servo.spline_teeth} teeth): re-seat the "
-                        f"horn one tooth and record the zero again (it would be about {better:+.3f} rad)",
+                        f"horn {teeth} toward {toward} q and record the zero again (it would be about "
+                        f"{better:+.3f} rad, {math.degrees(better):+.1f}°)",
                     )
 
     # --- reach -----------------------------------------------------------

@@ -282,13 +282,13 @@ ISO_UTC = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ")
 
 
 @pytest.mark.parametrize(
-    "servo, us, expected",
+    "servo, us, expected, limit",
     [
-        ("RF.2", 1519.81, 0.0311),  # direction −1: assembly_offset = σ
-        ("RF.3", 1560.5, -0.095),  # direction +1: assembly_offset = −σ
+        ("RF.2", 1519.81, 0.0311, "0.34pi+0.0311"),  # direction −1: assembly_offset = σ
+        ("RF.3", 1560.5, -0.095, "0.34pi-0.095"),  # direction +1: assembly_offset = −σ
     ],
 )
-def test_record_zero_after_a_jog(bench, servo, us, expected):
+def test_record_zero_after_a_jog(bench, servo, us, expected, limit):
     leg, joint = servo.split(".")
     f = facts(bench.profile, leg, int(joint))
     sigma = (us - f.center_us) / f.us_per_rad
@@ -300,17 +300,27 @@ def test_record_zero_after_a_jog(bench, servo, us, expected):
     r = bench.run("record", servo, "zero")
     assert r.returncode == 0, r.stderr
     old = f.assembly_offset
+    shift = expected - old
+    old_limit = {"RF.2": "0.34pi+0.02", "RF.3": "0.34pi-0.1"}[servo]
+    why = f"shifted {shift:+.4f} rad with the zero (the same pulse on the robot)"
     assert flat(r.stdout) == (
-        f"{servo} assembly_offset: {old:g} -> {expected:g}; saved {bench.profile} (previous version in {bench.profile}.bak)"
+        f"{servo} assembly_offset: {old:g} → {expected:g}; saved {bench.profile} (previous version in {bench.profile}.bak) "
+        f"and positive_limit: {old_limit} → {limit} ({why})"
     )
-    # exactly that value, the old file kept, one history entry
-    assert joint_doc(bench.profile, leg, int(joint))["assembly_offset"] == expected
+    # exactly that value, the explicit limit kept where it is on the robot, the old file kept
+    doc = joint_doc(bench.profile, leg, int(joint))
+    assert doc["assembly_offset"] == expected
     assert Path(f"{bench.profile}.bak").read_bytes() == before
-    (entry,) = history(bench.profile)
+    after = facts(bench.profile, leg, int(joint))
+    now_limit = read_profile(bench.profile).limits(leg, int(joint))[1]
+    assert after.us(now_limit) == pytest.approx(f.us(f.limits()[1]), abs=1e-6)  # the same pulse
+    entry, moved = history(bench.profile)
     assert entry["what"] == f"legs.{leg}.joints[{int(joint) - 1}].assembly_offset"
     assert (entry["old"], entry["new"]) == (old, expected)
     assert entry["note"] == f"spidercal record {servo} zero at {us:.2f} µs via dry-run"
     assert ISO_UTC.fullmatch(entry["when"])
+    assert (moved["what"].rsplit(".", 1)[1], moved["old"], moved["new"]) == ("positive_limit", old_limit, limit)
+    assert moved["note"] == f"spidercal record {servo} zero at {us:.2f} µs via dry-run: {why}"
     # the servo stayed where it was
     assert bench.channels() == channels_before
     # survives a reload, in the library and in behaviour: q = 0 is now that very pulse
@@ -325,14 +335,14 @@ def test_record_limits_after_a_jog(bench):
     first = bench.profile.read_bytes()
     r = bench.run("record", "RF.2", "positive-limit")
     assert r.returncode == 0, r.stderr
-    assert flat(r.stdout).startswith("RF.2 positive_limit: 0.34pi+0.02 -> 0.5; saved ")
+    assert flat(r.stdout).startswith("RF.2 positive_limit: 0.34pi+0.02 → 0.5; saved ")
     assert Path(f"{bench.profile}.bak").read_bytes() == first
 
     jog_line(bench.jog("RF.2", "--to", "-0.4"))
     second = bench.profile.read_bytes()
     r = bench.run("record", "RF.2", "negative-limit")
     assert r.returncode == 0, r.stderr
-    assert flat(r.stdout).startswith("RF.2 negative_limit: None -> -0.4; saved ")
+    assert flat(r.stdout).startswith("RF.2 negative_limit: (default) → -0.4; saved ")
     assert Path(f"{bench.profile}.bak").read_bytes() == second
 
     doc = joint_doc(bench.profile, "RF", 2)
@@ -357,11 +367,19 @@ def test_record_direction_flips_it(bench):
     before = bench.profile.read_bytes()
     r = bench.run("record", "RF.2", "direction")
     assert r.returncode == 0, r.stderr
-    assert flat(r.stdout).startswith("RF.2 direction: -1 -> 1; saved ")
-    assert joint_doc(bench.profile, "RF", 2)["direction"] == 1
+    why = "(mirrored with the direction (the same pulses on the robot))"
+    assert flat(r.stdout) == (f"RF.2 direction: -1 → 1; saved {bench.profile} (previous version in {bench.profile}.bak) "
+                              f"and negative_limit: (default) → -1.048141502 {why} and positive_limit: 0.34pi+0.02 → (default) {why}")
+    doc = joint_doc(bench.profile, "RF", 2)
+    assert doc["direction"] == 1
+    # the explicit positive limit (820 µs on the robot) is now the negative one, still at 820 µs:
+    # 2·a − (0.34π + 0.02) = −0.34π + 0.02
+    assert doc["negative_limit"] == pytest.approx(RF2_NEGATIVE) and "positive_limit" not in doc
     assert Path(f"{bench.profile}.bak").read_bytes() == before
-    (entry,) = history(bench.profile)
+    entry = history(bench.profile)[0]
     assert (entry["what"], entry["old"], entry["new"]) == ("legs.RF.joints[1].direction", -1, 1)
+    after = facts(bench.profile, "RF", 2)
+    assert after.us(after.limits()[0]) == pytest.approx(820.0, abs=0.01)
     # the pulse for the same q now sits on the other side of the centre
     got = jog_line(bench.jog("RF.2", "--to", "0.3"))
     assert (got["sigma"], got["us"]) == ("+0.2800", f"{1500 + 636.62 * 0.28:.1f}")
@@ -381,12 +399,18 @@ def test_record_at_and_at_us(bench):
     assert r.returncode == 0, r.stderr
     expected_zero = round(0.02 - math.radians(3), 4)  # the angle that was called 3° becomes 0
 
+    # the new zero moved both explicit limits by the same amount in q: the same pulses
+    shift = expected_zero - 0.02
     doc = joint_doc(bench.profile, "RF", 2)
-    assert (doc["positive_limit"], doc["negative_limit"], doc["assembly_offset"]) == (0.6, expected_negative, expected_zero)
+    assert (doc["positive_limit"], doc["negative_limit"], doc["assembly_offset"]) == pytest.approx(
+        (0.6 + shift, expected_negative + shift, expected_zero), abs=1e-9)
+    why = f": shifted {shift:+.4f} rad with the zero (the same pulse on the robot)"
     assert [(e["what"].rsplit(".", 1)[1], e["old"], e["new"], e["note"]) for e in history(bench.profile)] == [
         ("positive_limit", "0.34pi+0.02", 0.6, "spidercal record RF.2 positive-limit --at 0.6"),
         ("negative_limit", None, expected_negative, "spidercal record RF.2 negative-limit --at-us 1800"),
         ("assembly_offset", 0.02, expected_zero, "spidercal record RF.2 zero --at 3deg"),
+        ("negative_limit", expected_negative, pytest.approx(expected_negative + shift, abs=1e-9), "spidercal record RF.2 zero --at 3deg" + why),
+        ("positive_limit", 0.6, pytest.approx(0.6 + shift, abs=1e-9), "spidercal record RF.2 zero --at 3deg" + why),
     ]
     # no servo was asked: --at and --at-us never connect
     assert not bench.state.exists()

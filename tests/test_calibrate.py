@@ -127,3 +127,22 @@ def test_a_wrong_channel_is_fixed_in_the_pass(cli, robot, maestro):
 def test_calibrate_refuses_the_bundled_profile(cli):
     r = cli("calibrate", input="")
     assert r.returncode == 1 and "bundled profile" in r.stderr
+
+
+def test_a_channel_another_servo_uses_is_swapped_or_refused(cli, robot, maestro):
+    port, _ = maestro
+    # RF.1 "did not move"; the user says channel 4, which is RB.2's: declined, nothing changes
+    lines = ["n", "4", "n", "y", "y", "k", "k", "k", "y"]
+    r = run(cli, robot, port, lines, "--servo", "RF.1")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "channel 4 is RB.2's: swap them (RF.1 on 4, RB.2 on 0)?" in r.stdout
+    assert "not changed: RF.1 stays on channel 0" in r.stdout
+    assert read_profile(robot).joint("RF", 1).channel == 0
+    # accepted: the two servos trade channels, never share one
+    lines = ["n", "4", "y", "y", "y", "k", "k", "k", "y"]
+    r = run(cli, robot, port, lines, "--servo", "RF.1")
+    assert r.returncode == 0, r.stdout + r.stderr
+    after = read_profile(robot)
+    assert (after.joint("RF", 1).channel, after.joint("RB", 2).channel) == (4, 0)
+    channels = [after.joint(leg, j).channel for leg, j in SERVOS]
+    assert len(set(channels)) == 12

@@ -244,18 +244,18 @@ def test_the_view_starts_where_the_servo_is_and_shows_its_limits(cli, live, robo
     view = live()
     view.wait_for("q +0.3000 rad", f"{rf2_us(0.3):.1f} µs", absent=("LIMIT",))
     view.press("k", "step 0.1 rad")
-    view.press("[", "RF.2: q +0.3000 rad is not below the joint's zero: a negative limit must be", "unsaved none")
-    view.press("]", "recorded RF.2 positive_limit = 0.3 (unsaved: s saves)", "positive +0.3000 rad", "AT POSITIVE LIMIT",
-               "unsaved 1 record(s): RF.2 positive_limit 0.34pi+0.02 → 0.3")
+    view.press("[", "RF.2: q +0.3000 rad is not below the joint's zero, where a negative limit must be; nothing recorded", "unsaved none")
+    view.press("]", "recorded RF.2 positive_limit: 0.34pi+0.02 → 0.3 (unsaved: s saves)", "positive +0.3000 rad", "AT POSITIVE LIMIT",
+               "unsaved 1 record(s): RF.2 positive_limit: 0.34pi+0.02 → 0.3")
     # while the view is open a servo may go past a recorded limit: that is how one is found
     view.press("l", "q +0.4000 rad", "PAST POSITIVE LIMIT")
     view.press("h", "q +0.3000 rad", "AT POSITIVE LIMIT")
     view.press("h", "q +0.2000 rad", absent=("LIMIT",))
-    view.press("u", "undone: RF.2 positive_limit 0.34pi+0.02 → 0.3", "positive +1.0881 rad", "unsaved none")
+    view.press("u", "undone: RF.2 positive_limit: 0.34pi+0.02 → 0.3", "positive +1.0881 rad", "unsaved none")
     view.press("0", "q +0.0000 rad")
     view.press("h", "q -0.1000 rad")
-    view.press("[", "recorded RF.2 negative_limit = -0.1", "negative -0.1000 positive +1.0881", "AT NEGATIVE LIMIT",
-               "unsaved 1 record(s): RF.2 negative_limit None → -0.1")
+    view.press("[", "recorded RF.2 negative_limit: (default) → -0.1", "negative -0.1000 positive +1.0881", "AT NEGATIVE LIMIT",
+               "unsaved 1 record(s): RF.2 negative_limit: (default) → -0.1")
     view.press("h", "q -0.2000 rad", "PAST NEGATIVE LIMIT")
     view.press("q", "1 unsaved record(s): q again drops them, s saves")
     view.press("q")
@@ -292,12 +292,15 @@ def test_record_undo_save_and_quit_with_unsaved_records(live, robot, state):
     view.press("0", "q +0.0000 rad")
     for n in range(1, 6):
         view.press("l", f"q +{0.01 * n:.4f} rad")
-    # zero here: this pulse becomes q = 0, assembly_offset = −direction·σ = −(−1)·(−0.03)
-    view.press("z", "recorded RF.2 assembly_offset = -0.03 (unsaved: s saves)", "assembly_offset -0.0300 rad",
-               f"{rf2_us(0.05):.1f} µs", "unsaved 1 record(s): RF.2 assembly_offset 0.02 → -0.03", pattern=r"q [+-]0\.0000 rad")
+    # zero here: this pulse becomes q = 0, assembly_offset = −direction·σ = −(−1)·(−0.03); the
+    # explicit positive limit moves with it, 0.05 rad in q, to stay on the same pulse
+    moved = "positive_limit: 0.34pi+0.02 → 0.34pi-0.03 (shifted -0.0500 rad with the zero (the same pulse on the robot))"
+    view.press("z", f"recorded RF.2 assembly_offset: 0.02 → -0.03; {moved} (unsaved: s saves)", "assembly_offset -0.0300 rad",
+               f"{rf2_us(0.05):.1f} µs", "unsaved 1 record(s): RF.2 assembly_offset: 0.02 → -0.03", "positive +1.0381",
+               pattern=r"q [+-]0\.0000 rad")
     # flip the direction: the pulse stays, so q is read anew: −(1480.9 − 1500)/636.62 … with direction +1
-    view.press("d", "recorded RF.2 direction = 1", "direction +1", "unsaved 2 record(s)", "q -0.0600 rad")
-    view.press("u", "undone: RF.2 direction -1 → 1", "direction -1", "unsaved 1 record(s)", pattern=r"q [+-]0\.0000 rad")
+    view.press("d", "recorded RF.2 direction: -1 → 1", "direction +1", "unsaved 2 record(s)", "q -0.0600 rad")
+    view.press("u", "undone: RF.2 direction: -1 → 1", "direction -1", "unsaved 1 record(s)", pattern=r"q [+-]0\.0000 rad")
     assert robot.read_bytes() == original  # nothing written before s
     view.press("s", "saved 1 record to", "(backup: robot.yaml.bak)", "unsaved none")
 
@@ -306,22 +309,23 @@ def test_record_undo_save_and_quit_with_unsaved_records(live, robot, state):
     doc = yaml.safe_load(saved)
     rf2 = doc["legs"]["RF"]["joints"][1]
     assert (rf2["assembly_offset"], rf2["direction"]) == (-0.03, -1)
-    (entry,) = doc["history"]  # the undone direction left no trace
+    entry, limit = doc["history"]  # the undone direction left no trace
     assert (entry["what"], entry["old"], entry["new"], entry["note"]) == (
         "legs.RF.joints[1].assembly_offset", 0.02, -0.03, "spidercal jog RF.2: zero")
+    assert (limit["what"], limit["old"], limit["new"]) == ("legs.RF.joints[1].positive_limit", "0.34pi+0.02", "0.34pi-0.03")
     assert float(read_profile(robot).joint("RF", 2).assembly_offset) == -0.03
 
     view.press("u", "nothing to undo")
     view.press("]", "is not above the joint's zero")
     view.press("l", "q +0.0100 rad")
     view.press("l", "q +0.0200 rad")
-    view.press("]", "recorded RF.2 positive_limit = 0.02", "AT POSITIVE LIMIT",
-               "unsaved 1 record(s): RF.2 positive_limit 0.34pi+0.02 → 0.02")
+    view.press("]", "recorded RF.2 positive_limit: 0.34pi-0.03 → 0.02", "AT POSITIVE LIMIT",
+               "unsaved 1 record(s): RF.2 positive_limit: 0.34pi-0.03 → 0.02")
     view.press("q", "1 unsaved record(s): q again drops them, s saves", "unsaved 1 record(s)")
     view.press("q")
     assert view.exit_code() == 0
     out = flat(view.after_exit())
-    assert "1 unsaved record(s) dropped, not written: RF.2 positive_limit 0.34pi+0.02 → 0.02" in out
+    assert "1 unsaved record(s) dropped, not written: RF.2 positive_limit: 0.34pi-0.03 → 0.02" in out
     assert robot.read_bytes() == saved
     assert channel(state, 1)["target"] == pytest.approx(rf2_us(0.02, assembly=-0.03), abs=1e-6)
 
@@ -330,7 +334,7 @@ def test_save_refuses_when_the_file_changed_on_disk(live, robot):
     view = live()
     view.wait_for("position off (pulses off)")
     view.press("0", "q +0.0000 rad")
-    view.press("d", "recorded RF.2 direction = 1", "unsaved 1 record(s)")
+    view.press("d", "recorded RF.2 direction: -1 → 1", "unsaved 1 record(s)")
     edited = robot.read_bytes() + b"# a note someone added meanwhile\n"
     robot.write_bytes(edited)
     view.press("s", "changed on disk since it was read; not overwriting it", "unsaved 1 record(s)")
@@ -354,7 +358,7 @@ def test_ctrl_c_stops_at_once_and_leaves_the_servo_held(live, robot, state):
     os.write(view.master, b"\x03")
     assert view.exit_code() == 130
     out = flat(view.after_exit())
-    assert "1 unsaved record(s) dropped, not written: RF.2 assembly_offset 0.02 → 0.01" in out
+    assert "1 unsaved record(s) dropped, not written: RF.2 assembly_offset: 0.02 → 0.01" in out
     # regression (at c07bec7 typer's silent Exit(130) swallowed main()'s line)
     assert out.endswith("spidercal: interrupted")
     assert "Traceback" not in out
@@ -390,8 +394,41 @@ def test_save_in_the_view_refuses_the_bundled_profile(live, tmp_path):
     view.press("0", "q +0.0000 rad")
     view.press("l", "q +0.0100 rad")
     shown = view.press("z", "unsaved 1 record(s)")
-    assert "recorded RF.2 assembly_offset = 0.01" in shown
+    assert "recorded RF.2 assembly_offset: 0.02 → 0.01" in shown
     shown = view.press("s", "unsaved")
     assert target.read_bytes() == before, f"the bundled profile was overwritten; the view says: {shown}"
     assert not Path(f"{target}.bak").exists()
-    assert "bundled profile" in shown
+    assert "komaromi-2022 is a bundled profile and is never written: s again saves the 1 record as a new " \
+           "profile komaromi-2022.yaml" in shown
+    view.press("l", "not saved: the records stay unsaved", "unsaved 1 record(s)")  # any other key: not now
+    view.press("s", "s again saves")
+    shown = view.press("s", "saved 1 record as a new profile komaromi-2022.yaml", "unsaved none")
+    assert target.read_bytes() == before
+    mine = read_profile(src / "komaromi-2022.yaml")  # in the folder the view ran in
+    assert float(mine.joint("RF", 2).assembly_offset) == 0.01
+    assert [e.what for e in mine.history][-2:] == ["legs.RF.joints[1].assembly_offset", "legs.RF.joints[1].positive_limit"]
+
+
+def test_the_view_shows_a_clamped_pulse_and_will_not_record_it(live, robot):
+    # a Maestro at its factory channel range, 992–2000 µs: RF.2 (direction −1) reaches
+    # below 992 µs from q ≈ +0.82 rad (990.7 µs), well within its limits
+    from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
+
+    before = robot.read_bytes()
+    port, stop = start_pty_thread(MaestroEmulator(channels=12, min_us=992, max_us=2000))
+    try:
+        view = live("--backend", "maestro", "--port", port)
+        view.wait_for("RF.2 hip pitch (femur)", "position off (pulses off)")
+        view.press("c", "q +0.0200 rad", "1500.0 µs", absent=("NOT THERE",))
+        view.press("k", "step 0.1 rad")
+        for k in range(1, 8):
+            view.press("l", f"q {0.02 + 0.1 * k:+.4f} rad", absent=("NOT THERE",))
+        shown = view.press("l", "q +0.8200 rad", "NOT THERE: RF.2: sent 990.7 µs, the controller holds 992.0 µs: it stopped short")
+        assert "widen them in Maestro Control Center" in shown
+        view.press("]", "not recorded: RF.2: sent 990.7 µs, the controller holds 992.0 µs", "unsaved none")
+        view.press("h", "q +0.7200 rad", absent=("NOT THERE",))  # back within the controller's range
+        view.press("q")
+        assert view.exit_code() == 0
+    finally:
+        stop()
+    assert robot.read_bytes() == before

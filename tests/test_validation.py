@@ -199,3 +199,18 @@ def test_joint_servo_override_is_checked_and_used(reference_text):
     assert lo == pytest.approx(0.02 - 0.4 * math.pi)
     report = validate_profile(p, "robot.yaml")
     assert any("needs a" in m and "RF.2" in m for m in messages(report, "error", "travel"))
+
+
+@pytest.mark.parametrize("offset, teeth, toward, leaves", [
+    ("-0.21", "one tooth", "positive", +0.041),  # 12.0° off, 25 teeth of 14.4°: one back leaves +2.4°
+    ("27.5deg", "2 teeth", "negative", -0.023),  # 27.5°: one tooth would leave 13.1°, still past half
+    ("-40deg", "3 teeth", "positive", +0.056),
+])
+def test_the_reseat_hint_counts_the_teeth_and_leaves_less_than_half_a_tooth(reference_text, offset, teeth, toward, leaves):
+    text = edit(reference_text, "assembly_offset: -0.21", f"assembly_offset: {offset}")
+    found = [f for f in check(text).warnings + check(text).errors if "re-seat" in f.message]
+    assert len(found) == 1
+    message = found[0].message
+    assert f"re-seat the horn {teeth} toward {toward} q" in message
+    left = float(message.split("it would be about ")[1].split(" rad")[0])
+    assert left == pytest.approx(leaves, abs=0.001) and abs(left) <= math.pi / 25

@@ -172,6 +172,18 @@ class _Clocked:
         if self._log is not None:
             self._log(text)
 
+    _frozen_now = False
+
+    @property
+    def frozen(self) -> bool:
+        """True after :meth:`freeze`: the controller reads nothing more (a hung controller)."""
+        return self._frozen_now
+
+    def freeze(self) -> None:
+        """Hang now: read nothing more, answer nothing (the servos hold their pulses)."""
+        self._frozen_now = True
+        self._note("frozen: reading nothing more")
+
     def _update(self) -> None:
         now = self._clock()
         dt, self._last = now - self._last, now
@@ -271,7 +283,6 @@ class MaestroEmulator(_Clocked):
         self.serial_timeout = serial_timeout
         self.lies = {ch: [us, times] for ch, (us, times) in (lie_position or {}).items()}
         self.freeze_after = freeze_after
-        self._frozen_now = False
         self.errors = 0
         self._first_byte: float | None = None
         self._last_command = clock()
@@ -284,11 +295,6 @@ class MaestroEmulator(_Clocked):
         if self._frozen_now:
             return True
         return self.freeze_after is not None and self._first_byte is not None and self._clock() - self._first_byte >= self.freeze_after
-
-    def freeze(self) -> None:
-        """Hang now: read nothing more, answer nothing (the servos hold their pulses)."""
-        self._frozen_now = True
-        self._note("frozen: reading nothing more")
 
     def inject_error(self, bit: int, text: str = "injected") -> None:
         """An error as the line or a script would cause it: the bit is set, the servos go home."""
@@ -595,6 +601,29 @@ class Echo:
 
     def feed(self, data: bytes) -> bytes:
         return bytes(data) + (self.emulator.feed(data) if self.emulator is not None else b"")
+
+
+class Lossy:
+    """A line that loses every ``every``-th byte on its way to ``emulator`` (noise, a loose
+    cable): what arrives is garbled, and a Maestro flags it (protocol error) and sends its
+    servos home."""
+
+    def __init__(self, emulator: Emulator, every: int):
+        if every < 2:
+            raise ValueError(f"every must be 2 or more, not {every}")
+        self.emulator, self.every, self._count = emulator, every, 0
+
+    @property
+    def frozen(self) -> bool:
+        return bool(getattr(self.emulator, "frozen", False))
+
+    def feed(self, data: bytes) -> bytes:
+        kept = bytearray()
+        for byte in data:
+            self._count += 1
+            if self._count % self.every:
+                kept.append(byte)
+        return self.emulator.feed(bytes(kept))
 
 
 # ---------------------------------------------------------------------------------------

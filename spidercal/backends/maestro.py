@@ -134,7 +134,7 @@ class MaestroBackend(SerialBackend):
         except EchoError:
             self._drop_port()
             raise
-        except DeviceTimeout as exc:
+        except DeviceTimeout:
             self._drop_port()
             device = "" if self.device_number is None else f", device number {self.device_number} (--device-number; Maestro Control Center, Serial Settings)"
             raise DeviceTimeout(

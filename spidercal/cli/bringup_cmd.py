@@ -121,6 +121,7 @@ def emulate(
     lie_position: Optional[List[str]] = typer.Option(None, "--lie-position", metavar="CH:US[:N]", help="Fault: Maestro Get Position on channel CH answers US µs, N times (default 1; 0 = always)."),
     freeze_after: Optional[float] = typer.Option(None, "--freeze-after", metavar="S", help="Fault: Maestro stops reading S seconds after the first byte (a hung controller)."),
     echo: bool = typer.Option(False, "--echo", help="Fault: the port sends back every byte it receives, before any answer."),
+    drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help="Fault: the line loses every N-th byte it carries to the controller."),
     log: Optional[Path] = typer.Option(None, "--log", help="Write every decoded command to this file."),
 ) -> None:
     """A virtual servo controller on a pseudo-terminal: prints its device path and
@@ -164,6 +165,10 @@ def emulate(
                 raise BadInput(f"emulate maestro: {exc}") from None
         else:
             emu = emulators.Ssc32Emulator(log=write_log)
+        if drop_every is not None:
+            if drop_every < 2:
+                raise BadInput(f"--drop-every: must be 2 or more, got {drop_every}")
+            emu = emulators.Lossy(emu, drop_every)
         if echo:
             emu = emulators.Echo(emu)
         stop = threading.Event()
@@ -250,36 +255,6 @@ class Record(str, Enum):
     direction = "direction"
 
 
-def record_value(profile, leg: str, joint: int, what: "Record", us: float | None) -> tuple[str, float | int]:
-    """The key path and new value a record sets; ``us`` is the servo's pulse now.
-
-    zero: this pulse becomes q = 0, i.e. ``assembly_offset = −direction·σ``;
-    limits: the q of this pulse under the current calibration;
-    direction: flipped.
-    """
-    from ..errors import Refused
-
-    base = f"legs.{leg}.joints[{joint - 1}]"
-    jt = profile.joint(leg, joint)
-    if what is Record.direction:
-        return f"{base}.direction", -jt.direction
-    if us is None:
-        raise Refused(f"{leg}.{joint} is off (no pulses): move it to the position first (jog), then record")
-    servo = profile.servo_for(leg, joint)
-    sigma = (us - servo.center_us) / servo.us_per_rad
-    if abs(sigma) > servo.travel / 2 + 1e-9:
-        raise Refused(f"{leg}.{joint}: {us:.1f} µs is past the servo's nominal travel; nothing recorded")
-    if what is Record.zero:
-        return f"{base}.assembly_offset", round(-jt.direction * sigma, 4) + 0.0
-    q = round(jt.direction * sigma + float(jt.assembly_offset), 4) + 0.0
-    if what is Record.negative_limit and not q < 0:
-        raise Refused(f"{leg}.{joint}: q {q:+.4f} rad is not below the joint's zero: a negative limit must be")
-    if what is Record.positive_limit and not q > 0:
-        raise Refused(f"{leg}.{joint}: q {q:+.4f} rad is not above the joint's zero: a positive limit must be")
-    key = "negative_limit" if what is Record.negative_limit else "positive_limit"
-    return f"{base}.{key}", q
-
-
 @app.command("record", context_settings=_NUMBERS)
 def record(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2."),
@@ -330,11 +305,18 @@ def record(
             if (leg, joint) in rig.unknown:
                 raise Refused(f"{rig.doubts[(leg, joint)]}: the reading is not trusted; nothing recorded (jog it to the position again)")
         source = f"at {us:.2f} µs via {backend}" if us is not None else source
-    key, value = record_value(p, leg, joint, what, us)
-    entry = p.record(key, value, note=f"spidercal record {leg}.{joint} {what.value} {source}")
+    from ..calibration import describe_changes, record_changes
+
+    changes = record_changes(p, leg, joint, what.value, us)
+    said = describe_changes(changes, p)
+    for c in changes:
+        note = f"spidercal record {leg}.{joint} {what.value} {source}" + (f": {c.why}" if c.why else "")
+        p.record(c.path, c.value, note=note)
     path = save_profile(p)
     out = console()
-    out.print(f"{leg}.{joint} {key.rsplit('.', 1)[1]}: {entry.old} -> {entry.new}; saved {path} (previous version in {backup_path(path)})")
+    out.print(f"{leg}.{joint} {said[0]}; saved {path} (previous version in {backup_path(path)})")
+    for line in said[1:]:
+        out.print(f"  and {line}")
     report_after_change(p, out)
 
 

@@ -71,7 +71,7 @@ def calibrate(
     device_number: Optional[int] = device_option(),
     state: Optional[str] = state_option(),
 ) -> None:
-    from ..calibration import POSITIVE_MEANS, ZERO_MEANS, CalibrationSession, progress_path, servo_order
+    from ..calibration import POSITIVE_MEANS, ZERO_MEANS, CalibrationSession, describe_changes, progress_path, record_changes, servo_order
     from ..errors import Refused
     from ..profile import load, parse_servo, read_profile, save_profile
     from ..profile.model import JOINT_LABELS
@@ -104,18 +104,26 @@ def calibrate(
         rig.recalibrate(p)
 
     def jog_then_record(servo, prompt: str, record_key: str, keep: bool) -> None:
-        from .bringup_cmd import Record, record_value
-
         leg, j = servo
         while True:
             q = rig.commanded[servo]
             where = "off" if q is None else f"q {no_negative_zero(q):+.4f} rad, {rig.gate.joints[servo].us(q):.1f} µs"
             answer = asker.ask(f"{prompt} [{where}] move (+0.02, -3deg, =0.5), enter records{', k keeps it' if keep else ''}:")
             if answer == "":
+                missed = rig.verify([servo])
+                if missed:  # only where the servo got to
+                    out.print(f"  not recorded: {missed[0]}", style="yellow")
+                    continue
                 us = None if q is None else rig.gate.joints[servo].us(q)
-                key, value = record_value(p, leg, j, Record(record_key), us)
-                change(key, value, f"spidercal calibrate {leg}.{j} {record_key} at {us:.2f} µs")
-                out.print(f"  {leg}.{j} {key.rsplit('.', 1)[1]} = {value}")
+                try:
+                    changes = record_changes(p, leg, j, record_key, us)
+                except Refused as exc:
+                    out.print(f"  {exc}", style="yellow")
+                    continue
+                for line in describe_changes(changes, p):
+                    out.print(f"  {leg}.{j} {line}")
+                for c in changes:
+                    change(c.path, c.value, f"spidercal calibrate {leg}.{j} {record_key} at {us:.2f} µs" + (f": {c.why}" if c.why else ""))
                 return
             if keep and answer.lower() == "k":
                 return
@@ -159,13 +167,31 @@ def calibrate(
                     if not answer.isdigit() or int(answer) >= p.controller.channel_count:
                         out.print(f"  not a channel of this {p.controller.channel_count}-channel controller", style="yellow")
                         continue
-                    change(f"{base(leg, j)}.channel", int(answer), f"spidercal calibrate {name}: moved to channel {answer}")
+                    wanted, current = int(answer), p.joint(leg, j).channel
+                    if wanted == current:
+                        out.print(f"  {name} is on channel {current} already", style="yellow")
+                        continue
+                    others = [o for o in servo_order() if o != servo and p.joint(*o).channel == wanted]
+                    if others:
+                        # two servos on one channel drive each other's joints: swap, or nothing
+                        ol, oj = others[0]
+                        other = f"{ol}.{oj}"
+                        if not asker.yes_no(f"  channel {wanted} is {other}'s: swap them ({name} on {wanted}, {other} on {current})?"):
+                            out.print(f"  not changed: {name} stays on channel {current}", style="yellow")
+                            continue
+                        change(f"{base(ol, oj)}.channel", current, f"spidercal calibrate {name}: swapped channels with {other}")
+                        out.print(f"  {other} channel = {current}")
+                    change(f"{base(leg, j)}.channel", wanted, f"spidercal calibrate {name}: moved to channel {wanted}")
+                    out.print(f"  {name} channel = {wanted}")
                 # 2. direction: nudge positive
                 rig.move({servo: 0.0}, speed_limit=speed, recording_limits=True)
                 rig.move({servo: NUDGE}, speed_limit=speed, recording_limits=True)
                 if not asker.yes_no(f"[direction] {name} moved +{NUDGE} rad: positive means {POSITIVE_MEANS[j]}. Did it turn that way?"):
-                    change(f"{base(leg, j)}.direction", -p.joint(leg, j).direction, f"spidercal calibrate {name}: direction test")
-                    out.print(f"  {name} direction = {p.joint(leg, j).direction:+d}")
+                    changes = record_changes(p, leg, j, "direction", None)
+                    for line in describe_changes(changes, p):
+                        out.print(f"  {name} {line}")
+                    for c in changes:
+                        change(c.path, c.value, f"spidercal calibrate {name}: direction test" + (f": {c.why}" if c.why else ""))
                 rig.move({servo: 0.0}, speed_limit=speed, recording_limits=True)
                 # 3. zero, 4. limits
                 jog_then_record(servo, f"[zero] jog {name} to its zero ({ZERO_MEANS[j]}).", "zero", keep=True)

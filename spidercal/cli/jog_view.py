@@ -19,6 +19,7 @@ import os
 import select
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from ..errors import BadInput, Refused, SpidercalError
@@ -38,8 +39,8 @@ KEYS_HELP = (
 
 @dataclass
 class Change:
-    path: str  # key path in the profile
-    old: Any  # the value object before (Expr kept, for undo)
+    paths: list[str]  # key paths in the profile: the value recorded, and what moved with it
+    olds: list[Any]  # the value objects before (Expr kept, for undo)
     history_index: int  # where its history entry sits
     text: str  # for the screen
 
@@ -55,6 +56,7 @@ class JogSession:
     unsaved: list[Change] = field(default_factory=list)
     show_help: bool = False
     confirm_quit: bool = False
+    confirm_save_as: bool = False
     done: bool = False
     readback: Any = None  # a Mismatch when the controller does not hold what it was sent
 
@@ -81,18 +83,22 @@ class JogSession:
             raise Refused(f"{self.name} is off: press 0 (joint zero) or c (servo centre) to power it")
         self.move_to(self.q + sign * self.step)
 
-    def record(self, key: str, value: Any, label: str) -> None:
-        leg, joint = self.servo
-        path = f"legs.{leg}.joints[{joint - 1}].{key}"
-        old = self.profile.get(path)
+    def record(self, changes: list, label: str) -> None:
+        """Record a record's changes (the value, and the limits that move with it) as one step
+        that ``u`` undoes."""
+        from ..calibration import describe_changes
+
+        said = describe_changes(changes, self.profile)
+        olds = [self.profile.get(c.path) for c in changes]
         index = len(self.profile.history)
-        entry = self.profile.record(path, value, note=f"spidercal jog {self.name}: {label}")
+        for c in changes:
+            self.profile.record(c.path, c.value, note=f"spidercal jog {self.name}: {label}" + (f": {c.why}" if c.why else ""))
         self.rig.recalibrate(self.profile)
-        self.unsaved.append(Change(path, old, index, f"{self.name} {key} {entry.old} → {entry.new}"))
-        self.message = f"recorded {self.name} {key} = {entry.new} (unsaved: s saves)"
+        self.unsaved.append(Change([c.path for c in changes], olds, index, f"{self.name} " + "; ".join(said)))
+        self.message = f"recorded {self.name} " + "; ".join(said) + " (unsaved: s saves)"
 
     def record_here(self, what: str) -> None:
-        from .bringup_cmd import Record, record_value
+        from ..calibration import record_changes
 
         q = self.q
         if what != "direction" and q is None:
@@ -104,29 +110,51 @@ class JogSession:
             if missed:
                 raise Refused(f"not recorded: {missed[0]}")
         us = None if q is None else self.rig.gate.joints[self.servo].us(q)
-        key, value = record_value(self.profile, *self.servo, Record(what), us)
-        self.record(key.rsplit(".", 1)[1], value, what)
+        self.record(record_changes(self.profile, *self.servo, what, us), what)
 
     def undo(self) -> None:
         if not self.unsaved:
             self.message = "nothing to undo"
             return
         change = self.unsaved.pop()
-        self.profile.set(change.path, change.old)
+        for path, old in reversed(list(zip(change.paths, change.olds))):
+            self.profile.set(path, old)
         del self.profile.history[change.history_index :]
         self.rig.recalibrate(self.profile)
         self.message = f"undone: {change.text}"
 
     def save(self) -> None:
-        from ..profile import save_profile
-        from .bringup_cmd import require_writable
+        from ..profile import bundled_dir, save_profile
 
-        require_writable(self.profile)
-
-        path = save_profile(self.profile)
         count = len(self.unsaved)
+        records = f"{count} record{'s' * (count != 1)}"
+        source = Path(self.profile.source).resolve()
+        if bundled_dir().resolve() in source.parents:
+            # the bundled profile is never written: offer a profile of the user's own instead
+            target = self.save_as_path()
+            if not self.confirm_save_as:
+                self.confirm_save_as = True
+                self.message = (f"{self.profile.name} is a bundled profile and is never written: s again saves the "
+                                f"{records} as a new profile {target}; any other key keeps them unsaved")
+                return
+            self.confirm_save_as = False
+            self.profile.source, self.profile.digest = None, None
+            path = save_profile(self.profile, target)
+            self.unsaved.clear()
+            self.message = f"saved {records} as a new profile {path}: use it with --profile {path}"
+            return
+        path = save_profile(self.profile)
         self.unsaved.clear()
-        self.message = f"saved {count} record{'s' * (count != 1)} to {path} (backup: {path.name}.bak)"
+        self.message = f"saved {records} to {path} (backup: {path.name}.bak)"
+
+    def save_as_path(self) -> Path:
+        """``NAME.yaml`` in the current folder, or ``NAME-2.yaml``… if that is taken."""
+        stem = self.profile.name
+        path, k = Path(f"{stem}.yaml"), 1
+        while path.exists():
+            k += 1
+            path = Path(f"{stem}-{k}.yaml")
+        return path
 
     def switch(self, delta: int) -> None:
         i = ALL_SERVOS.index(self.servo)
@@ -139,6 +167,9 @@ class JogSession:
         if self.confirm_quit and key != "q":
             self.confirm_quit = False
             self.message = "quit cancelled"
+        if self.confirm_save_as and key != "s":
+            self.confirm_save_as = False
+            self.message = "not saved: the records stay unsaved"
         try:
             self._handle(key)
         except Refused as exc:

@@ -278,3 +278,45 @@ def test_a_factory_fresh_maestro_is_told_apart_by_its_serial_mode(tmp_path, robo
     message = one_error_line(r)
     assert f"{line.port}: no Maestro answered Get Errors" in message
     assert '"USB Dual Port" or "USB Chained"' in message and "115200 baud" in message
+
+
+def test_a_line_that_drops_bytes_is_caught_by_the_maestros_errors(tmp_path, robot, lines):
+    from spidercal.backends.emulators import Lossy
+
+    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+    line = lines(emulator)
+    assert run(tmp_path, robot, line, "stand").returncode == 0
+    lossy = lines(emulator, wrap=lambda emu: Lossy(emu, 97))  # the same Maestro, a noisy cable
+    r = run(tmp_path, robot, lossy, "walk", "--dz", "20")
+    assert r.returncode == 3, r.stdout + r.stderr
+    message = one_error_line(r)
+    assert "the Maestro reports serial protocol error" in message and "limp" in message
+
+
+def test_an_ssc32_that_hangs_mid_walk_stops_it(tmp_path, robot, lines):
+    emulator = Ssc32Emulator()
+    line = lines(emulator)
+    assert run(tmp_path, robot, line, "stand", backend="ssc32").returncode == 0
+    frozen_at: list[float] = []
+
+    def hang(text: str, seen=[0]) -> None:
+        if text.startswith("group move"):
+            seen[0] += 1
+            if seen[0] == 25:
+                frozen_at.append(time.monotonic())
+                emulator.freeze()
+
+    line.on_note = hang
+    r = run(tmp_path, robot, line, "walk", "--dz", "20", backend="ssc32")
+    ended = time.monotonic()
+    assert frozen_at and r.returncode == 3, r.stdout + r.stderr
+    assert ended - frozen_at[0] < 1.0 + 0.3
+    assert f"{line.port}: no answer to Q" in one_error_line(r)
+
+
+def test_an_ssc32_move_longer_than_its_t_can_time_is_refused():
+    from spidercal.backends.ssc32 import group_move
+
+    assert group_move({5: 1600}, duration=65.535).endswith(b"T65535\r")
+    with pytest.raises(ValueError, match="longer than the SSC-32's T can time"):
+        group_move({5: 1600}, duration=65.6)

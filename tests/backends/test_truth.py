@@ -82,8 +82,24 @@ def env_for(tmp_path: Path) -> dict:
 
 
 def run(tmp_path, robot, line, *args, backend="maestro"):
-    return subprocess.run([sys.executable, "-m", "spidercal", *args, "--profile", str(robot), "--backend", backend, "--port", line.port],
-                          capture_output=True, text=True, env=env_for(tmp_path), timeout=120)
+    """The CLI as a process; ``.seconds`` is how long it took to exit."""
+    started = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "spidercal", *args, "--profile", str(robot), "--backend", backend, "--port", line.port],
+                       capture_output=True, text=True, env=env_for(tmp_path), timeout=120)
+    r.seconds = time.monotonic() - started
+    return r
+
+
+def assert_no_pulse_past_a_limit(robot: Path, line: Line) -> int:
+    """Every target the Maestro received (decoded from its log) within its joint's limits;
+    returns how many there were."""
+    count = 0
+    for f in (facts(robot, leg, j) for leg in ("RF", "RB", "LF", "LB") for j in (1, 2, 3)):
+        low, high = limit_pulses(robot, f.leg, f.joint)
+        pulses = [us for us in pulses_on(line, f.channel) if us]
+        assert all(low - 0.25 <= us <= high + 0.25 for us in pulses), (f.name, low, high, min(pulses), max(pulses))
+        count += len(pulses)
+    return count
 
 
 def pulses_on(line: Line, channel: int) -> list[float]:
@@ -104,6 +120,8 @@ def test_a_clamped_jog_says_so_and_record_refuses_the_clamped_position(tmp_path,
     line = lines(MaestroEmulator(channels=12, min_us=992, max_us=2000))
     r = run(tmp_path, robot, line, "jog", "RF.2", "--us", "850")
     assert r.returncode == 3, r.stdout + r.stderr
+    assert r.seconds < 10  # the readback waits half a second for the pulse, no more
+    assert assert_no_pulse_past_a_limit(robot, line) == 1
     message = one_error_line(r)
     assert "RF.2: sent 850.0 µs, the controller holds 992.0 µs" in message
     assert "it stopped short (a Maestro clamps every target to its channel's Min and Max (factory 992–2000 µs): " \
@@ -113,6 +131,7 @@ def test_a_clamped_jog_says_so_and_record_refuses_the_clamped_position(tmp_path,
     before = robot.read_bytes()
     r = run(tmp_path, robot, line, "record", "RF.2", "positive-limit")
     assert r.returncode == 1, r.stdout + r.stderr
+    assert r.seconds < 10
     message = one_error_line(r)
     assert "RF.2: sent 850.0 µs, the controller holds 992.0 µs" in message and message.endswith("nothing recorded")
     assert robot.read_bytes() == before  # nothing recorded, nothing saved
@@ -155,6 +174,8 @@ def test_a_lying_position_never_starts_a_ramp_past_the_limit(tmp_path, robot, li
     emulator.lies = {f.channel: [2150.0, 1]}
     r = run(tmp_path, robot, line, "jog", "RF.1", "--to", "0.1")
     assert r.returncode == 0, r.stderr
+    assert r.seconds < 10  # 0.1 rad at 0.5 rad/s, paced by the controller
+    assert_no_pulse_past_a_limit(robot, line)
     note = r.stderr.strip()
     assert note.startswith("spidercal: note: RF.1 reads 2150.0 µs, but ")
     assert ("it was last sent 1500.0 µs and nothing is moving" if remembered else f"past its limits ({low:.0f}–{high:.0f} µs)") in note
@@ -179,6 +200,7 @@ def test_a_walk_moves_a_servo_it_does_not_believe_by_the_controller_not_by_a_ram
     assert r.stderr.startswith("spidercal: note: RF.1 reads 2150.0 µs, but it was last sent ")
     pulses = pulses_on(line, 0)
     assert len(pulses) > 20 and all(low <= us <= high for us in pulses)
+    assert_no_pulse_past_a_limit(robot, line)
 
 
 def test_the_rig_never_streams_a_walk_from_a_reading_it_does_not_believe(reference):
@@ -227,6 +249,7 @@ def test_a_controller_that_hangs_mid_walk_stops_it_within_a_second(tmp_path, rob
     assert ended - frozen_at[0] < 1.0 + 0.3  # 1 s, and a little for the process to end
     assert f"{line.port}: no answer to Get Errors" in err
     assert "walked" not in out
+    assert_no_pulse_past_a_limit(robot, line)
 
 
 def test_a_maestro_error_mid_walk_stops_it_and_says_the_servos_went_limp(tmp_path, robot, lines):
@@ -248,6 +271,7 @@ def test_a_maestro_error_mid_walk_stops_it_and_says_the_servos_went_limp(tmp_pat
     assert "the Maestro reports serial protocol error (a malformed command) (0x0010)" in message
     assert "sends its servos home" in message and "limp" in message
     assert time.monotonic() - started < 30
+    assert_no_pulse_past_a_limit(robot, line)
 
 
 # --- echoes and serial modes ---------------------------------------------------------------------
@@ -259,6 +283,7 @@ def test_a_port_that_echoes_is_not_a_controller(tmp_path, robot, lines, backend,
     line = lines(None, wrap=lambda _: Echo())
     r = run(tmp_path, robot, line, *command, backend=backend)
     assert r.returncode == 3, r.stdout + r.stderr
+    assert r.seconds < 15  # one read timeout (a walk plans first)
     message = one_error_line(r)
     assert "is an echo of what was sent" in message and "no controller answered" in message
 
@@ -272,9 +297,8 @@ def test_an_ssc32_behind_an_echoing_port_is_not_believed_either(tmp_path, robot,
 
 def test_a_factory_fresh_maestro_is_told_apart_by_its_serial_mode(tmp_path, robot, lines):
     line = lines(MaestroEmulator(serial_mode="uart-detect-baud"))
-    started = time.monotonic()
     r = run(tmp_path, robot, line, "jog", "RF.2", "--to", "0.2")
-    assert r.returncode == 3 and time.monotonic() - started < 10
+    assert r.returncode == 3 and r.seconds < 10
     message = one_error_line(r)
     assert f"{line.port}: no Maestro answered Get Errors" in message
     assert '"USB Dual Port" or "USB Chained"' in message and "115200 baud" in message
@@ -289,6 +313,7 @@ def test_a_line_that_drops_bytes_is_caught_by_the_maestros_errors(tmp_path, robo
     lossy = lines(emulator, wrap=lambda emu: Lossy(emu, 97))  # the same Maestro, a noisy cable
     r = run(tmp_path, robot, lossy, "walk", "--dz", "20")
     assert r.returncode == 3, r.stdout + r.stderr
+    assert r.seconds < 30
     message = one_error_line(r)
     assert "the Maestro reports serial protocol error" in message and "limp" in message
 

@@ -136,7 +136,8 @@ class MaestroBackend(SerialBackend):
             raise
         except DeviceTimeout:
             self._drop_port()
-            device = "" if self.device_number is None else f", device number {self.device_number} (--device-number; Maestro Control Center, Serial Settings)"
+            device = ("; --device-number N speaks the Pololu protocol to device N" if self.device_number is None
+                      else f": is {self.device_number} the board's device number? Maestro Control Center, Serial Settings")
             raise DeviceTimeout(
                 f"{self.url}: no Maestro answered Get Errors within {READ_TIMEOUT:g} s ({self.protocol}, {self.baud} baud{device}). "
                 f"Is it the Maestro's command port (the first of its two)? {SERIAL_MODE_HINT}"

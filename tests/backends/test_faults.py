@@ -116,7 +116,8 @@ def test_maestro_where_nothing_answers(silent_pty, closing):
         backend.connect()
     assert time.monotonic() - started < 3.0  # the read timeout, not a hang
     message = str(info.value)
-    assert message.startswith(f"{silent_pty}: no Maestro answered Get Errors within 0.2 s (compact, 115200 baud)")
+    assert message.startswith(f"{silent_pty}: no Maestro answered Get Errors within 0.2 s (compact, 115200 baud; "
+                              "--device-number N speaks the Pololu protocol to device N)")
     # the likeliest cause on a new Maestro: its factory serial mode ignores the command port
     assert '"USB Dual Port" or "USB Chained"' in message and '"UART, detect baud rate" ignores it' in message
     assert "\n" not in message
@@ -386,3 +387,12 @@ def test_ssc32_where_a_maestro_answers(pty_servers, closing):
 def test_cli_ssc32_where_nothing_answers_ver(cli, silent_pty, profile):
     r = cli(*jog_args(silent_pty, profile, "ssc32"))
     one_error_line(r, silent_pty, "no SSC-32 answered VER (9600 baud)")
+
+
+def test_maestro_with_a_device_number_where_nothing_answers(silent_pty, closing):
+    backend = closing(MaestroBackend(silent_pty, device_number=12))
+    with pytest.raises(DeviceError) as info:
+        backend.connect()
+    message = str(info.value)
+    assert "(Pololu protocol, device 12, 115200 baud: is 12 the board's device number? Maestro Control Center" in message
+    assert "USB Dual Port" in message

@@ -80,11 +80,23 @@ def _tokenize(text: str) -> list[tuple[str, str]]:
     return tokens
 
 
+MAX_EXPRESSION = 200  # characters
+MAX_NESTING = 16  # parentheses and signs within one another
+
+
 class _Parser:
     def __init__(self, text: str):
+        if len(text) > MAX_EXPRESSION:
+            raise ExpressionError(f"an expression of {len(text)} characters; at most {MAX_EXPRESSION}")
         self.text = text
         self.tokens = _tokenize(text)
         self.pos = 0
+        self.depth = 0
+
+    def _deeper(self) -> None:
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise ExpressionError(f"nested more than {MAX_NESTING} deep in {self.text[:40]!r}…")
 
     def peek(self) -> tuple[str, str] | None:
         return self.tokens[self.pos] if self.pos < len(self.tokens) else None
@@ -124,7 +136,9 @@ class _Parser:
         tok = self.peek()
         if tok is not None and tok[1] in "+-":
             self.take()
+            self._deeper()
             q = self.unary()
+            self.depth -= 1
             return q if tok[1] == "+" else Quantity(-q.value, q.dimension)
         return self.atom()
 
@@ -135,7 +149,9 @@ class _Parser:
         elif kind == "name":
             return _unit(text, self.text)
         elif text == "(":
+            self._deeper()
             q = self.expr()
+            self.depth -= 1
             if self.take()[1] != ")":
                 raise ExpressionError(f"missing ')' in {self.text!r}")
         else:

@@ -87,11 +87,16 @@ def test_masses_are_all_or_nothing(reference_text):
 
 
 @pytest.mark.parametrize("old, new, words", [
-    ("mass: 300 ", "mass: -5 ", "body mass"),
-    ("masses: [28, 26, 8]", "masses: [28, -1, 8]", "link masses must not be negative"),
+    ("mass: 300 ", "mass: -5 ", "body.mass: -5 g is not a plausible trunk mass"),
+    ("masses: [28, 26, 8]", "masses: [28, -1, 8]", "legs.RF.masses: -1 g is not a plausible link mass"),
 ])
 def test_bad_masses_are_caught(reference_text, old, new, words):
-    assert any(words in m for m in errors(check(edit(reference_text, old, new))))
+    # the loader refuses them, with their line (exit 2), before any check runs
+    from spidercal.errors import ProfileError
+
+    with pytest.raises(ProfileError) as info:
+        parse_profile(edit(reference_text, old, new), "robot.yaml")
+    assert any(words in str(p) for p in info.value.problems)
 
 
 def test_validate_shows_the_whole_robot_com(reference_text):
@@ -114,7 +119,10 @@ def test_foot_radius_loads_saves_and_is_checked(reference_text):
     again = parse_profile(dump_profile(p), "robot.yaml")
     assert again.body.foot_radius == pytest.approx(0.5)
     bad = edit(reference_text, "  mass: 300 ", "  foot_radius: -1\n  mass: 300 ")
-    assert any("foot_radius must not be negative" in m for m in errors(check(bad)))
+    from spidercal.errors import ProfileError
+
+    with pytest.raises(ProfileError, match="body.foot_radius: -1 cm is not a plausible foot radius"):
+        parse_profile(bad, "robot.yaml")
 
 
 def test_validate_prints_the_com(reference_path):

@@ -136,29 +136,25 @@ def test_expressions_keep_their_text():
     assert type(p.legs["RF"].d1) is float
 
 
-def test_merge_keys_work_and_the_mappings_own_keys_win():
-    text, _ = edit_line(REFERENCE, "  RF:", "  RF: &rf")
-    # LB becomes a copy of RF, with its own mount (written before the merge key)
-    # and its own d3x (written after it).
-    text, _ = replace_block(
-        text,
-        "  LB:",
-        "  LB:\n    mount: [-5.2462, 1.285, -7.4962]\n    <<: *rf\n    d3x: 0.3",
-    )
-    p = parse_profile(text, FILE)
-    rf, lb = p.legs["RF"], p.legs["LB"]
-    assert lb.mount == (-5.2462, 1.285, -7.4962)
-    assert lb.d3x == 0.3
-    assert (lb.d1, lb.d2, lb.d3) == (rf.d1, rf.d2, rf.d3)
-    assert lb.joints == rf.joints
-    assert lb.joints[1].positive_limit.text == "0.34pi+0.02"
+def test_anchors_aliases_and_merge_keys_are_refused_with_their_lines():
+    # a copy of a leg by reference is a copy nobody sees: refused, nothing expanded
+    text, anchor_line = edit_line(REFERENCE, "  RF:", "  RF: &rf")
+    text, _ = replace_block(text, "  LB:", "  LB:\n    mount: [-5.2462, 1.285, -7.4962]\n    <<: *rf\n    d3x: 0.3")
+    with pytest.raises(ProfileError) as info:
+        parse_profile(text, FILE)
+    messages = [str(p) for p in info.value.problems]
+    alias_line = text.splitlines().index("    <<: *rf") + 1
+    assert messages == [
+        f"{FILE}:{anchor_line}: legs.RF: the anchor &rf is not allowed in a profile",
+        f"{FILE}:{alias_line}: legs.LB.<<: the alias *rf is not allowed in a profile (write the value out)",
+    ]
 
 
 @pytest.mark.parametrize(
     "written, kept",
     [
         ("2026-12-13T22:15:00Z", "2026-12-13T22:15:00Z"),
-        ("2026-12-13 22:15:00+01:00", "2026-12-13T22:15:00+01:00"),
+        ("2026-12-13 22:15:00+01:00", "2026-12-13 22:15:00+01:00"),  # plain text now: no implicit timestamps
         ("2026-12-13", "2026-12-13"),
     ],
 )
@@ -272,7 +268,7 @@ def test_control_character_is_reported_with_its_line(char, code):
 
 def test_python_tag_on_a_value_is_rejected():
     text, line = edit_line(REFERENCE, "name: komaromi-2022", "name: !!python/name:os.system")
-    check(only_problem(text), line, "", "YAML syntax error", "could not determine a constructor", "python/name:os.system")
+    check(only_problem(text), line, "name", "the tag !!python/name:os.system is not allowed in a profile")
 
 
 def test_python_apply_tag_is_not_executed(tmp_path):
@@ -386,8 +382,14 @@ WRONG_VALUES = [
                  ["cannot read 'abc' as an angle", "unknown unit 'abc'"], id="text-not-an-expression"),
     pytest.param("d1: 3.22", 1, "d1: [3, 2]", "legs.RF.d1", ["expected a length", "got a list of 2"], id="list-for-number"),
     pytest.param("d1: 3.22", 1, "d1: {a: 1}", "legs.RF.d1", ["expected a length", "got a mapping"], id="mapping-for-number"),
-    pytest.param("d1: 3.22", 1, "d1:", "legs.RF.d1", ["expected a length", "got nothing"], id="empty-number"),
-    pytest.param("d1: 3.22", 1, "d1: yes", "legs.RF.d1", ["expected a length", "a boolean (true)"], id="bool-for-number"),
+    # an empty value is never "absent" (an empty limit would widen to the servo's edge)
+    pytest.param("d1: 3.22", 1, "d1:", "legs.RF.d1", ["d1 is empty: give it a value (it is required)"], id="empty-number"),
+    pytest.param("d1: 3.22", 1, "d1: ~", "legs.RF.d1", ["d1 is empty"], id="null-number"),
+    pytest.param("d1: 3.22", 1, "d1: true", "legs.RF.d1", ["expected a length", "a boolean (true)"], id="bool-for-number"),
+    # YAML 1.1 forms are text in a profile, and the field says what it cannot read
+    pytest.param("d1: 3.22", 1, "d1: yes", "legs.RF.d1", ["cannot read 'yes' as a length"], id="yes-is-text"),
+    pytest.param("d1: 3.22", 1, "d1: 25:00", "legs.RF.d1", ["cannot read '25:00' as a length"], id="base-60-is-text"),
+    pytest.param("d1: 3.22", 1, "d1: 0x1F", "legs.RF.d1", ["cannot read '0x1F' as a length"], id="hex-is-text"),
     pytest.param("channel: 1 ", 1, "channel: true ", "legs.RF.joints[1].channel",
                  ["expected a whole number", "a boolean (true)"], id="bool-for-channel"),
     pytest.param("channel: 1 ", 1, "channel: '1' ", "legs.RF.joints[1].channel",
@@ -420,7 +422,9 @@ WRONG_VALUES = [
     pytest.param("us_per_rad: 636.62", 1, "us_per_rad: .NaN", "servo.us_per_rad",
                  ["expected a number", "NaN and infinities are not allowed"], id="nan-plain-number"),
     pytest.param(*RF2_OFFSET, "offset: 1e400", "legs.RF.joints[1].offset",
-                 ["cannot read '1e400'", "not a finite number"], id="overflowing-expression"),
+                 ["got 1e400", "NaN and infinities are not allowed"], id="overflowing-float"),
+    pytest.param(*RF2_OFFSET, "offset: 1e400pi", "legs.RF.joints[1].offset",
+                 ["cannot read '1e400pi'", "not a finite number"], id="overflowing-expression"),
     # units of the wrong dimension
     pytest.param(*RF2_OFFSET, "offset: 20cm", "legs.RF.joints[1].offset",
                  ["'20cm' is a length, expected an angle"], id="length-for-angle"),
@@ -458,7 +462,7 @@ def test_wrong_servo_override_in_a_joint():
 def test_huge_integer_is_reported_not_a_crash():
     # (math.isfinite() on it used to raise OverflowError out of the loader)
     text, line = edit_line(REFERENCE, "d1: 3.22", "d1: 1" + "0" * 400)
-    check(only_problem(text), line, "legs.RF.d1", "expected a length", "too large")
+    check(only_problem(text), line, "legs.RF.d1", "a number of 401 digits; numbers in a profile have at most 30")
 
 
 # --- structure ------------------------------------------------------------------
@@ -518,14 +522,15 @@ def test_bad_history_entries():
 
 @pytest.mark.parametrize(
     "written, fragments",
-    [(".inf", ["finite number", "inf"]), (".NaN", ["finite number", "nan"]), ("!!binary aGk=", ["bytes"])],
+    [(".inf", ["a recorded value must be", "finite number", "inf"]), (".NaN", ["a recorded value must be", "finite number", "nan"]),
+     ("!!binary aGk=", ["the tag !!binary is not allowed in a profile"])],
     ids=["inf", "nan", "binary"],
 )
 def test_history_value_that_cannot_be_written_back(written, fragments):
     text, start = replace_block(
         REFERENCE, "history: []", f"history:\n  - when: 2026-12-13T22:15:00Z\n    what: x\n    old: 1.0\n    new: {written}"
     )
-    check(only_problem(text), start + 4, "history[0].new", "a recorded value must be", *fragments)
+    check(only_problem(text), start + 4, "history[0].new", *fragments)
 
 
 def test_several_problems_are_reported_at_once_sorted_by_line():

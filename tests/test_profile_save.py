@@ -257,18 +257,23 @@ def test_a_non_finite_value_is_refused_not_written(robot, value):
 finite = st.floats(allow_nan=False, allow_infinity=False)
 
 
+def plausible(lo, hi, positive=False):
+    """Any float a profile may hold there (the loader refuses implausible ones, with their line)."""
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False).filter(lambda x: x > 0 or not positive)
+
+
 @settings(max_examples=300, deadline=None)
 @given(
-    center=finite,
-    speed=finite,
-    height=finite,
-    com=st.tuples(finite, finite, finite),
-    mount=st.tuples(finite, finite, finite),
-    d1=finite,
-    offset=finite,
-    assembly=finite,
-    limit=st.one_of(st.none(), finite),
-    override=finite,
+    center=plausible(500, 2500),
+    speed=plausible(0, 100, positive=True),
+    height=plausible(0, 100),
+    com=st.tuples(plausible(-50, 50), plausible(-50, 50), plausible(-50, 50)),
+    mount=st.tuples(plausible(-100, 100), plausible(-100, 100), plausible(-100, 100)),
+    d1=plausible(0, 100, positive=True),
+    offset=plausible(-6.28, 6.28),
+    assembly=plausible(-3.14, 3.14),
+    limit=st.one_of(st.none(), plausible(-3.14, 3.14)),
+    override=plausible(51, 100),
     old=finite,
     new=finite,
 )

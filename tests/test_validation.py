@@ -176,18 +176,32 @@ def test_phi_op_wider_than_the_quadrant(reference_text):
     ]
 
 
+def test_non_positive_quantities(reference_text):
+    report = check(edit(reference_text, "height: 6.0", "height: 0"))
+    assert "body height must be positive, got 0" in messages(report, "error", "structure")
+
+
 @pytest.mark.parametrize(
     "old, new, expected",
     [
-        ("d2: 7.5", "d2: -7.5", "RF d2 must be positive, got -7.5"),
-        ("height: 6.0", "height: 0", "body height must be positive, got 0"),
-        ("rate_hz: 50", "rate_hz: 0", "rate_hz must be positive, got 0"),
-        ("us_per_rad: 636.62", "us_per_rad: -636.62", "servo us_per_rad must be positive, got -636.62"),
+        ("d2: 7.5", "d2: -7.5", "legs.RF.d2: -7.5 cm is not a plausible link length: it must be above 0 and at most 100 cm"),
+        ("d2: 7.5", "d2: 1.0e300", "legs.RF.d2: 1e+300 cm is not a plausible link length"),
+        ("rate_hz: 50", "rate_hz: 0", "gait.rate_hz: 0 Hz is not a plausible tick rate: it must be within 1–1000 Hz"),
+        ("rate_hz: 50.0", "rate_hz: 1.0e-300", "gait.rate_hz: 1e-300 Hz is not a plausible tick rate"),
+        ("rate_hz: 50.0", "rate_hz: 1.0e300", "gait.rate_hz: 1e+300 Hz is not a plausible tick rate"),
+        ("us_per_rad: 636.62", "us_per_rad: -636.62", "servo.us_per_rad: -636.62 µs/rad is not a plausible pulse per radian"),
+        ("d3x: -0.45", "d3x: 1500", "legs.RF.d3x: 1500 cm is not a plausible foot tip offset"),
+        ("mass: 300", "mass: 0", "body.mass: 0 g is not a plausible trunk mass"),
     ],
 )
-def test_non_positive_quantities(reference_text, old, new, expected):
-    report = check(edit(reference_text, old, new))
-    assert expected in messages(report, "error", "structure")
+def test_implausible_numbers_are_refused_with_their_line(reference_text, old, new, expected):
+    from spidercal.errors import ProfileError
+
+    text = edit(reference_text, old, new)
+    with pytest.raises(ProfileError) as info:
+        parse_profile(text, "robot.yaml")
+    (problem,) = info.value.problems
+    assert f"robot.yaml:{line_of(text, new)}: {expected}" in str(problem)
 
 
 def test_joint_servo_override_is_checked_and_used(reference_text):

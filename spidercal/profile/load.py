@@ -75,7 +75,8 @@ class _Reader:
         return node
 
     # --- structure -------------------------------------------------------
-    def mapping(self, value: Any, path: KeyPath, fields: dict[str, Any], what: str) -> dict[str, Any] | None:
+    def mapping(self, value: Any, path: KeyPath, fields: dict[str, Any], what: str,
+                allow_empty: tuple[str, ...] = ("history",)) -> dict[str, Any] | None:
         """Check that ``value`` is a mapping whose keys are among ``fields``.
 
         ``fields`` maps key → (converter, default); default ``_MISSING`` means
@@ -89,8 +90,13 @@ class _Reader:
             if key not in fields:
                 self.unknown(path, key, list(fields))
         for key, (convert, default) in fields.items():
-            if key in value and value[key] is None and default is None:
-                out[key] = None  # an optional key left empty: as if it were not there
+            if key in value and value[key] is None and key in allow_empty:
+                out[key] = convert(None, path + (key,)) if key == "history" else None
+            elif key in value and value[key] is None:
+                # never "absent": an empty limit would silently widen to the servo's edge
+                leave = "leave the key out for its default" if default is not _MISSING else "it is required"
+                self.problem(path + (key,), f"{key} is empty: give it a value ({leave})")
+                out[key] = None
             elif key in value:
                 out[key] = convert(value[key], path + (key,))
             elif default is _MISSING:
@@ -138,12 +144,36 @@ class _Reader:
             except OverflowError:  # a YAML integer with hundreds of digits
                 self.problem(path, f"expected {name}{example}, got a number too large to use")
                 return None
+            text = getattr(value, "text", None)
             if not math.isfinite(number):
-                self.problem(path, f"expected {name}{example}, got {value!r} (NaN and infinities are not allowed)")
+                self.problem(path, f"expected {name}{example}, got {text or repr(value)} (NaN and infinities are not allowed)")
                 return None
+            if text is not None and text != repr(number) and text != f"{number:.1f}":
+                return Expr(number, text)  # 2e-4 and 0.50 stay as they were written
             return number
 
         return convert
+
+    def within(self, convert: Callable[[Any, KeyPath], Any], lo: float, hi: float, unit: str, what: str,
+               open_low: bool = False) -> Callable[[Any, KeyPath], Any]:
+        """``convert``, then a plausible range: ``lo``–``hi`` (``lo`` itself excluded if
+        ``open_low``); outside it is a problem with the line, never a number used."""
+
+        def check(value: Any, path: KeyPath):
+            v = convert(value, path)
+            if v is None:
+                return None
+            items = v if isinstance(v, tuple) else (v,)
+            for x in items:
+                x = float(x)
+                if not (lo < x if open_low else lo <= x) or x > hi:
+                    unit_ = f" {unit}" if unit else ""
+                    span = f"above {lo:g} and at most {hi:g}{unit_}" if open_low else f"within {lo:g}–{hi:g}{unit_}"
+                    self.problem(path, f"{x:g}{unit_} is not a plausible {what}: it must be {span}")
+                    return None
+            return v
+
+        return check
 
     def integer(self, value: Any, path: KeyPath):
         if isinstance(value, bool) or not isinstance(value, int):
@@ -185,7 +215,9 @@ def _kind(value: Any) -> str:
     if isinstance(value, str):
         return f"the text {value!r}"
     if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
+        return getattr(value, "text", None) or repr(value)
+    if isinstance(value, float):
+        return f"float {float(value)!r}"
     return f"{type(value).__name__} {value!r}"
 
 
@@ -219,19 +251,20 @@ def parse_profile(text: str, filename: str) -> Profile:
         raise ProfileError(r.sorted())
 
     angle, length, number = r.quantity(ANGLE), r.quantity(LENGTH), r.quantity(None)
+    w = r.within
     servo_fields: dict[str, Any] = {
         "model": (r.text, ServoSpec.model),
-        "center_us": (number, ServoSpec.center_us),
-        "us_per_rad": (number, ServoSpec.us_per_rad),
-        "range": (angle, ServoSpec.range),
-        "travel": (angle, ServoSpec.travel),
-        "max_speed": (number, ServoSpec.max_speed),
-        "max_accel": (number, ServoSpec.max_accel),
-        "max_jerk": (number, ServoSpec.max_jerk),
-        "torque": (number, ServoSpec.torque),
-        "stiffness": (number, ServoSpec.stiffness),
-        "rotor_inertia": (number, ServoSpec.rotor_inertia),
-        "spline_teeth": (r.integer, ServoSpec.spline_teeth),
+        "center_us": (w(number, 500, 2500, "µs", "pulse centre"), ServoSpec.center_us),
+        "us_per_rad": (w(number, 50, 5000, "µs/rad", "pulse per radian", True), ServoSpec.us_per_rad),
+        "range": (w(angle, 0, math.pi, "rad", "usable range either side", True), ServoSpec.range),
+        "travel": (w(angle, 0, 2 * math.pi, "rad", "servo travel", True), ServoSpec.travel),
+        "max_speed": (w(number, 0, 100, "rad/s", "servo speed", True), ServoSpec.max_speed),
+        "max_accel": (w(number, 0, 1e5, "rad/s²", "servo acceleration", True), ServoSpec.max_accel),
+        "max_jerk": (w(number, 0, 1e8, "rad/s³", "servo jerk", True), ServoSpec.max_jerk),
+        "torque": (w(number, 0, 100, "N·m", "servo torque", True), ServoSpec.torque),
+        "stiffness": (w(number, 0, 1e4, "N·m/rad", "servo stiffness", True), ServoSpec.stiffness),
+        "rotor_inertia": (w(number, 0, 1, "kg·m²", "rotor inertia", True), ServoSpec.rotor_inertia),
+        "spline_teeth": (w(r.integer, 4, 100, "teeth", "spline"), ServoSpec.spline_teeth),
     }
     assert set(servo_fields) == set(SERVO_KEYS)
     override_fields = {k: (conv, _MISSING) for k, (conv, _) in servo_fields.items()}
@@ -251,12 +284,12 @@ def parse_profile(text: str, filename: str) -> Profile:
             return None
         out = []
         joint_fields = {
-            "channel": (r.integer, _MISSING),
-            "offset": (angle, _MISSING),
+            "channel": (w(r.integer, 0, 31, "", "channel"), _MISSING),
+            "offset": (w(angle, -2 * math.pi, 2 * math.pi, "rad", "joint zero"), _MISSING),
             "direction": (r.integer, _MISSING),
-            "assembly_offset": (angle, 0.0),
-            "negative_limit": (angle, None),
-            "positive_limit": (angle, None),
+            "assembly_offset": (w(angle, -math.pi, math.pi, "rad", "assembly offset"), 0.0),
+            "negative_limit": (w(angle, -math.pi, math.pi, "rad", "limit"), None),
+            "positive_limit": (w(angle, -math.pi, math.pi, "rad", "limit"), None),
         }
         all_fields = {**joint_fields, **{k: (lambda v, p: v, None) for k in SERVO_KEYS}}
         for i, raw in enumerate(value):
@@ -271,13 +304,13 @@ def parse_profile(text: str, filename: str) -> Profile:
         return out
 
     leg_fields = {
-        "mount": (r.vector3(LENGTH), _MISSING),
-        "d1": (length, _MISSING),
-        "d2": (length, _MISSING),
-        "d3": (length, _MISSING),
-        "d3x": (length, 0.0),
+        "mount": (w(r.vector3(LENGTH), -100, 100, "cm", "mount coordinate"), _MISSING),
+        "d1": (w(length, 0, 100, "cm", "link length"), _MISSING),
+        "d2": (w(length, 0, 100, "cm", "link length", True), _MISSING),
+        "d3": (w(length, 0, 100, "cm", "link length", True), _MISSING),
+        "d3x": (w(length, -20, 20, "cm", "foot tip offset"), 0.0),
         "joints": (joints, _MISSING),
-        "masses": (r.vector3(None, "[coxa, femur, tibia] (three masses in g)"), None),
+        "masses": (w(r.vector3(None, "[coxa, femur, tibia] (three masses in g)"), 0, 10_000, "g", "link mass"), None),
     }
 
     def legs(value: Any, path: KeyPath):
@@ -313,7 +346,7 @@ def parse_profile(text: str, filename: str) -> Profile:
             "note": (r.text, None),
         }
         for i, raw in enumerate(value):
-            fields = r.mapping(raw, path + (i,), entry_fields, "change records (when, what, old, new)")
+            fields = r.mapping(raw, path + (i,), entry_fields, "change records (when, what, old, new)", allow_empty=("old", "new"))
             if fields is not None and not _failed(fields, entry_fields):
                 out.append(HistoryEntry(**fields))
         return out
@@ -334,10 +367,10 @@ def parse_profile(text: str, filename: str) -> Profile:
             section(
                 {
                     "type": (_choice(r, ("maestro", "ssc32")), _MISSING),
-                    "baud": (r.integer, None),
-                    "min_us": (number, None),
-                    "max_us": (number, None),
-                    "channels": (r.integer, None),
+                    "baud": (w(r.integer, 300, 4_000_000, "baud", "baud rate"), None),
+                    "min_us": (w(number, 0, 4095.75, "µs", "pulse"), None),
+                    "max_us": (w(number, 0, 4095.75, "µs", "pulse"), None),
+                    "channels": (w(r.integer, 1, 32, "", "channel count"), None),
                 },
                 "controller settings",
                 Controller,
@@ -346,8 +379,10 @@ def parse_profile(text: str, filename: str) -> Profile:
         ),
         "body": (
             section(
-                {"height": (length, _MISSING), "com": (r.vector3(LENGTH), _MISSING), "mass": (number, None),
-                 "foot_radius": (length, None)},
+                {"height": (w(length, 0, 100, "cm", "body height"), _MISSING),
+                 "com": (w(r.vector3(LENGTH), -50, 50, "cm", "centre-of-mass coordinate"), _MISSING),
+                 "mass": (w(number, 0, 100_000, "g", "trunk mass", True), None),
+                 "foot_radius": (w(length, 0, 5, "cm", "foot radius"), None)},
                 "body settings",
                 Body,
             ),
@@ -356,14 +391,14 @@ def parse_profile(text: str, filename: str) -> Profile:
         "gait": (
             section(
                 {
-                    "step_height": (length, _MISSING),
-                    "r_off": (length, _MISSING),
-                    "r_reach": (length, _MISSING),
-                    "phi_op": (angle, Gait.phi_op),
-                    "stability_margin": (length, Gait.stability_margin),
-                    "rate_hz": (number, Gait.rate_hz),
-                    "max_body_accel": (number, Gait.max_body_accel),
-                    "max_body_jerk": (number, Gait.max_body_jerk),
+                    "step_height": (w(length, 0, 50, "cm", "step height", True), _MISSING),
+                    "r_off": (w(length, 0, 100, "cm", "sector radius"), _MISSING),
+                    "r_reach": (w(length, 0, 100, "cm", "sector depth", True), _MISSING),
+                    "phi_op": (w(angle, 0, math.pi, "rad", "sector width", True), Gait.phi_op),
+                    "stability_margin": (w(length, 0, 20, "cm", "stability margin"), Gait.stability_margin),
+                    "rate_hz": (w(number, 1, 1000, "Hz", "tick rate"), Gait.rate_hz),
+                    "max_body_accel": (w(number, 0, 10_000, "cm/s²", "body acceleration", True), Gait.max_body_accel),
+                    "max_body_jerk": (w(number, 0, 1e6, "cm/s³", "body jerk", True), Gait.max_body_jerk),
                 },
                 "gait settings",
                 Gait,
@@ -409,7 +444,7 @@ def _recorded_value(r: _Reader):
             return value
         if isinstance(value, float):
             if math.isfinite(value):
-                return value
+                return float(value)
             r.problem(path, f"a recorded value must be a finite number, text or a list of them, got {value!r}")
             return None
         if isinstance(value, list):

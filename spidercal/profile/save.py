@@ -31,6 +31,7 @@ from ..errors import Refused
 from ..fileio import atomic_write
 from ..kinematics import LEGS
 from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
+from .yamltree import plain_load
 
 HEADER = (
     "# spidercal profile (format 1). Units: cm, rad (expressions allowed: 0.25pi, 45deg, 20mm),\n"
@@ -41,10 +42,8 @@ HEADER = (
 def _number(value: Any) -> str:
     if isinstance(value, Expr):
         # as it was written: 1500 stays 1500, 0.34pi-0.1 stays an expression
-        try:
-            plain = yaml.safe_load(f"k: {value.text}")["k"]
-        except (yaml.YAMLError, TypeError):
-            plain = None
+        doc = plain_load(f"k: {value.text}")
+        plain = doc.get("k") if isinstance(doc, dict) else None
         if isinstance(plain, (int, float)) and not isinstance(plain, bool) and plain == float(value):
             return value.text
         return _scalar(value.text)
@@ -75,11 +74,14 @@ def _scalar(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, str):
         if value and "\n" not in value and value == value.strip():
-            try:
-                if yaml.safe_load(f"k: {value}") == {"k": value} and yaml.safe_load(f"[{value}]") == [value]:
-                    return value
-            except yaml.YAMLError:
-                pass
+            # plain only when every YAML reads it as this text: the profile loader, and a
+            # YAML 1.1 one (PyYAML's), which would take 2026-12-14 for a date and yes for true
+            if plain_load(f"k: {value}") == {"k": value} and plain_load(f"[{value}]") == [value]:
+                try:
+                    if yaml.safe_load(f"k: {value}") == {"k": value} and yaml.safe_load(f"[{value}]") == [value]:
+                        return value
+                except yaml.YAMLError:
+                    pass
         return _quote(value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_scalar(v) for v in value) + "]"

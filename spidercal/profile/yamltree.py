@@ -1,20 +1,150 @@
 """Read YAML into plain Python values plus a table of line numbers.
 
 PyYAML's ``safe_load`` keeps the last of two equal keys without a word, and
-forgets where each value came from. Here the document is *composed* by the safe
-loader (no Python objects, no tags beyond YAML's own), then walked by hand:
-equal keys in one mapping are reported, and every value's line is kept in a
-table keyed by its path, e.g. ``("legs", "RF", "joints", 1, "offset")``.
-Merge keys (``<<: *anchor``) work as in YAML: the mapping's own keys win.
+forgets where each value came from. Here the document is *composed* by a
+profile loader, then walked by hand: equal keys in one mapping are reported,
+and every value's line is kept in a table keyed by its path, e.g.
+``("legs", "RF", "joints", 1, "offset")``.
+
+A profile is data a robot's safety rests on, so the loader reads a small, plain
+YAML and cannot be crashed or exhausted by a file:
+
+- **YAML 1.2 core-schema scalars, decimal only**: ``true``/``false``, ``null``/``~``,
+  integers like ``1500`` and ``-3``, floats like ``0.5`` and ``1e-3``. No YAML 1.1
+  forms: ``25:00`` (base 60), ``0x1F``, ``0o17``, ``yes``/``on``, ``2022-02-30``
+  (dates) are plain text, which the field then refuses with its line;
+- **no anchors, aliases or tags** (``&a``, ``*a``, ``!!int``): each is a problem
+  with its line, nothing is expanded (no alias bombs);
+- **bounds**: at most ``MAX_BYTES`` of text, ``MAX_DEPTH`` levels of nesting,
+  ``MAX_NODES`` values, numbers of at most ``MAX_DIGITS`` digits.
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import yaml
 
 from ..errors import Problem
+
+MAX_BYTES = 1_000_000  # a profile with years of history is ~50 kB
+MAX_DEPTH = 24  # the deepest a profile goes is 6 (legs.RF.joints[0].servo...)
+MAX_NODES = 200_000  # values in one file (10 000 history entries are ~60 000)
+MAX_DIGITS = 30  # digits in one number
+
+
+class _TooBig(yaml.YAMLError):
+    """The file passes a bound: one problem at the node where it did."""
+
+    def __init__(self, line: int, message: str):
+        super().__init__(message)
+        self.line, self.message = line, message
+
+
+class WrittenFloat(float):
+    """A float that remembers its text (``2e-4``), so that a save can write it back as written."""
+
+    def __new__(cls, value: float, text: str):
+        obj = super().__new__(cls, value)
+        obj.text = text
+        return obj
+
+
+def plain_load(text: str) -> Any:
+    """``text`` as the profile loader reads it; ``REJECTED`` if it refuses it (an anchor, a
+    tag, bad syntax): what a save uses to decide whether a scalar can stand unquoted."""
+    try:
+        loader = ProfileLoader(text)
+        try:
+            data = loader.get_single_data()
+            return REJECTED if loader.refusals else data
+        finally:
+            loader.dispose()
+    except yaml.YAMLError:
+        return REJECTED
+
+
+class ProfileLoader(yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 core-schema decimal scalars, no anchors/aliases/tags, and bounds."""
+
+    yaml_implicit_resolvers: dict = {}
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self.refusals: list[tuple[int, str]] = []  # (line, what) for anchors, aliases, tags
+        self.refused: dict[tuple[int, int], str] = {}  # the same by (line, column), for their key paths
+        self._depth = 0
+        self._nodes = 0
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        line = event.start_mark.line + 1
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise _TooBig(line, f"more than {MAX_NODES} values in one file; a profile is far smaller")
+        where = (event.start_mark.line, event.start_mark.column)
+        if isinstance(event, yaml.AliasEvent):
+            self.get_event()
+            self._refuse(line, where, f"the alias *{event.anchor} is not allowed in a profile (write the value out)")
+            return yaml.ScalarNode("tag:yaml.org,2002:null", "", event.start_mark, event.end_mark)
+        anchor = getattr(event, "anchor", None)
+        if anchor is not None:
+            self._refuse(line, where, f"the anchor &{anchor} is not allowed in a profile")
+            event.anchor = None  # composed as a plain value: nothing can refer to it
+        tag = getattr(event, "tag", None)
+        if tag not in (None, "!"):
+            shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+            self._refuse(line, where, f"the tag {shown} is not allowed in a profile (write the plain value)")
+            event.tag = None
+            if isinstance(event, yaml.ScalarEvent):
+                event.implicit = (True, True)
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise _TooBig(line, f"nested more than {MAX_DEPTH} levels deep; a profile goes 6 deep")
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def _refuse(self, line: int, where: tuple[int, int], message: str) -> None:
+        self.refusals.append((line, message))
+        self.refused[where] = (self.refused[where] + "; " + message) if where in self.refused else message
+
+    def construct_yaml_int(self, node):
+        value = self.construct_scalar(node)
+        digits = sum(ch.isdigit() for ch in value)
+        if digits > MAX_DIGITS:
+            raise _TooBig(node.start_mark.line + 1, f"a number of {digits} digits; numbers in a profile have at most {MAX_DIGITS}")
+        return int(value.replace("_", ""))
+
+    def construct_yaml_float(self, node):
+        value = self.construct_scalar(node)
+        if sum(ch.isdigit() for ch in value) > MAX_DIGITS:
+            raise _TooBig(node.start_mark.line + 1, f"a number with more than {MAX_DIGITS} digits")
+        lower = value.lower()
+        if lower in (".inf", "+.inf"):
+            return float("inf")
+        if lower == "-.inf":
+            return float("-inf")
+        if lower == ".nan":
+            return float("nan")
+        return WrittenFloat(float(value), value)
+
+
+ProfileLoader.add_constructor("tag:yaml.org,2002:int", ProfileLoader.construct_yaml_int)
+ProfileLoader.add_constructor("tag:yaml.org,2002:float", ProfileLoader.construct_yaml_float)
+# YAML 1.2 core schema, decimal numbers only
+ProfileLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
+ProfileLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:null", re.compile(r"^(?:~|null|Null|NULL|)$"), ["~", "n", "N", ""])
+ProfileLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:int", re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789"))
+ProfileLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    list("-+.0123456789"))
 
 Path = tuple[Any, ...]
 
@@ -50,14 +180,21 @@ def load_tree(text: str, filename: str) -> tuple[Any, dict[Path, int], list[Prob
     the one problem). Duplicate keys are problems but parsing goes on, so that
     every problem of the file is reported at once.
     """
+    if len(text) > MAX_BYTES:
+        return None, {}, [Problem(filename, 1, "", f"the file is {len(text):,} characters, more than a profile may be ({MAX_BYTES:,})")]
     try:
-        loader = yaml.SafeLoader(text)
+        loader = ProfileLoader(text)
         node = loader.get_single_node()
+    except _TooBig as exc:
+        return None, {}, [Problem(filename, exc.line, "", exc.message)]
     except yaml.YAMLError as exc:
         return None, {}, [_yaml_problem(exc, filename, text)]
+    except RecursionError:  # bounded above; a last line of defence
+        return None, {}, [Problem(filename, 1, "", f"nested too deeply (more than {MAX_DEPTH} levels)")]
     lines: dict[Path, int] = {}
     problems: list[Problem] = []
     if node is None:
+        loader.dispose()
         return None, lines, problems
     try:
         data = _walk(loader, node, (), lines, problems, filename)
@@ -65,6 +202,10 @@ def load_tree(text: str, filename: str) -> tuple[Any, dict[Path, int], list[Prob
         return None, lines, problems + [_yaml_problem(exc, filename, text)]
     finally:
         loader.dispose()
+    # anchors, aliases and tags found where no value is walked (in keys): still refused
+    problems += [Problem(filename, line + 1, "", what) for (line, _), what in loader.refused.items()]
+    if any(p.message.startswith(("the alias", "the anchor", "the tag")) for p in problems):
+        return None, lines, sorted(problems, key=lambda p: p.line or 0)  # not plain data: read no further
     return data, lines, problems
 
 
@@ -94,6 +235,10 @@ _PLAIN_TAGS = {
 
 def _walk(loader, node, path: Path, lines, problems, filename):
     lines.setdefault(path, node.start_mark.line + 1)
+    refused = loader.refused.pop((node.start_mark.line, node.start_mark.column), None)
+    if refused is not None:
+        for message in refused.split("; "):
+            problems.append(Problem(filename, node.start_mark.line + 1, format_path(path), message))
     expected = _PLAIN_TAGS.get(type(node))
     if expected is not None and node.tag != expected:
         # tags on scalars are the safe constructor's to refuse; on collections we
@@ -142,4 +287,8 @@ def _walk(loader, node, path: Path, lines, problems, filename):
         return [
             _walk(loader, item, path + (i,), lines, problems, filename) for i, item in enumerate(node.value)
         ]
-    return loader.construct_object(node, deep=True)
+    try:
+        return loader.construct_object(node, deep=True)
+    except _TooBig as exc:
+        problems.append(Problem(filename, exc.line, format_path(path), exc.message))
+        return REJECTED

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import Problem, ProfileError, ProfileInvalid
+from .errors import Problem, ProfileError, ProfileInvalid, Refused
 from .gait.stability import shift_for_margin, support_margin
 from .kinematics import JOINTS, LEGS, QUADRANT
 from .profile.load import read_profile
@@ -359,7 +359,13 @@ class _Checker:
         secs = sectors(p)
         feet = {leg: secs[leg].centre for leg in LEGS}
         cal = p.calibration()
-        theta = stance_q(p) + cal.offset
+        try:
+            theta = stance_q(p) + cal.offset
+        except Refused as exc:  # a sector centre no leg can reach: said, not raised
+            self.error("stance", ("gait", "r_off"), f"{exc}".replace("; nothing moved", "") +
+                       ": the neutral stance stands every foot at its sector centre; check body.height, the sector "
+                       "and the legs (spidercal reach)")
+            return
         com3 = robot_com(p, theta)
         self.report.com = tuple(float(v) for v in com3)
         self.report.mass = total_mass(p)
@@ -436,7 +442,10 @@ def validate_profile(profile: Profile, file: str | None = None) -> Report:
     if report.errors:
         return report  # the rest needs four legs of three well-formed joints
     for check in (c.travel, c.geometry, c.reach, c.stance):
-        check()
+        try:
+            check()
+        except Refused as exc:  # a computation the robot cannot do (a pose it cannot reach): a finding
+            c.error(check.__name__, ("gait",), str(exc).replace("; nothing moved", ""))
         report.checks_run.append(check.__name__)
     return report
 
@@ -450,7 +459,13 @@ def validate_file(path: str | Path) -> Report:
         for prob in exc.problems:
             report.findings.append(Finding(ERROR, "load", prob.path, prob.line, prob.message))
         return report
-    return validate_profile(profile, str(path))
+    try:
+        return validate_profile(profile, str(path))
+    except Exception as exc:  # noqa: BLE001 - one file's surprise must not stop a folder's others
+        report = Report(file=str(path), name=profile.name, unreadable=True)
+        report.findings.append(Finding(ERROR, "load", "", 1, f"internal error while checking it: {type(exc).__name__}: "
+                                                             f"{exc} (please report this file)"))
+        return report
 
 
 def require_structure(profile: Profile) -> None:

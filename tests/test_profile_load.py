@@ -219,7 +219,7 @@ def test_yaml_syntax_error_on_the_offending_line():
 
 def test_yaml_tab_indentation_is_a_syntax_error_at_its_line():
     text, line = edit_line(REFERENCE, "    d2: 7.5", "\td2: 7.5")
-    check(only_problem(text), line, "", "YAML syntax error", "'\\t'")
+    check(only_problem(text), line, "", "YAML syntax error", "tab character")
 
 
 @pytest.mark.parametrize("text", ["", "\n\n", "# only a comment\n"], ids=["empty", "blank", "comment-only"])

@@ -227,7 +227,7 @@ def parse_profile(text: str, filename: str) -> Profile:
     r = _Reader(filename, lines, data)
     r.problems.extend(problems)
     if data is None and not problems:
-        r.problem((), "the file is empty; a profile starts with 'spidercal: 1'")
+        r.problems.append(Problem(filename, 1, "", "the file is empty; a profile starts with 'spidercal: 1'"))
     if data is None or data is REJECTED:
         raise ProfileError(r.sorted())
     if not isinstance(data, dict):

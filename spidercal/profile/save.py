@@ -135,8 +135,9 @@ def _block(key: str, text: str) -> list[str]:
         lines = text.split("\n")[:-1]
     indent = "2" if lines and lines[0].startswith(" ") else ""
     rows = [f"{key}: |{indent}{chomp}"] + [("  " + line) if line else "" for line in lines]
+    block = "\n".join(rows) + "\n"
     try:
-        if yaml.safe_load("\n".join(rows) + "\n") == {key: text}:
+        if plain_load(block) == {key: text} and yaml.safe_load(block) == {key: text}:  # every YAML reads it so
             return rows
     except yaml.YAMLError:
         pass

@@ -65,13 +65,28 @@ def plain_load(text: str) -> Any:
         return REJECTED
 
 
-class ProfileLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 core-schema decimal scalars, no anchors/aliases/tags, and bounds."""
+# libyaml's C parser gives the events ten times faster than PyYAML's Python scanner (a 1 MB
+# file in well under 2 s); the composing, with every check below, stays in Python.
+if getattr(yaml, "__with_libyaml__", False):
+    from yaml._yaml import CParser as _Events
+else:  # pragma: no cover - PyYAML built without libyaml
+    class _Events(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser):
+        def __init__(self, stream):
+            yaml.reader.Reader.__init__(self, stream)
+            yaml.scanner.Scanner.__init__(self)
+            yaml.parser.Parser.__init__(self)
+
+
+class ProfileLoader(yaml.composer.Composer, _Events, yaml.constructor.SafeConstructor, yaml.resolver.Resolver):
+    """A safe loader with YAML 1.2 core-schema decimal scalars, no anchors/aliases/tags, and bounds."""
 
     yaml_implicit_resolvers: dict = {}
 
     def __init__(self, stream):
-        super().__init__(stream)
+        _Events.__init__(self, stream)
+        yaml.composer.Composer.__init__(self)
+        yaml.constructor.SafeConstructor.__init__(self)
+        yaml.resolver.Resolver.__init__(self)
         self.refusals: list[tuple[int, str]] = []  # (line, what) for anchors, aliases, tags
         self.refused: dict[tuple[int, int], str] = {}  # the same by (line, column), for their key paths
         self._depth = 0

@@ -98,3 +98,10 @@ class DeviceError(SpidercalError, OSError):
 
 class DeviceTimeout(DeviceError, TimeoutError):
     """The controller did not answer in time."""
+
+
+class NotWritable(SpidercalError):
+    """A file cannot be written where it is (a read-only folder, no permission): exit 2,
+    nothing changed."""
+
+    exit_code = ExitStatus.BAD_INPUT

@@ -54,3 +54,66 @@ def _fsync_dir(folder: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+# --- one writer at a time ------------------------------------------------------------------
+
+import contextlib  # noqa: E402 - the lock's helpers, kept with it
+import time  # noqa: E402
+
+LOCK_WAIT = 10.0  # s a save waits for another to finish before it refuses
+_held: dict[str, int] = {}  # folder → how many times this process holds its lock (re-entrant)
+
+
+class LockTimeout(OSError):
+    """Another process holds the lock for longer than :data:`LOCK_WAIT`."""
+
+
+@contextlib.contextmanager
+def locked(target: Path, wait: float = LOCK_WAIT):
+    """Hold the save lock of ``target``'s folder (an ``flock`` on the folder itself: no lock
+    file to leave behind, and it works where nothing can be written) around a
+    read-modify-write, so that two commands saving there run one after the other;
+    re-entrant within a process. Raises :class:`LockTimeout` after ``wait`` seconds."""
+    target = Path(target)
+    folder = target.parent if str(target.parent) else Path(".")
+    key = str(folder.resolve())
+    if _held.get(key):
+        _held[key] += 1
+        try:
+            yield
+        finally:
+            _held[key] -= 1
+        return
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no flock; saves are still atomic
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        deadline = time.monotonic() + wait
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise LockTimeout(f"{target}: another spidercal has been saving in {folder} for {wait:g} s") from None
+                time.sleep(0.02)
+        _held[key] = 1
+        try:
+            yield
+        finally:
+            _held.pop(key, None)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+def stale_temps(target: Path) -> list[Path]:
+    """Temporary files an interrupted :func:`atomic_write` of ``target`` (or of its backup)
+    left behind; under the lock, any there are stale."""
+    target = Path(target)
+    folder = target.parent if str(target.parent) else Path(".")
+    return sorted(folder.glob(f".{target.name}.*.tmp")) + sorted(folder.glob(f".{target.name}.bak.*.tmp"))

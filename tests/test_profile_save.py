@@ -465,7 +465,9 @@ def test_failed_rename_leaves_the_original_and_no_temp_files(robot, monkeypatch,
         return real_replace(src, dst)
 
     monkeypatch.setattr(save_module.os, "replace", replace)
-    with pytest.raises(OSError, match="No space left"):
+    from spidercal.errors import NotWritable
+
+    with pytest.raises(NotWritable, match=r"cannot write here \(No space left on device\); nothing was saved, the file is as it was"):
         save_profile(p)
     monkeypatch.undo()
     assert robot.read_bytes() == original

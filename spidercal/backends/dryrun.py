@@ -85,7 +85,13 @@ class DryRunBackend(Backend):
     def close(self) -> None:
         if self.connected and self.persist:
             self._advance()
-            self._save()
+            try:
+                self._save()
+            except OSError as exc:  # the servos moved all the same: a warning, not a failure
+                import warnings
+
+                warnings.warn(f"{self.state_path}: the dry-run state could not be written ({exc.strerror or exc}); "
+                              "the next command starts from what it last saved", stacklevel=2)
         super().close()
 
     def _load(self) -> None:

@@ -64,8 +64,63 @@ def _error_line(message: str) -> None:
         sys.stderr.write(f"  {line}\n")
 
 
+class Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP: handled exactly like Ctrl-C (streaming stops at once, the servos
+    hold), then exit 128 + the signal's number (143, 129)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+_signalled: list[int] = []  # the signal that stopped this run (typer swallows the exception)
+
+
+def _on_signal(signum, frame) -> None:
+    _signalled.append(signum)
+    raise Stopped(signum)
+
+
+def _interrupted(exc: BaseException | None = None) -> int:
+    """The line and the exit code of an interrupt: Ctrl-C 130, SIGTERM 143, SIGHUP 129."""
+    import signal
+
+    if not _signalled:
+        sys.stderr.write("spidercal: interrupted\n")
+        return ExitStatus.INTERRUPTED
+    signum = _signalled[-1]
+    name = signal.Signals(signum).name
+    sys.stderr.write(f"spidercal: stopped by {name} (any servos that were moving hold where they are, powered; "
+                     "`spidercal relax` turns them off)\n")
+    return 128 + signum
+
+
+def _install_signals() -> None:
+    import signal
+
+    for name in ("SIGTERM", "SIGHUP"):
+        number = getattr(signal, name, None)
+        if number is not None:
+            try:
+                signal.signal(number, _on_signal)
+            except (ValueError, OSError):  # not the main thread (a test runner's worker)
+                pass
+
+
+def _show_warnings() -> None:
+    """Library warnings (a state file that could not be written) as one line each."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        sys.stderr.write(f"spidercal: warning: {message}\n")
+
+    warnings.showwarning = show
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit code (never raises, except with --debug)."""
+    _install_signals()
+    _show_warnings()
     # typer ≥ 0.29 carries its own click; older ones use click itself
     usage_error = getattr(typer, "TyperException", None)
     if usage_error is None:  # pragma: no cover - older typer
@@ -76,26 +131,24 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in args or os.environ.get("SPIDERCAL_DEBUG") not in (None, "", "0")
     try:
         result = app(args=args, prog_name="spidercal", standalone_mode=False)
-        if result == ExitStatus.INTERRUPTED:  # a Ctrl-C that typer caught and returned
-            sys.stderr.write("spidercal: interrupted\n")
+        if result == ExitStatus.INTERRUPTED:  # a Ctrl-C (or a signal) that typer caught and returned
+            return _interrupted()
         return int(result or 0) if isinstance(result, int) else 0
     except typer.Exit as exc:
         if exc.exit_code == ExitStatus.INTERRUPTED:  # typer turns Ctrl-C into Exit(130)
-            sys.stderr.write("spidercal: interrupted\n")
+            return _interrupted(exc)
         return exc.exit_code
-    except typer.Abort:
-        sys.stderr.write("spidercal: interrupted\n")
-        return ExitStatus.INTERRUPTED
+    except typer.Abort as exc:
+        return _interrupted(exc)
     except usage_error as exc:
         if debug:
             raise
         exc.show()
         return ExitStatus.BAD_INPUT if exc.exit_code == 2 else exc.exit_code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         if debug:
             raise
-        sys.stderr.write("spidercal: interrupted\n")
-        return ExitStatus.INTERRUPTED
+        return _interrupted(exc)
     except ProfileError as exc:
         if debug:
             raise

@@ -76,6 +76,27 @@ def load_for_motion(profile_name):
     return p
 
 
+def profile_lock(path):
+    """The profile's save lock, for a whole read-modify-write; a folder that cannot hold the
+    lock is :class:`NotWritable` (exit 2), a lock held too long a refusal (exit 1)."""
+    import contextlib
+
+    from ..errors import NotWritable, Refused
+    from ..fileio import LockTimeout, locked
+
+    @contextlib.contextmanager
+    def guard():
+        try:
+            with locked(path):
+                yield
+        except LockTimeout as exc:
+            raise Refused(f"{exc}; nothing was recorded: try again when it is done") from None
+        except PermissionError as exc:
+            raise NotWritable(f"{path}: cannot write here ({exc.strerror}); nothing was recorded") from None
+
+    return guard()
+
+
 def require_writable(profile) -> None:
     from ..errors import Refused
     from ..profile import bundled_dir
@@ -271,53 +292,57 @@ def record(
     """Record a servo's zero (sets assembly_offset), a limit, or flip its direction,
     at its current position; saved atomically with a backup and a history entry."""
     from ..errors import BadInput, Refused
-    from ..profile import load, parse_servo, save_profile
+    from ..profile import load, parse_servo, read_profile, save_profile
     from ..profile.save import backup_path
 
     leg, joint = parse_servo(servo)
     if at is not None and at_us is not None:
         raise BadInput("--at and --at-us: give one, not both")
-    p = load(profile)
-    require_writable(p)
-    from ..validation import require_structure
+    first = load(profile)
+    require_writable(first)
+    # read-modify-write under the profile's lock: a record that waits for another reads what
+    # that one saved, so both land, in order (never a lost update)
+    with profile_lock(first.source):
+        p = read_profile(first.source)
+        from ..validation import require_structure
 
-    require_structure(p)
-    source = f"via {backend}"
-    if what is Record.direction:
-        us = None
-    elif at is not None:
-        from ..safety import SafetyGate
+        require_structure(p)
+        source = f"via {backend}"
+        if what is Record.direction:
+            us = None
+        elif at is not None:
+            from ..safety import SafetyGate
 
-        spec = SafetyGate(p).joints[(leg, joint)]
-        us = spec.us(angle(at, "--at"))
-        source = f"--at {at}"
-    elif at_us is not None:
-        us, source = at_us, f"--at-us {at_us:g}"
-    else:
-        rig = open_rig(p, backend, port, baud, device_number, state)
-        with rig:
-            # record only where the servo got to: the pulse read back must be the one it was
-            # last sent (a controller clamps to its own range; a reset turns pulses off)
-            missed = rig.verify([(leg, joint)])
-            us = rig.pulse_of((leg, joint))
-            if missed:
-                raise Refused(f"{missed[0]}; nothing recorded")
-            if (leg, joint) in rig.unknown:
-                raise Refused(f"{rig.doubts[(leg, joint)]}: the reading is not trusted; nothing recorded (jog it to the position again)")
-        source = f"at {us:.2f} µs via {backend}" if us is not None else source
-    from ..calibration import describe_changes, record_changes
+            spec = SafetyGate(p).joints[(leg, joint)]
+            us = spec.us(angle(at, "--at"))
+            source = f"--at {at}"
+        elif at_us is not None:
+            us, source = at_us, f"--at-us {at_us:g}"
+        else:
+            rig = open_rig(p, backend, port, baud, device_number, state)
+            with rig:
+                # record only where the servo got to: the pulse read back must be the one it was
+                # last sent (a controller clamps to its own range; a reset turns pulses off)
+                missed = rig.verify([(leg, joint)])
+                us = rig.pulse_of((leg, joint))
+                if missed:
+                    raise Refused(f"{missed[0]}; nothing recorded")
+                if (leg, joint) in rig.unknown:
+                    raise Refused(f"{rig.doubts[(leg, joint)]}: the reading is not trusted; nothing recorded (jog it to the position again)")
+            source = f"at {us:.2f} µs via {backend}" if us is not None else source
+        from ..calibration import describe_changes, record_changes
 
-    changes = record_changes(p, leg, joint, what.value, us)
-    said = describe_changes(changes, p)
-    for c in changes:
-        note = f"spidercal record {leg}.{joint} {what.value} {source}" + (f": {c.why}" if c.why else "")
-        p.record(c.path, c.value, note=note)
-    path = save_profile(p)
-    out = console()
-    out.print(f"{leg}.{joint} {said[0]}; saved {path} (previous version in {backup_path(path)})")
-    for line in said[1:]:
-        out.print(f"  and {line}")
-    report_after_change(p, out)
+        changes = record_changes(p, leg, joint, what.value, us)
+        said = describe_changes(changes, p)
+        for c in changes:
+            note = f"spidercal record {leg}.{joint} {what.value} {source}" + (f": {c.why}" if c.why else "")
+            p.record(c.path, c.value, note=note)
+        path = save_profile(p)
+        out = console()
+        out.print(f"{leg}.{joint} {said[0]}; saved {path} (previous version in {backup_path(path)})")
+        for line in said[1:]:
+            out.print(f"  and {line}")
+        report_after_change(p, out)
 
 
 def report_after_change(profile, out) -> None:

@@ -19,6 +19,7 @@ If the file changed on disk since it was loaded, nothing is written.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -27,8 +28,8 @@ from typing import Any
 
 import yaml
 
-from ..errors import Refused
-from ..fileio import atomic_write
+from ..errors import NotWritable, Refused
+from ..fileio import LockTimeout, atomic_write, locked, stale_temps
 from ..kinematics import LEGS
 from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
 from .yamltree import plain_load
@@ -300,18 +301,27 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
         raise RuntimeError(f"internal error: the canonical text of {profile.name!r} does not read back the same")
     data = text.encode("utf-8")
 
-    if target.exists() and not overwrite_changed and profile.source is not None and profile.digest is not None:
-        if Path(profile.source).resolve() == target.resolve():
-            current = hashlib.sha256(target.read_bytes()).hexdigest()
-            if current != profile.digest:
-                raise Refused(
-                    f"{target}: changed on disk since it was read; not overwriting it. "
-                    "Nothing was saved: read it again and repeat the change."
-                )
-
-    if target.exists():
-        atomic_write(backup_path(target), target.read_bytes(), like=target)
-    atomic_write(target, data, like=target)
+    try:
+        with locked(target):  # the check and the write, one saver at a time
+            if target.exists() and not overwrite_changed and profile.source is not None and profile.digest is not None:
+                if Path(profile.source).resolve() == target.resolve():
+                    current = hashlib.sha256(target.read_bytes()).hexdigest()
+                    if current != profile.digest:
+                        raise Refused(
+                            f"{target}: changed on disk since it was read; not overwriting it. "
+                            "Nothing was saved: read it again and repeat the change."
+                        )
+            for stale in stale_temps(target):  # left by a save that was killed
+                with contextlib.suppress(OSError):
+                    stale.unlink()
+            if target.exists():
+                atomic_write(backup_path(target), target.read_bytes(), like=target)
+            atomic_write(target, data, like=target)
+    except LockTimeout as exc:
+        raise Refused(f"{exc}; nothing was saved: try again when it is done") from None
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise NotWritable(f"{target}: cannot write here ({reason}); nothing was saved, the file is as it was") from None
     profile.source = target
     profile.digest = hashlib.sha256(data).hexdigest()
     return target

@@ -1,0 +1,122 @@
+"""Nothing is lost: concurrent saves serialise, killed saves leave nothing behind, read-only
+places and signals end in one line and the right exit code (issue 10, §4–5)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from spidercal.profile import read_profile
+
+
+@pytest.fixture
+def robot(tmp_path, reference_text):
+    path = tmp_path / "robot.yaml"
+    path.write_text(reference_text, encoding="utf-8")
+    return path
+
+
+def spidercal(*args: str, env: dict | None = None) -> subprocess.Popen:
+    full = {k: v for k, v in os.environ.items() if k != "SPIDERCAL_DEBUG"}
+    full.update(env or {})
+    return subprocess.Popen([sys.executable, "-m", "spidercal", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=full)
+
+
+def test_racing_records_both_land_in_order(tmp_path, reference_text):
+    # two records on one profile at the same moment: both changes and both history entries
+    # remain (before the lock, 25 of 120 such pairs lost one)
+    for k in range(6):
+        robot = tmp_path / f"robot{k}.yaml"
+        robot.write_text(reference_text, encoding="utf-8")
+        before = read_profile(robot)
+        a = spidercal("record", "RF.2", "direction", "--profile", str(robot))
+        b = spidercal("record", "LB.3", "direction", "--profile", str(robot))
+        for proc in (a, b):
+            out, err = proc.communicate(timeout=60)
+            assert proc.returncode == 0, err
+        after = read_profile(robot)
+        assert after.joint("RF", 2).direction == -before.joint("RF", 2).direction, k
+        assert after.joint("LB", 3).direction == -before.joint("LB", 3).direction, k
+        flipped = [e.what for e in after.history if e.what.endswith(".direction")]
+        assert sorted(flipped) == ["legs.LB.joints[2].direction", "legs.RF.joints[1].direction"], k
+
+
+def test_a_save_clears_what_a_killed_save_left(robot, cli):
+    stale = [robot.with_name(".robot.yaml.k2j3h4.tmp"), robot.with_name(".robot.yaml.bak.x8y9.tmp")]
+    for path in stale:
+        path.write_text("half a profile", encoding="utf-8")
+    r = cli("record", "RF.2", "zero", "--at", "0.01", "--profile", str(robot))
+    assert r.returncode == 0, r.stderr
+    assert not any(path.exists() for path in stale)
+    names = sorted(p.name for p in robot.parent.iterdir())
+    assert names == ["robot.yaml", "robot.yaml.bak"]  # the lock is the folder itself: no file left
+
+
+def test_a_profile_that_cannot_be_written_is_exit_2_and_nothing_changes(robot, capsys, monkeypatch):
+    from spidercal import fileio
+    from spidercal.cli import main
+
+    before = robot.read_bytes()
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(fileio, "atomic_write", refuse)
+    monkeypatch.setattr("spidercal.profile.save.atomic_write", refuse)
+    code = main(["record", "RF.2", "zero", "--at", "0.01", "--profile", str(robot)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err == [f"spidercal: error: {robot}: cannot write here (Permission denied); nothing was saved, the file is as it was"]
+    assert robot.read_bytes() == before
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders; the monkeypatched test covers the path")
+def test_a_read_only_folder_is_exit_2(robot, cli):
+    before = robot.read_bytes()
+    robot.parent.chmod(0o555)
+    try:
+        r = cli("record", "RF.2", "zero", "--at", "0.01", "--profile", str(robot))
+    finally:
+        robot.parent.chmod(0o755)
+    assert r.returncode == 2 and "cannot write here" in r.stderr and "Traceback" not in r.stderr
+    assert robot.read_bytes() == before
+
+
+def test_a_dry_run_state_that_cannot_be_written_is_a_warning_not_a_failure(robot, tmp_path, cli):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the state's folder should be", encoding="utf-8")
+    r = cli("jog", "RF.2", "--to", "0.1", "--profile", str(robot), "--state", str(blocker / "dry-run.json"))
+    assert r.returncode == 0, r.stderr  # the servo moved: not "1, nothing moved"
+    assert "RF.2 at q +0.1000 rad" in r.stdout
+    (line,) = r.stderr.strip().splitlines()
+    assert line.startswith(f"spidercal: warning: {blocker / 'dry-run.json'}: the dry-run state could not be written")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code):
+    state = tmp_path / "dry-run.json"
+    env = {"SPIDERCAL_STATE": str(state)}
+    stand = spidercal("stand", "--profile", str(robot), env=env)
+    assert stand.wait(60) == 0
+    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), env=env)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not state.exists():
+        time.sleep(0.05)
+    time.sleep(3.0)  # planned (1-3 s), and streaming
+    walk.send_signal(sig)
+    out, err = walk.communicate(timeout=30)
+    assert walk.returncode == code, (out, err)
+    assert err.strip().splitlines()[-1] == (f"spidercal: stopped by {signal.Signals(sig).name} (any servos that were moving "
+                                             "hold where they are, powered; `spidercal relax` turns them off)")
+    assert "Traceback" not in err and "walked" not in out
+    import json
+
+    channels = json.loads(state.read_text(encoding="utf-8"))["channels"]
+    assert len(channels) == 12 and all(ch["target"] > 0 for ch in channels.values())  # held, not limp

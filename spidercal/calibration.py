@@ -64,10 +64,26 @@ class CalibrationSession:
 
     @classmethod
     def load(cls, path: Path) -> "CalibrationSession | None":
+        """The progress kept in ``path`` (None if there is none); :class:`BadInput` (exit 2)
+        naming the file when it cannot be what a pass wrote."""
+        from .errors import BadInput
+
         if not path.exists():
             return None
-        doc = json.loads(path.read_text(encoding="utf-8"))
-        return cls(doc.get("profile_digest"), list(doc.get("done", [])), [PendingChange(**c) for c in doc.get("changes", [])])
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            digest, done, changes = doc.get("profile_digest"), doc.get("done", []), doc.get("changes", [])
+            if doc.get("spidercal_calibrate") != 1 or not isinstance(digest, (str, type(None))) \
+                    or not isinstance(done, list) or not all(isinstance(d, str) for d in done) or not isinstance(changes, list):
+                raise ValueError("not the progress of a calibration pass")
+            pending = []
+            for c in changes:
+                if not isinstance(c, dict) or not isinstance(c.get("what"), str) or not isinstance(c.get("note"), str):
+                    raise ValueError(f"a change that is not a change: {str(c)[:60]}")
+                pending.append(PendingChange(c["what"], c.get("value"), c["note"]))
+        except (OSError, ValueError, AttributeError, RecursionError) as exc:
+            raise BadInput(f"{path}: unreadable calibration progress ({exc}); delete it, or run calibrate with --restart") from None
+        return cls(digest, list(done), pending)
 
     def save(self, path: Path) -> None:
         doc = {"spidercal_calibrate": 1, **asdict(self)}

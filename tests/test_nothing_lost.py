@@ -120,3 +120,22 @@ def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code):
 
     channels = json.loads(state.read_text(encoding="utf-8"))["channels"]
     assert len(channels) == 12 and all(ch["target"] > 0 for ch in channels.values())  # held, not limp
+
+
+def test_files_of_our_own_that_are_corrupt_are_one_line(robot, tmp_path, cli):
+    # a calibration progress file that is not one, a dry-run state nested 100 000 deep, a
+    # NaN pulse: each one line naming what, never "internal error"
+    progress = robot.with_name("robot.yaml.calibrate.json")
+    progress.write_text('{"spidercal_calibrate": 1, "profile_digest": 5, "done": "x", "changes": [1]}', encoding="utf-8")
+    r = cli("calibrate", "--profile", str(robot), input="")
+    assert r.returncode == 2
+    assert r.stderr.strip() == (f"spidercal: error: {progress}: unreadable calibration progress (not the progress of a "
+                                "calibration pass); delete it, or run calibrate with --restart")
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"spidercal_dry_run": 1, "saved_at": 1, "channels": ' + "[" * 100_000 + "]" * 100_000 + "}", encoding="utf-8")
+    r = cli("jog", "RF.2", "--to", "0.1", "--profile", str(robot), "--state", str(deep))
+    assert r.returncode == 3 and "unreadable dry-run state (nested far too deeply); delete it" in r.stderr
+    r = cli("record", "RF.2", "zero", "--at-us", "nan", "--profile", str(robot))
+    assert r.returncode == 2 and r.stderr.strip() == "spidercal: error: --at-us: nan is not a pulse width"
+    for result in (r,):
+        assert "internal error" not in result.stderr

@@ -107,7 +107,9 @@ class DryRunBackend(Backend):
                 if not all(math.isfinite(v) and v >= 0 for v in values) or not 0 <= int(key) < self.channels:
                     raise ValueError(f"channel {key} holds impossible values")
                 self.servos[int(key)] = servo
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
+            if isinstance(exc, RecursionError):
+                exc = ValueError("nested far too deeply")
             raise DeviceError(
                 f"{self.state_path}: unreadable dry-run state ({exc}); delete it to start with all servos off"
             ) from None

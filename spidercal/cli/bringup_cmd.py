@@ -298,6 +298,8 @@ def record(
     leg, joint = parse_servo(servo)
     if at is not None and at_us is not None:
         raise BadInput("--at and --at-us: give one, not both")
+    if at_us is not None and not math.isfinite(at_us):
+        raise BadInput(f"--at-us: {at_us} is not a pulse width")
     first = load(profile)
     require_writable(first)
     # read-modify-write under the profile's lock: a record that waits for another reads what

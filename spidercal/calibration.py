@@ -156,8 +156,8 @@ def record_changes(profile: Profile, leg: str, joint: int, what: str, us: float 
     if what == "direction":
         out = [RecordChange(f"{base}.direction", -jt.direction)]
         if neg is not None or pos is not None:
-            new_neg = None if pos is None else _clean(2 * a - pos)
-            new_pos = None if neg is None else _clean(2 * a - neg)
+            new_neg = None if pos is None else _mirrored(jt.positive_limit, a)
+            new_pos = None if neg is None else _mirrored(jt.negative_limit, a)
             why = "mirrored with the direction (the same pulses on the robot)"
             out.append(RecordChange(f"{base}.negative_limit", new_neg, why))
             out.append(RecordChange(f"{base}.positive_limit", new_pos, why))
@@ -212,6 +212,20 @@ def _shifted(value: Any, shift: float) -> float:
     const = round(const + shift, 6)
     text = head + (f"{const:+.6f}".rstrip("0").rstrip(".") if const else "")
     return Expr(evaluate(text).value, text)  # the value exactly as the file will read back
+
+
+def _mirrored(value: Any, a: float) -> float:
+    """``2a − value``; an expression keeps its text (``0.34pi+0.02`` around 0.02 →
+    ``0.04-(0.34pi+0.02)``)."""
+    from .profile.model import Expr
+    from .units import evaluate
+
+    text = getattr(value, "text", None)
+    if text is None:
+        return _clean(2 * a - float(value))
+    twice = round(2 * a, 6)
+    text = f"-({text})" if twice == 0 else f"{twice:g}-({text})"
+    return Expr(evaluate(text).value, text)
 
 
 def _clean(x: float) -> float:

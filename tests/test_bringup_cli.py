@@ -369,12 +369,13 @@ def test_record_direction_flips_it(bench):
     assert r.returncode == 0, r.stderr
     why = "(mirrored with the direction (the same pulses on the robot))"
     assert flat(r.stdout) == (f"RF.2 direction: -1 → 1; saved {bench.profile} (previous version in {bench.profile}.bak) "
-                              f"and negative_limit: (default) → -1.048141502 {why} and positive_limit: 0.34pi+0.02 → (default) {why}")
+                              f"and negative_limit: (default) → 0.04-(0.34pi+0.02) {why} and positive_limit: 0.34pi+0.02 → (default) {why}")
     doc = joint_doc(bench.profile, "RF", 2)
     assert doc["direction"] == 1
     # the explicit positive limit (820 µs on the robot) is now the negative one, still at 820 µs:
-    # 2·a − (0.34π + 0.02) = −0.34π + 0.02
-    assert doc["negative_limit"] == pytest.approx(RF2_NEGATIVE) and "positive_limit" not in doc
+    # 2·a − (0.34π + 0.02) = −0.34π + 0.02, written so that one sees where it came from
+    assert doc["negative_limit"] == "0.04-(0.34pi+0.02)" and "positive_limit" not in doc
+    assert read_profile(bench.profile).limits("RF", 2)[0] == pytest.approx(RF2_NEGATIVE)
     assert Path(f"{bench.profile}.bak").read_bytes() == before
     entry = history(bench.profile)[0]
     assert (entry["what"], entry["old"], entry["new"]) == ("legs.RF.joints[1].direction", -1, 1)

@@ -552,3 +552,56 @@ def test_an_unkilled_child_save_writes_the_expected_text(robot):
     assert robot.read_bytes() == saved_text()
     assert read_profile(robot).history[-1].note == "killed mid-save"
     assert backup_path(robot).read_bytes() == REFERENCE_PATH.read_bytes()
+
+
+# --- saves keep the user's file (issue 10 §3) -------------------------------------------------
+
+
+def test_a_record_changes_only_its_lines_and_the_history(tmp_path, reference_text, cli):
+    import difflib
+
+    robot = tmp_path / "robot.yaml"
+    mine = (reference_text
+            .replace("name: komaromi-2022", "name: c1  # my robot, left knee rebuilt 2026-12")
+            .replace("  max_speed: 6.54 ", "\n  # measured at 5 V, see notes.txt\n  max_speed: 6.54 ", 1)
+            .replace("        direction: 1\n", "        direction: 1            # flipped when I rebuilt it\n", 1))
+    robot.write_text(mine, encoding="utf-8")
+    r = cli("record", "RF.2", "zero", "--at", "0.0111", "--profile", str(robot))
+    assert r.returncode == 0, r.stderr
+    r = cli("record", "RB.2", "negative-limit", "--at", "-0.5", "--profile", str(robot))
+    assert r.returncode == 0, r.stderr
+    after = robot.read_text(encoding="utf-8")
+    changed = [line for line in difflib.unified_diff(mine.splitlines(), after.splitlines(), lineterm="", n=0)
+               if line[:1] in "+-" and not line.startswith(("+++", "---"))]
+    history_at = after.splitlines().index(next(l for l in after.splitlines() if l.startswith("history:")))
+    history_row = ("+  - when: ", "+    what: ", "+    old: ", "+    new: ", "+    note: ")
+    body = [line for line in changed if not line.startswith(history_row)]
+    assert body == [
+        "-        assembly_offset: 0.02      # q at the servo's pulse centre",
+        "-        positive_limit: 0.34pi+0.02",
+        "+        assembly_offset: 0.0089    # q at the servo's pulse centre",
+        "+        positive_limit: 0.34pi+0.0089",
+        "-        negative_limit: -(0.34pi-0.1)",
+        "+        negative_limit: -0.5",
+        "-history: []                        # what recording changed: when, what, old, new",
+        "+history:                           # what recording changed: when, what, old, new",
+    ]
+    # the user's own words, blank line and layout are all still there
+    for kept in ("name: c1  # my robot, left knee rebuilt 2026-12", "  # measured at 5 V, see notes.txt",
+                 "# flipped when I rebuilt it"):
+        assert kept in after
+    assert len(read_profile(robot).history) == 3 and history_at > 0
+    # and the file means exactly what a canonical save would have written
+    from spidercal.profile.load import parse_profile
+
+    assert parse_profile(after, "x.yaml") == parse_profile(dump_profile(read_profile(robot)), "x.yaml")
+
+
+def test_a_change_the_file_cannot_take_in_place_gets_the_canonical_layout(tmp_path, reference_text):
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(reference_text.replace("name: komaromi-2022", "name: c1  # mine"), encoding="utf-8")
+    p = read_profile(robot)
+    p.gait.rate_hz = 100.0  # not something a record changes: written canonically, still exact
+    save_profile(p)
+    assert robot.read_text(encoding="utf-8") == dump_profile(p)
+    assert read_profile(robot) == p

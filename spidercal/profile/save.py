@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from ..errors import NotWritable, Refused
+from ..errors import NotWritable, ProfileError, Refused
 from ..fileio import LockTimeout, atomic_write, locked, stale_temps
 from ..kinematics import LEGS
 from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
@@ -267,6 +267,23 @@ def dump_profile(profile: Profile) -> str:
     return w.text()
 
 
+def _in_place(raw: bytes, filename: str, profile: Profile) -> str | None:
+    """The file's own text with ``profile``'s changes edited in, if that reads back as exactly
+    ``profile``; else None (the canonical layout is written)."""
+    from .inplace import edit_in_place
+    from .load import parse_profile
+
+    try:
+        original_text = raw.decode("utf-8")
+        original = parse_profile(original_text, filename)
+        edited = edit_in_place(original_text, filename, original, profile)
+        if edited is not None and parse_profile(edited, filename) == profile:
+            return edited
+    except (ProfileError, UnicodeDecodeError, ValueError, TypeError):
+        pass
+    return None
+
+
 def backup_path(path: Path) -> Path:
     return path.with_name(path.name + ".bak")
 
@@ -294,23 +311,27 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
             f"{target}: a bundled profile is never written; make your own first: "
             f"spidercal profile new myspider --from {profile.name}"
         )
-    text = dump_profile(profile)
+    canonical = dump_profile(profile)
     # Never write what we could not read back.
-    check = parse_profile(text, str(target))
+    check = parse_profile(canonical, str(target))
     if check != profile:  # pragma: no cover - a bug in the writer, not the user's doing
         raise RuntimeError(f"internal error: the canonical text of {profile.name!r} does not read back the same")
-    data = text.encode("utf-8")
+    text = canonical
 
     try:
         with locked(target):  # the check and the write, one saver at a time
-            if target.exists() and not overwrite_changed and profile.source is not None and profile.digest is not None:
-                if Path(profile.source).resolve() == target.resolve():
-                    current = hashlib.sha256(target.read_bytes()).hexdigest()
-                    if current != profile.digest:
-                        raise Refused(
-                            f"{target}: changed on disk since it was read; not overwriting it. "
-                            "Nothing was saved: read it again and repeat the change."
-                        )
+            same_file = profile.source is not None and target.exists() and Path(profile.source).resolve() == target.resolve()
+            if same_file and not overwrite_changed and profile.digest is not None:
+                raw = target.read_bytes()
+                if hashlib.sha256(raw).hexdigest() != profile.digest:
+                    raise Refused(
+                        f"{target}: changed on disk since it was read; not overwriting it. "
+                        "Nothing was saved: read it again and repeat the change."
+                    )
+                # the user's file, edited where the values changed: comments, order and
+                # expressions stay as they were written
+                text = _in_place(raw, str(target), profile) or canonical
+            data = text.encode("utf-8")
             for stale in stale_temps(target):  # left by a save that was killed
                 with contextlib.suppress(OSError):
                     stale.unlink()

@@ -185,11 +185,15 @@ class Rejected:
 REJECTED = Rejected()
 
 
-def load_tree(text: str, filename: str) -> tuple[Any, dict[Path, int], list[Problem]]:
+def load_tree(text: str, filename: str, spans: dict | None = None) -> tuple[Any, dict[Path, int], list[Problem]]:
     """Parse ``text``; return ``(data, lines, problems)``.
 
     A collection with a tag that is not allowed (``!!python/object``, ``!!set``)
     is reported once and stands as :data:`REJECTED` in ``data``.
+
+    With ``spans`` (a dict), every value's place in ``text`` is kept there too:
+    ``path → (value start, value end, key start, key column)`` (character indices; for
+    list items the key is the value), what an in-place save edits.
 
     ``data`` is None when the YAML cannot be parsed at all (the syntax error is
     the one problem). Duplicate keys are problems but parsing goes on, so that
@@ -212,7 +216,7 @@ def load_tree(text: str, filename: str) -> tuple[Any, dict[Path, int], list[Prob
         loader.dispose()
         return None, lines, problems
     try:
-        data = _walk(loader, node, (), lines, problems, filename)
+        data = _walk(loader, node, (), lines, problems, filename, spans)
     except yaml.YAMLError as exc:
         return None, lines, problems + [_yaml_problem(exc, filename, text)]
     finally:
@@ -248,8 +252,11 @@ _PLAIN_TAGS = {
 }
 
 
-def _walk(loader, node, path: Path, lines, problems, filename):
+def _walk(loader, node, path: Path, lines, problems, filename, spans=None, key_node=None):
     lines.setdefault(path, node.start_mark.line + 1)
+    if spans is not None:
+        key = key_node if key_node is not None else node
+        spans[path] = (node.start_mark.index, node.end_mark.index, key.start_mark.index, key.start_mark.column)
     refused = loader.refused.pop((node.start_mark.line, node.start_mark.column), None)
     if refused is not None:
         for message in refused.split("; "):
@@ -296,11 +303,11 @@ def _walk(loader, node, path: Path, lines, problems, filename):
                 continue
             child = path + (key,)
             lines[child] = key_node.start_mark.line + 1
-            result[key] = _walk(loader, value_node, child, lines, problems, filename)
+            result[key] = _walk(loader, value_node, child, lines, problems, filename, spans, key_node)
         return result
     if isinstance(node, yaml.SequenceNode):
         return [
-            _walk(loader, item, path + (i,), lines, problems, filename) for i, item in enumerate(node.value)
+            _walk(loader, item, path + (i,), lines, problems, filename, spans) for i, item in enumerate(node.value)
         ]
     try:
         return loader.construct_object(node, deep=True)

@@ -145,6 +145,11 @@ class _Checker:
         for leg, legdef in p.legs.items():
             for key in ("d1", "d2", "d3"):
                 self._positive(("legs", leg, key), getattr(legdef, key), f"{leg} {key}")
+            # the tip's offset across the shin is a small bend, not a second shin
+            if abs(float(legdef.d3x)) > 0.5 * float(legdef.d3) > 0:
+                self.error("structure", ("legs", leg, "d3x"),
+                           f"{leg} d3x {float(legdef.d3x):g} cm is more than half of d3 ({float(legdef.d3):g} cm): the foot "
+                           "tip's offset across the shin is a small bend (the reference robot's is 0.45 cm); check the value")
             if len(legdef.joints) != 3:
                 self.error(
                     "structure",

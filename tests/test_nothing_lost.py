@@ -139,3 +139,19 @@ def test_files_of_our_own_that_are_corrupt_are_one_line(robot, tmp_path, cli):
     assert r.returncode == 2 and r.stderr.strip() == "spidercal: error: --at-us: nan is not a pulse width"
     for result in (r,):
         assert "internal error" not in result.stderr
+
+
+def test_two_dry_run_commands_at_once_keep_both_servos(robot, tmp_path):
+    # the dry-run state is read, changed and written by every command: two at once keep both
+    import json
+
+    state = tmp_path / "dry-run.json"
+    env = {"SPIDERCAL_STATE": str(state)}
+    a = spidercal("jog", "RF.1", "--to", "0.2", "--profile", str(robot), env=env)
+    b = spidercal("jog", "LB.3", "--to", "0.2", "--profile", str(robot), env=env)
+    for proc in (a, b):
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 0, err
+    channels = json.loads(state.read_text(encoding="utf-8"))["channels"]
+    rf1, lb3 = read_profile(robot).joint("RF", 1).channel, read_profile(robot).joint("LB", 3).channel
+    assert channels[str(rf1)]["target"] > 0 and channels[str(lb3)]["target"] > 0

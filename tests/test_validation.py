@@ -228,3 +228,10 @@ def test_the_reseat_hint_counts_the_teeth_and_leaves_less_than_half_a_tooth(refe
     assert f"re-seat the horn {teeth} toward {toward} q" in message
     left = float(message.split("it would be about ")[1].split(" rad")[0])
     assert left == pytest.approx(leaves, abs=0.001) and abs(left) <= math.pi / 25
+
+
+def test_a_foot_tip_offset_as_long_as_the_shin_is_caught(reference_text):
+    # within the loader's ±20 cm, but no leg's tip sits 12 cm across a 10.8 cm shin
+    report = check(edit(reference_text, "d3x: -0.45", "d3x: -12"))
+    (message,) = messages(report, "error", "structure")
+    assert message.startswith("RF d3x -12 cm is more than half of d3 (10.7593 cm)")

@@ -25,6 +25,7 @@ file to start from "all servos off".
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -34,7 +35,7 @@ from pathlib import Path
 from typing import Iterable
 
 from ..errors import DeviceError
-from ..fileio import atomic_write
+from ..fileio import atomic_write, locked
 from .base import Backend
 
 #: a servo's own pace when no speed is set: 60° in 0.16 s at 1000 µs per 90°
@@ -71,12 +72,15 @@ class DryRunBackend(Backend):
         self.persist = persist
         self.servos: dict[int, SimulatedServo] = {}
         self.frames: list[Frame] = []
+        self.touched: set[int] = set()  # channels this command drove (its own in a merged save)
+        self._loaded_digest: str | None = None
         self._now = clock()
 
     # --- lifecycle -------------------------------------------------------
     def connect(self) -> str:
         self._now = self.clock()
         if self.persist and self.state_path.exists():
+            self._loaded_digest = self._read_digest()
             self._load()
         self.connected = True
         where = str(self.state_path) if self.persist else "memory only"
@@ -117,16 +121,33 @@ class DryRunBackend(Backend):
         self._advance()
 
     def _save(self) -> None:
-        doc = {
-            "spidercal_dry_run": 1,
-            "saved_at": self._now,
-            "channels": {
-                str(ch): {"target": s.target, "position": s.position, "speed": s.speed}
-                for ch, s in sorted(self.servos.items())
-            },
-        }
+        """Write the state; under the folder's lock, merged with what another command saved
+        meanwhile: the channels this one drove are this one's, the others stay as saved."""
         self.state_path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(self.state_path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"), like=self.state_path)
+        with locked(self.state_path):
+            servos = dict(self.servos)
+            if self.state_path.exists() and self._read_digest() != self._loaded_digest:
+                other = DryRunBackend(self.channels, self.state_path, clock=lambda: self._now)
+                try:
+                    other._load()
+                    servos = {**other.servos, **{ch: s for ch, s in self.servos.items() if ch in self.touched}}
+                except DeviceError:
+                    pass  # what is there cannot be read: ours replaces it
+            doc = {
+                "spidercal_dry_run": 1,
+                "saved_at": self._now,
+                "channels": {
+                    str(ch): {"target": s.target, "position": s.position, "speed": s.speed}
+                    for ch, s in sorted(servos.items())
+                },
+            }
+            atomic_write(self.state_path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"), like=self.state_path)
+
+    def _read_digest(self) -> str | None:
+        try:
+            return hashlib.sha256(self.state_path.read_bytes()).hexdigest()
+        except OSError:
+            return None
 
     # --- the simulation --------------------------------------------------
     def _advance(self) -> None:
@@ -153,6 +174,7 @@ class DryRunBackend(Backend):
             if not (us == 0 or 0 < us <= 4095.75):
                 raise DeviceError(f"channel {ch}: {us} µs is not a pulse the dry-run controller can give")
         self.frames.append(Frame(self._now, dict(targets)))
+        self.touched.update(targets)
         for ch, us in targets.items():
             s = self._servo(ch)
             if us == 0:
@@ -165,6 +187,7 @@ class DryRunBackend(Backend):
 
     def set_speed(self, channel: int, us_per_s: float) -> None:
         self._advance()
+        self.touched.add(channel)
         self._servo(channel).speed = max(0.0, float(us_per_s))
 
     def positions(self, channels: Iterable[int]) -> dict[int, float | None]:

@@ -221,7 +221,8 @@ def jog(
     device_number: Optional[int] = device_option(),
     state: Optional[str] = state_option(),
 ) -> None:
-    """Jog one servo. With --to, --by or --us: move and exit. Without: a live view
+    """Jog one servo. With --to, --by or --us: move, read the pulse back, and exit (exit 3
+    with both values when the controller holds another, e.g. clamped). Without: a live view
     of the servo with keys to nudge it and record zero, limits and direction."""
     from ..errors import BadInput, Refused
     from ..profile import parse_servo
@@ -290,7 +291,10 @@ def record(
     state: Optional[str] = state_option(),
 ) -> None:
     """Record a servo's zero (sets assembly_offset), a limit, or flip its direction,
-    at its current position; saved atomically with a backup and a history entry."""
+    at its current position (read back from the controller: a position the servo did not
+    reach is refused). A new zero moves explicit limits with it and a flipped direction
+    mirrors them, so that they stay where they are on the robot. Saved in place (your
+    comments stay), atomically, with a backup and a history entry."""
     from ..errors import BadInput, Refused
     from ..profile import load, parse_servo, read_profile, save_profile
     from ..profile.save import backup_path

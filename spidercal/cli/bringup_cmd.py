@@ -18,11 +18,13 @@ _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"
 
 
 def backend_option():
-    return typer.Option("dry-run", "--backend", "-b", help=BACKEND_HELP, metavar="BACKEND")
+    return typer.Option("dry-run", "--backend", "-b", help=BACKEND_HELP + " Or set SPIDERCAL_BACKEND.", metavar="BACKEND",
+                        envvar="SPIDERCAL_BACKEND", show_envvar=False)
 
 
 def port_option():
-    return typer.Option(None, "--port", help="Serial port or URL: /dev/ttyACM0, COM3, socket://host:port, a pty.")
+    return typer.Option(None, "--port", help="Serial port or URL: /dev/ttyACM0, COM3, socket://host:port, a pty. "
+                        "Or set SPIDERCAL_PORT.", envvar="SPIDERCAL_PORT", show_envvar=False)
 
 
 def baud_option():

@@ -15,7 +15,29 @@ PROFILE_HELP = "Profile file, or the name of a bundled profile. Default: the ref
 
 def profile_option(default=None):
     # no short form: `fk RF -0.16pi ...` must not read "-p" out of a number
-    return typer.Option(default, "--profile", help=PROFILE_HELP, metavar="PROFILE")
+    return typer.Option(default, "--profile", help=PROFILE_HELP + " Or set SPIDERCAL_PROFILE.", metavar="PROFILE",
+                        envvar="SPIDERCAL_PROFILE", show_envvar=False)
+
+
+def output_path(path, option: str):
+    """``path`` if a file can be written there; else :class:`BadInput` (exit 2) naming the
+    option and why — before anything is planned or moved."""
+    import os
+    from pathlib import Path
+
+    from ..errors import BadInput
+
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise BadInput(f"{option}: {path} is a folder; give a file name in it")
+    if not folder.exists():
+        raise BadInput(f"{option}: {folder} does not exist (make it first, or write somewhere else)")
+    if not folder.is_dir():
+        raise BadInput(f"{option}: {folder} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise BadInput(f"{option}: cannot write into {folder} (permission denied)")
+    return path
 
 
 def console(stderr: bool = False):

@@ -129,6 +129,9 @@ def new(
         raise BadInput(f"NAME: {name!r} is not a usable profile name")
     if path.exists() and not force:
         raise Refused(f"{path} already exists; nothing was written (use --force to replace it, keeping a .bak)")
+    from .common import output_path
+
+    output_path(path, "NAME")
     p = load(source)
     origin = p.name
     p.history = []

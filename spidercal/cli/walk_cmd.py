@@ -94,6 +94,11 @@ def walk(
         raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
+    from .common import output_path
+
+    for where, option in ((trace, "--trace"), (plot, "--plot")):
+        if where is not None:
+            output_path(where, option)  # before planning: nobody waits to learn the folder is missing
     p = load_for_motion(profile)
     w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order, sag=sag)
     out = console()

@@ -40,7 +40,7 @@ from typing import Callable, Iterable
 
 from .backends.base import Backend
 from .errors import Refused
-from .fileio import atomic_write
+from .fileio import atomic_write, locked
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
@@ -86,15 +86,16 @@ class TargetMemory:
         if self.path is None:
             return
         try:
-            doc = json.loads(self.path.read_text(encoding="utf-8")) if self.path.exists() else {}
-            if not isinstance(doc, dict):
-                doc = {}
-        except (OSError, ValueError):
-            doc = {}
-        doc[self.key] = {str(ch): us for ch, us in sorted(targets.items()) if us}
-        try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write(self.path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"))
+            with locked(self.path):  # other controllers' entries, saved meanwhile, stay
+                try:
+                    doc = json.loads(self.path.read_text(encoding="utf-8")) if self.path.exists() else {}
+                except ValueError:
+                    doc = {}
+                if not isinstance(doc, dict):
+                    doc = {}
+                doc[self.key] = {str(ch): us for ch, us in sorted(targets.items()) if us}
+                atomic_write(self.path, (json.dumps(doc, indent=1) + "\n").encode("utf-8"))
         except OSError:
             pass  # the memory is a help, not a duty: the next command checks readings by limits
 
@@ -180,15 +181,19 @@ class Rig:
                 if still:
                     doubt = f"it was last sent {self.sent[ch]:.1f} µs and nothing is moving"
             if doubt is not None:
-                self.unknown.add(servo)
-                self.doubts[servo] = f"{servo[0]}.{servo[1]} reads {us:.1f} µs, but {doubt}"
-                self.notes.append(
-                    f"{self.doubts[servo]}: the reading is not trusted; "
-                    f"its first move is paced by the controller at {FIRST_MOVE_SPEED:g} rad/s from wherever it is"
-                )
+                self._distrust(servo, us, doubt)
             self.commanded[servo] = q
             out[servo] = q
         return out
+
+    def _distrust(self, servo: Servo, us: float, doubt: str) -> None:
+        """Mark ``servo`` unknown: its reading ``us`` is not believed, for the reason ``doubt``."""
+        self.unknown.add(servo)
+        self.doubts[servo] = f"{servo[0]}.{servo[1]} reads {us:.1f} µs, but {doubt}"
+        self.notes.append(
+            f"{self.doubts[servo]}: the reading is not trusted; "
+            f"its move is paced by the controller at {FIRST_MOVE_SPEED:g} rad/s from wherever it is"
+        )
 
     def _doubt(self, servo: Servo, us: float, recording_limits: bool = True) -> str | None:
         """Why a reading cannot be right (None: it can): past the servo's travel, the pulse
@@ -233,10 +238,7 @@ class Rig:
             off = {s: us for s, us in read.items() if us is None or abs(us - want[s]) > tolerance}
             if not off or self.clock() >= deadline:
                 break
-            if hasattr(self.backend, "hold"):
-                self.backend.hold(READBACK_POLL)  # simulated time passes only when asked
-            else:
-                self.sleep(READBACK_POLL)
+            self._pass(READBACK_POLL)
         if not off:
             return []
         moving = self.backend.moving()
@@ -283,11 +285,7 @@ class Rig:
             if servo not in off and servo not in self.unknown and us is not None and self.commanded[servo] == self.gate.joints[servo].q_from_us(us):
                 doubt = self._doubt(servo, us, recording_limits)
                 if doubt is not None:
-                    self.unknown.add(servo)
-                    self.notes.append(
-                        f"{servo[0]}.{servo[1]} reads {us:.1f} µs, but {doubt}: the reading is not trusted; "
-                        f"its move is paced by the controller at {FIRST_MOVE_SPEED:g} rad/s from wherever it is"
-                    )
+                    self._distrust(servo, us, doubt)
         unknown = [s for s in target if s in self.unknown and s not in off]
         running = {s: q for s, q in target.items() if s not in off and s not in unknown}
         start = {s: self.commanded[s] for s in running}
@@ -323,14 +321,16 @@ class Rig:
         deadline = self.clock() + seconds
         while self.clock() < deadline:
             self._check(force=True)
-            if not self.backend.moving():
+            if not self.backend.moving() or not (self.realtime or hasattr(self.backend, "hold")):
                 return
-            if hasattr(self.backend, "hold"):
-                self.backend.hold(POLL_PERIOD)
-            elif self.realtime:
-                self.sleep(POLL_PERIOD)
-            else:
-                return
+            self._pass(POLL_PERIOD)
+
+    def _pass(self, seconds: float) -> None:
+        """Let ``seconds`` pass for the servos: a simulator's time passes only when asked."""
+        if hasattr(self.backend, "hold"):
+            self.backend.hold(seconds)
+        else:
+            self.sleep(seconds)
 
     def _check(self, force: bool = False) -> None:
         """The controller's liveness check, at most every POLL_PERIOD unless forced."""
@@ -353,7 +353,9 @@ class Rig:
         if self.on_frame is not None:
             self.on_frame(frame)
 
-    def _stream(self, frames: list[dict[Servo, float]]) -> None:
+    def _stream(self, frames: list[dict[Servo, float]], progress: Callable[[int], None] | None = None) -> None:
+        """Send ``frames`` at ``rate_hz`` (or as fast as they go without real time), checking
+        the controller's liveness on the way and after the last."""
         period = 1.0 / self.gate.rate_hz
         every = max(1, int(self.gate.rate_hz * POLL_PERIOD))  # without real time: by frame count
         t0 = self.clock()
@@ -368,8 +370,9 @@ class Rig:
             elif k % every == every - 1:
                 self._check(force=True)
             self._send(frame)
-            for servo, q in frame.items():
-                self.commanded[servo] = q
+            self.commanded.update(frame)
+            if progress is not None:
+                progress(k)
         if frames:
             self._check(force=True)
 
@@ -397,23 +400,7 @@ class Rig:
             self.gate.check_target(servo, q)
         self.gate.check_frames(frames, start)
         self._set_speed_backstop(ALL_SERVOS, None)
-        period = 1.0 / self.gate.rate_hz
-        every = max(1, int(self.gate.rate_hz * POLL_PERIOD))
-        t0 = self.clock()
-        self._last_check = t0
-        for k, frame in enumerate(frames):
-            if self.realtime:
-                wait = t0 + k * period - self.clock()
-                if wait > 0:
-                    self.sleep(wait)
-                self._check()
-            elif k % every == every - 1:
-                self._check(force=True)
-            self._send(frame)
-            self.commanded.update(frame)
-            if progress is not None:
-                progress(k)
-        self._check(force=True)
+        self._stream(frames, progress)
 
     def relax(self, servos: Iterable[Servo] | None = None) -> None:
         """Pulses off: the servos go limp (nothing is checked: off is always safe)."""

@@ -149,10 +149,6 @@ class MaestroBackend(SerialBackend):
         state = "no errors" if errors == 0 else f"errors it had (now cleared): {decode_errors(errors)}"
         return f"Pololu Maestro on {self.url}: {self.channels} channels, {self.protocol}, {self.baud} baud, {state}"
 
-    def _drop_port(self) -> None:
-        self.port.close()
-        self.port = None
-
     def check(self) -> None:
         """Get Errors, answered in time and zero; else stop: any error has sent the servos home."""
         bits = self.errors()

@@ -124,6 +124,11 @@ class SerialBackend(Backend):
         self.port = open_port(self.url, self.baud)
         return self.port
 
+    def _drop_port(self) -> None:
+        """Let go of a port that did not answer as the controller should (connect failed)."""
+        self.port.close()
+        self.port = None
+
     def close(self) -> None:
         if self.port is not None:
             try:

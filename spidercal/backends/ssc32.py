@@ -57,17 +57,14 @@ class Ssc32Backend(SerialBackend):
             write_all(self.port, b"VER\r", "VER")
             reply = self.port.read_until(b"\r", 64)
         except DeviceError:
-            self.port.close()
-            self.port = None
+            self._drop_port()
             raise
         text = reply.rstrip(b"\r\n").decode("ascii", "replace").strip()
         if is_echo(reply, b"VER\r"):
-            self.port.close()
-            self.port = None
+            self._drop_port()
             raise EchoError(echo_message(self.url, "VER", reply))
         if not reply.endswith(b"\r") or not text or not text.isprintable():
-            self.port.close()
-            self.port = None
+            self._drop_port()
             raise DeviceTimeout(f"{self.url}: no SSC-32 answered VER ({self.baud} baud): got {reply!r}")
         self.version = text
         self.connected = True

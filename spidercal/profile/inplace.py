@@ -23,7 +23,7 @@ from __future__ import annotations
 from typing import Any
 
 from .model import Profile
-from .save import _number, _scalar
+from .save import _number, _scalar, history_rows
 from .yamltree import load_tree
 
 JOINT_KEYS = ("channel", "offset", "direction", "assembly_offset", "negative_limit", "positive_limit")
@@ -131,18 +131,6 @@ def _joint_edit(text: str, spans: dict, joint: tuple, key: str, value: Any) -> t
     return (at, at, " " * column + f"{key}: {rendered}\n")
 
 
-def _history_rows(entries) -> str:
-    rows = []
-    for entry in entries:
-        rows.append(f"  - when: {_scalar(entry.when)}")
-        rows.append(f"    what: {_scalar(entry.what)}")
-        rows.append(f"    old: {_scalar(entry.old)}")
-        rows.append(f"    new: {_scalar(entry.new)}")
-        if entry.note is not None:
-            rows.append(f"    note: {_scalar(entry.note)}")
-    return "\n".join(rows) + "\n"
-
-
 def _history_edit(text: str, spans: dict, old: Profile, new: Profile) -> list[tuple[int, int, str]] | None:
     n = len(old.history)
     if new.history[:n] != old.history:
@@ -150,7 +138,7 @@ def _history_edit(text: str, spans: dict, old: Profile, new: Profile) -> list[tu
     added = new.history[n:]
     if not added:
         return []
-    rows = _history_rows(added)
+    rows = "\n".join(history_rows(added)) + "\n"
     if ("history",) not in spans:
         return None
     start, end, key_start, _ = spans[("history",)]

@@ -163,6 +163,17 @@ class _Writer:
         return "\n".join(self.rows) + "\n"
 
 
+def history_rows(entries) -> list[str]:
+    """The lines of ``history`` entries, as the canonical layout and an in-place save write them."""
+    rows = []
+    for entry in entries:
+        rows.append(f"  - when: {_scalar(entry.when)}")
+        rows += [f"    {key}: {_scalar(getattr(entry, key))}" for key in ("what", "old", "new")]
+        if entry.note is not None:
+            rows.append(f"    note: {_scalar(entry.note)}")
+    return rows
+
+
 def dump_profile(profile: Profile) -> str:
     """The canonical text of ``profile``."""
     w = _Writer()
@@ -255,13 +266,7 @@ def dump_profile(profile: Profile) -> str:
 
     if profile.history:
         w.key(0, "history", None, "what recording changed: when, what, old, new")
-        for entry in profile.history:
-            w.rows.append(f"  - when: {_scalar(entry.when)}")
-            w.key(4, "what", _scalar(entry.what))
-            w.key(4, "old", _scalar(entry.old))
-            w.key(4, "new", _scalar(entry.new))
-            if entry.note is not None:
-                w.key(4, "note", _scalar(entry.note))
+        w.rows.extend(history_rows(profile.history))
     else:
         w.key(0, "history", "[]", "what recording changed: when, what, old, new")
     return w.text()

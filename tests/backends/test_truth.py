@@ -225,20 +225,28 @@ def test_the_rig_never_streams_a_walk_from_a_reading_it_does_not_believe(referen
 # --- liveness --------------------------------------------------------------------------------
 
 
+def hang_after(line: Line, emulator, frame_note: str, frames: int) -> list[float]:
+    """Freeze ``emulator`` when its log has noted ``frames`` frames (``frame_note``) from now;
+    the list gets the moment it froze."""
+    frozen_at: list[float] = []
+    seen = [0]
+
+    def count(text: str) -> None:
+        if text.startswith(frame_note):
+            seen[0] += 1
+            if seen[0] == frames:
+                frozen_at.append(time.monotonic())
+                emulator.freeze()
+
+    line.on_note = count
+    return frozen_at
+
+
 def test_a_controller_that_hangs_mid_walk_stops_it_within_a_second(tmp_path, robot, lines):
     emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand").returncode == 0
-    frozen_at: list[float] = []
-
-    def hang_after_25_frames(text: str, seen=[0]) -> None:
-        if text.startswith("set multiple targets"):
-            seen[0] += 1
-            if seen[0] == 25:
-                frozen_at.append(time.monotonic())
-                emulator.freeze()
-
-    line.on_note = hang_after_25_frames
+    frozen_at = hang_after(line, emulator, "set multiple targets", 25)
     proc = subprocess.Popen([sys.executable, "-m", "spidercal", "walk", "--dz", "20", "--profile", str(robot),
                              "--backend", "maestro", "--port", line.port],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env_for(tmp_path))
@@ -322,16 +330,7 @@ def test_an_ssc32_that_hangs_mid_walk_stops_it(tmp_path, robot, lines):
     emulator = Ssc32Emulator()
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand", backend="ssc32").returncode == 0
-    frozen_at: list[float] = []
-
-    def hang(text: str, seen=[0]) -> None:
-        if text.startswith("group move"):
-            seen[0] += 1
-            if seen[0] == 25:
-                frozen_at.append(time.monotonic())
-                emulator.freeze()
-
-    line.on_note = hang
+    frozen_at = hang_after(line, emulator, "group move", 25)
     r = run(tmp_path, robot, line, "walk", "--dz", "20", backend="ssc32")
     ended = time.monotonic()
     assert frozen_at and r.returncode == 3, r.stdout + r.stderr

@@ -54,6 +54,10 @@ def _root(
 # the commands register on `app`, in the order --help lists them
 from . import validate_cmd, walk_cmd, profile_cmd, kinematics_cmd, bringup_cmd, calibrate_cmd, sim_cmd  # noqa: E402, I001
 
+from .helptext import install as _install_help  # noqa: E402
+
+_install_help(app)
+
 del bringup_cmd, calibrate_cmd, kinematics_cmd, profile_cmd, sim_cmd, validate_cmd, walk_cmd
 
 

@@ -12,9 +12,9 @@ import typer
 
 from . import app
 from .common import angle, console, no_negative_zero, profile_option
+from .common import NUMBERS
 
 BACKEND_HELP = "dry-run (simulated servos, the default), maestro, ssc32 or sim (the robot in a physics simulator; needs MuJoCo)."
-_NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
 
 
 def backend_option():
@@ -209,7 +209,7 @@ def emulate(
             log_file.close()
 
 
-@app.command("jog", context_settings=_NUMBERS)
+@app.command("jog", **NUMBERS)
 def jog(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2 (rf2, rb.femur work too)."),
     to: Optional[str] = typer.Option(None, "--to", help="Move to this joint angle q (rad, or 10deg) and exit."),
@@ -279,7 +279,7 @@ class Record(str, Enum):
     direction = "direction"
 
 
-@app.command("record", context_settings=_NUMBERS)
+@app.command("record", **NUMBERS)
 def record(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2."),
     what: Record = typer.Argument(..., help="zero, negative-limit, positive-limit or direction."),

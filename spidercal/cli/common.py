@@ -3,20 +3,63 @@
 from __future__ import annotations
 
 import math
+import re
 import sys
 
 import typer
 
 from ..errors import BadInput
 from ..units import ANGLE, LENGTH, ExpressionError, parse_quantity
+from .helptext import Command
 
 PROFILE_HELP = "Profile file, or the name of a bundled profile. Default: the reference robot komaromi-2022."
+
+
+# A value that starts with a minus and a digit (-20, -0.3rad, -.5pi, -10deg) is a number,
+# not an option: ``fk RF -0.5 0.2 0.3`` and ``jog RB.2 --by -10deg`` read as written, and a
+# misspelled option (``--profil``) still gets click's "No such option … Did you mean".
+_NEGATIVE_NUMBER = re.compile(r"^-\.?\d")
+
+
+class NumbersCommand(Command):
+    """A command whose positional values may be negative numbers."""
+
+    def make_parser(self, ctx):
+        parser = super().make_parser(ctx)
+        base = type(parser)
+
+        class Parser(base):  # the click parser of whichever click typer carries
+            def _process_opts(self, arg, state):
+                if _NEGATIVE_NUMBER.match(arg):
+                    state.largs.append(arg)
+                    return
+                super()._process_opts(arg, state)
+
+        parser.__class__ = Parser
+        return parser
+
+
+#: the keyword arguments of ``app.command`` for such a command
+NUMBERS = {"cls": NumbersCommand, "context_settings": {"help_option_names": ["-h", "--help"]}}
 
 
 def profile_option(default=None):
     # no short form: `fk RF -0.16pi ...` must not read "-p" out of a number
     return typer.Option(default, "--profile", help=PROFILE_HELP + " Or set SPIDERCAL_PROFILE.", metavar="PROFILE",
                         envvar="SPIDERCAL_PROFILE", show_envvar=False)
+
+
+def profile_argument():
+    """The profile as a positional argument (``reach myspider``), for commands that also take
+    ``--profile`` (:func:`one_profile` joins the two)."""
+    return typer.Argument(None, metavar="[PROFILE]", help=PROFILE_HELP + " Same as --profile.", show_default=False)
+
+
+def one_profile(positional: str | None, option: str | None) -> str | None:
+    """The profile a command was given, as an argument or as ``--profile`` (not two different ones)."""
+    if positional is not None and option is not None and positional != option:
+        raise BadInput(f"--profile: two profiles given ({positional} and {option}); give one")
+    return positional if positional is not None else option
 
 
 def output_path(path, option: str):

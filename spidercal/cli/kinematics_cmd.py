@@ -10,10 +10,8 @@ from typing import Optional
 import typer
 
 from . import app
-from .common import PROFILE_HELP, angle, console, length, profile_option
-
-# Negative numbers (fk RF -0.5 ...) are values here, not options.
-_NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
+from .common import angle, console, length, profile_option
+from .common import NUMBERS, one_profile, profile_argument
 
 
 def _chain_table(profile, leg: str, theta, deg: bool = False):
@@ -52,14 +50,14 @@ def _past_limits(profile, leg: str, theta) -> list[str]:
     return out
 
 
-@app.command("fk", context_settings=_NUMBERS)
+@app.command("fk", **NUMBERS)
 def fk(
     leg: str = typer.Argument(..., help="RF, RB, LF or LB."),
     t1: str = typer.Argument(..., help="θ1, hip yaw (rad, or with a unit: 45deg, 0.25pi)."),
     t2: str = typer.Argument(..., help="θ2, hip pitch."),
     t3: str = typer.Argument(..., help="θ3, knee."),
     profile: Optional[str] = profile_option(),
-    as_json: bool = typer.Option(False, "--json", help='Print {"leg", "theta", "foot"} as JSON.'),
+    as_json: bool = typer.Option(False, "--json", help='Print the leg, its θ and the foot position as JSON.'),
 ) -> None:
     """Forward kinematics: kinematic angles θ (rad) → foot position (cm, body frame), eq. (2.1)."""
     import numpy as np
@@ -83,14 +81,14 @@ def fk(
         out.print(f"note: {line}", style="yellow")
 
 
-@app.command("ik", context_settings=_NUMBERS)
+@app.command("ik", **NUMBERS)
 def ik(
     leg: str = typer.Argument(..., help="RF, RB, LF or LB."),
     x: str = typer.Argument(..., help="Foot x, to the right (cm, or with a unit: 20mm)."),
     y: str = typer.Argument(..., help="Foot y, up (the ground is at −body height)."),
     z: str = typer.Argument(..., help="Foot z, forward."),
     profile: Optional[str] = profile_option(),
-    as_json: bool = typer.Option(False, "--json", help='Print {"leg", "theta", "foot"} as JSON.'),
+    as_json: bool = typer.Option(False, "--json", help='Print the leg, its θ and the foot position as JSON.'),
 ) -> None:
     """Inverse kinematics: foot position (cm, body frame) → kinematic angles θ (rad).
 
@@ -124,7 +122,8 @@ def ik(
 
 @app.command("reach")
 def reach(
-    profile: Optional[str] = typer.Argument(None, metavar="[PROFILE]", help=PROFILE_HELP),
+    profile: Optional[str] = profile_argument(),
+    profile_opt: Optional[str] = profile_option(),
 ) -> None:
     """The largest reach sector (r_off, r_reach) each leg can serve at the profile's
     body height and step height, next to what the profile asks for."""
@@ -136,7 +135,7 @@ def reach(
     from ..reach import largest_sector
     from ..validation import require_structure
 
-    p = load(profile)
+    p = load(one_profile(profile, profile_opt))
     require_structure(p)
     g = p.gait
     want_lo, want_hi = float(g.r_off), float(g.r_off + g.r_reach)

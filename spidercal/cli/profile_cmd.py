@@ -9,7 +9,8 @@ from typing import Optional
 import typer
 
 from . import app
-from .common import PROFILE_HELP, console
+from .common import console
+from .common import one_profile, profile_argument, profile_option
 
 profile_app = typer.Typer(
     help="Show, list and create profiles.",
@@ -21,13 +22,14 @@ app.add_typer(profile_app, name="profile")
 
 @profile_app.command("show")
 def show(
-    profile: Optional[str] = typer.Argument(None, metavar="[PROFILE]", help=PROFILE_HELP),
+    profile: Optional[str] = profile_argument(),
     deg: bool = typer.Option(False, "--deg", help="Show angles in degrees instead of radians."),
+    profile_opt: Optional[str] = profile_option(),
 ) -> None:
     """Show a profile's geometry and calibration as tables, and where the file is."""
     from ..profile import load
 
-    p = load(profile)
+    p = load(one_profile(profile, profile_opt))
     console().print(render_profile(p, deg))
 
 

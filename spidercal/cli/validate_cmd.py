@@ -12,7 +12,7 @@ from typing import List, Optional
 import typer
 
 from . import app
-from .common import console
+from .common import console, profile_option
 
 
 class Format(str, Enum):
@@ -39,6 +39,7 @@ def validate(
     paths: Optional[List[Path]] = typer.Argument(None, metavar="[PATH]...", help="Profile files or folders."),
     fmt: Format = typer.Option(Format.text, "--format", "-f", help="text (a report), json (see README), github (workflow annotations)."),
     strict: bool = typer.Option(False, "--strict", help="Treat warnings as failures."),
+    profile: Optional[str] = profile_option(),
 ) -> int:
     from ..errors import BadInput
     from ..profile import resolve_profile
@@ -46,7 +47,10 @@ def validate(
 
     files: list[Path] = []
     skipped: list[Path] = []
-    for path in paths or [resolve_profile(None)]:
+    given = list(paths or []) + ([resolve_profile(profile)] if profile is not None else [])
+    for path in given or [resolve_profile(None)]:
+        if not path.exists() and path.suffix == "" and len(path.parts) == 1:
+            path = resolve_profile(str(path))  # a profile's name: myspider (myspider.yaml), or a bundled one
         if path.is_dir():
             found, other = _profiles_in(path)
             if not found:

@@ -12,6 +12,7 @@ import typer
 from . import app
 from .bringup_cmd import backend_option, baud_option, device_option, load_for_motion, open_rig, port_option, print_notes, state_option
 from .common import angle, console, length, profile_option
+from .common import NUMBERS
 
 WALK_HELP = """\
 Walk: a relative move (--dx right, --dz forward, in cm) and turn (--phi, degrees,
@@ -42,10 +43,7 @@ planted feet slid, where the robot really ended.
 (forward) and y (left), the heading from the whole quaternion (REP-103).
 """
 
-_NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
-
-
-@app.command("walk", help=WALK_HELP, context_settings=_NUMBERS)
+@app.command("walk", help=WALK_HELP, **NUMBERS)
 def walk(
     dx: str = typer.Option("0", "--dx", help="Move to the right, cm (or 0.2m, 50mm)."),
     dz: str = typer.Option("0", "--dz", help="Move forward, cm."),

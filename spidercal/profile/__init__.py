@@ -67,11 +67,16 @@ def resolve_profile(name_or_path: str | Path | None) -> Path:
     path = Path(name_or_path)
     if path.exists() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
         return path
+    # `profile new myspider` writes myspider.yaml: the same name finds it again
+    for suffix in (".yaml", ".yml"):
+        if path.with_name(path.name + suffix).is_file():
+            return path.with_name(path.name + suffix)
     bundled = bundled_profiles()
     if str(name_or_path) in bundled:
         return bundled[str(name_or_path)]
     names = ", ".join(bundled) or "none"
-    raise BadInput(f"--profile: no file {str(name_or_path)!r} and no bundled profile of that name (bundled: {names})")
+    raise BadInput(f"--profile: no file {str(name_or_path)!r} (nor {str(name_or_path)!r}.yaml) and no bundled "
+                   f"profile of that name (bundled: {names})")
 
 
 def load(name_or_path: str | Path | None = None) -> Profile:

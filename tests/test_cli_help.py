@@ -1,0 +1,111 @@
+"""What a person reads: every --help, misspelled options, the profile named one way everywhere."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+import typer
+
+from spidercal.cli import app, main
+
+
+def _commands():
+    """Every command path of the CLI, walked from the click tree (new commands are included)."""
+    root = typer.main.get_command(app)
+    paths = []
+
+    def walk(group, prefix):
+        for name, cmd in sorted(group.commands.items()):
+            if getattr(cmd, "commands", None):
+                paths.append(prefix + [name])
+                walk(cmd, prefix + [name])
+            else:
+                paths.append(prefix + [name])
+
+    walk(root, [])
+    return paths
+
+
+COMMANDS = _commands()
+
+
+def test_the_walk_over_the_tree_finds_the_commands():
+    names = {" ".join(p) for p in COMMANDS}
+    assert {"walk", "jog", "validate", "profile show", "profile new", "sim export"} <= names
+
+
+@pytest.mark.parametrize("path", COMMANDS, ids=[" ".join(p) for p in COMMANDS])
+def test_every_help_has_examples_and_no_python_internals(path, capsys):
+    assert main([*path, "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "Examples:" in text, f"{' '.join(path)} --help has no examples"
+    examples = text.split("Examples:")[1]
+    assert f"spidercal {' '.join(path)}" in examples or path[0] in examples
+    usage = text.splitlines()[0]
+    assert usage.startswith(f"Usage: spidercal {' '.join(path)}")
+    for internal in ("{", "<str>", "<int>", "<float>", "<list", "<Path>", "]...]", "None"):
+        body = text.split("Examples:")[0]
+        if internal == "{" and "--pose" in body:  # the Pose example is YAML flow style
+            body = usage
+        assert internal not in body, f"{' '.join(path)} --help shows {internal!r}"
+
+
+def test_the_command_list_is_whole(capsys):
+    assert main(["--help"]) == 0
+    text = capsys.readouterr().out
+    listing = text.split("Commands:")[1]
+    assert "..." not in listing
+    for name in ("validate", "jog", "walk", "calibrate", "profile"):
+        assert re.search(rf"^  {name} +\S", listing, re.M), name
+
+
+@pytest.mark.parametrize("argv, wrong, right", [
+    (["walk", "--profil", "x.yaml"], "--profil", "--profile"),
+    (["jog", "RF.2", "--profil", "x.yaml"], "--profil", "--profile"),
+    (["record", "RF.2", "zero", "--pro", "x.yaml"], "--pro", "--profile"),
+    (["fk", "RF", "0", "0", "0", "--jsn"], "--jsn", "--json"),
+    (["validate", "--stric"], "--stric", "--strict"),
+])
+def test_a_misspelled_option_is_named_with_the_right_one(argv, wrong, right, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"No such option: {wrong}" in err
+    assert right in err
+    assert "unexpected extra argument" not in err
+
+
+def test_negative_numbers_are_still_values(capsys):
+    assert main(["fk", "RF", "-0.1", "-0.3", "-.2"]) == 0
+    assert "RF" in capsys.readouterr().out
+    assert main(["ik", "LF", "-12", "-6", "10deg"]) == 2  # a length in degrees: the unit is wrong, not the minus
+    assert "Z" in capsys.readouterr().err
+    assert main(["walk", "--dx", "-20", "--dz", "-5", "--phi", "-30", "--plan"]) == 0
+
+
+def test_the_profile_is_named_the_same_way_everywhere(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["profile", "new", "myspider"]) == 0
+    assert (tmp_path / "myspider.yaml").is_file()
+    capsys.readouterr()
+    # the name profile new was given finds the file it wrote, as an argument or as --profile
+    for argv in (["profile", "show", "myspider"], ["profile", "show", "--profile", "myspider"],
+                 ["reach", "--profile", "myspider"], ["reach", "myspider"],
+                 ["validate", "--profile", "myspider"], ["validate", "myspider"]):
+        assert main(argv) == 0, argv
+        assert "myspider" in capsys.readouterr().out, argv
+    monkeypatch.setenv("SPIDERCAL_PROFILE", "myspider")
+    assert main(["reach"]) == 0
+    assert capsys.readouterr().out.startswith("myspider")
+
+
+def test_two_different_profiles_are_refused(capsys):
+    assert main(["reach", "komaromi-2022", "--profile", "other.yaml"]) == 2
+    assert "two profiles given" in capsys.readouterr().err
+
+
+def test_an_unknown_profile_name_says_what_was_looked_for(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["reach", "--profile", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    assert "'nosuch'" in err and "nosuch'.yaml" in err and "komaromi-2022" in err

@@ -109,3 +109,24 @@ def test_an_unknown_profile_name_says_what_was_looked_for(tmp_path, monkeypatch,
     assert main(["reach", "--profile", "nosuch"]) == 2
     err = capsys.readouterr().err
     assert "'nosuch'" in err and "nosuch'.yaml" in err and "komaromi-2022" in err
+
+
+@pytest.mark.parametrize("deg", [False, True])
+def test_profile_show_at_80_columns_cuts_nothing(reference, deg):
+    import io
+
+    from rich.console import Console
+
+    from spidercal.cli.profile_cmd import render_profile
+
+    buffer = io.StringIO()
+    out = Console(file=buffer, width=80, highlight=False, markup=False, emoji=False, color_system=None)
+    out.print(render_profile(reference, deg, out.width))
+    text = buffer.getvalue()
+    assert "…" not in text
+    table = text.split("calibration (")[1]
+    assert max(len(line.rstrip()) for line in table.splitlines()) <= 80
+    # every value is there whole: RB.3's mirrored negative limit and LB.3's pulse range
+    if not deg:
+        assert "(-(0.34pi-0.005))" in table
+    assert "820–2116" in table

@@ -30,10 +30,11 @@ def show(
     from ..profile import load
 
     p = load(one_profile(profile, profile_opt))
-    console().print(render_profile(p, deg))
+    out = console()
+    out.print(render_profile(p, deg, out.width))
 
 
-def render_profile(p, deg: bool):
+def render_profile(p, deg: bool, width: int = 100):
     from rich.console import Group
     from rich.table import Table
     from rich.text import Text
@@ -77,9 +78,9 @@ def render_profile(p, deg: bool):
             geo.add_row(leg, *(f"{float(v):+.4f}" for v in L.mount), *(f"{float(getattr(L, k)):g}" for k in ("d1", "d2", "d3", "d3x")))
     parts.append(geo)
 
-    cal = Table(title=f"calibration ({unit}; pulses in µs)", box=None, title_justify="left", padding=(0, 2, 0, 0))
-    for col in ("servo", "joint", "ch", "offset", "dir", "assembly", "negative limit", "positive limit", "µs at limits"):
-        cal.add_column(col, justify="left" if col in ("servo", "joint") else "right")
+    # at 80 columns every value stays whole: one space between columns, numbers never cut, a
+    # value's written expression under it; below 100 columns the joint's name (RF.2 says it) goes
+    rows = []
     for leg in LEGS:
         if leg not in p.legs or len(p.legs[leg].joints) != 3:
             continue
@@ -90,17 +91,22 @@ def render_profile(p, deg: bool):
             us = [servo.center_us + servo.us_per_rad * jt.direction * (q - jt.assembly_offset) for q in (lo, hi)]
             neg = ang(lo) + (written(jt.negative_limit) if jt.negative_limit is not None else " *")
             pos = ang(hi) + (written(jt.positive_limit) if jt.positive_limit is not None else " *")
-            cal.add_row(
-                f"{leg}.{j}",
-                JOINT_LABELS[j].split(" (")[0],
-                str(jt.channel),
-                ang(jt.offset) + written(jt.offset),
-                f"{jt.direction:+d}",
-                ang(jt.assembly_offset),
-                neg,
-                pos,
-                f"{min(us):.0f}–{max(us):.0f}",
-            )
+            rows.append((f"{leg}.{j}", JOINT_LABELS[j].split(" (")[0], str(jt.channel), ang(jt.offset) + written(jt.offset),
+                         f"{jt.direction:+d}", ang(jt.assembly_offset), neg, pos, f"{min(us):.0f}–{max(us):.0f}"))
+    cal = Table(title=f"calibration ({unit}; pulses in µs)", box=None, title_justify="left", padding=(0, 1, 0, 0))
+    columns = ("servo", "joint", "ch", "offset", "dir", "assembly", "negative limit", "positive limit", "µs range")
+    if width < 100:
+        columns = columns[:1] + columns[2:]
+        rows = [row[:1] + row[2:] for row in rows]
+    for k, col in enumerate(columns):
+        longest = max((len(word) for row in rows for word in row[k].split()), default=1)
+        longest = max(longest, *(len(word) for word in col.split()))
+        narrow = width < 100 and col != "joint"  # each column exactly as wide as its longest word
+        cal.add_column(col, justify="left" if col in ("servo", "joint") else "right",
+                       no_wrap=col in ("servo", "µs range"), min_width=None if col == "joint" else longest,
+                       max_width=longest if narrow else None)
+    for row in rows:
+        cal.add_row(*row)
     parts.append(cal)
     parts.append(Text("* not in the file: the edge of the servo's usable travel, q = assembly_offset ± range", style="dim"))
     if p.history:

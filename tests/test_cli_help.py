@@ -130,3 +130,15 @@ def test_profile_show_at_80_columns_cuts_nothing(reference, deg):
     if not deg:
         assert "(-(0.34pi-0.005))" in table
     assert "820–2116" in table
+
+
+def test_the_walked_summary_adds_up(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("SPIDERCAL_STATE", str(tmp_path / "dry-run.json"))
+    assert main(["walk", "--dz", "5", "--fast"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"walked ([\d.]+) cm and [+-][\d.]+° in ([\d.]+) s \(([\d.]+) cm/s", out)
+    assert m, out
+    distance, seconds, speed = map(float, m.groups())
+    assert distance == 5.0
+    # the printed figures agree with each other to their printed precision
+    assert abs(distance / seconds - speed) <= 0.01 + speed * 0.005 / seconds, (distance, seconds, speed)

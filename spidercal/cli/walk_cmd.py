@@ -152,7 +152,7 @@ def walk(
         typer.echo(json.dumps(doc, indent=1))
         return
     out.print(
-        f"walked {w.distance:.1f} cm and {math.degrees(turn):+.1f}° in {w.duration:.1f} s "
+        f"walked {w.distance:.2f} cm and {math.degrees(turn):+.1f}° in {w.duration:.2f} s "
         f"({w.speed:.2f} cm/s, {math.degrees(w.turn_rate):.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "
         f"yaw {math.degrees(end[2]):+.1f}° on {rig.identity}" + (f"; trace in {trace}" if trace else "")
         + (f"; plot in {plot}" if plot else ""),
@@ -168,7 +168,7 @@ def _plan_line(w, p) -> str:
     parts = [f"plan: {w.gait} gait, {w.steps} step(s), swing order {' '.join(w.order)}"]
     if w.swing is not None:
         parts.append(f"swing {w.swing:.2f} s, cycle {w.cycle:.2f} s")
-    parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.1f} s "
+    parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.2f} s "
                  f"({w.speed:.2f} cm/s, {s['turn_rate_deg']:.1f}°/s)")
     need = float(p.gait.stability_margin)
     m, zm = s["min_margin"], s["min_zmp_margin"]

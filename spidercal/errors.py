@@ -9,8 +9,10 @@
      ├── Refused                        exit 1  nothing moved: invalid profile, unreachable
      │    ├── ProfileInvalid                    target, a limit or speed in the way
      │    └── Unreachable
-     └── DeviceError (OSError)          exit 3  controller missing, busy, silent or garbled
-          └── DeviceTimeout (TimeoutError)
+     ├── DeviceError (OSError)          exit 3  controller missing, busy, silent or garbled
+     │    └── DeviceTimeout (TimeoutError)
+     └── Interrupted                    exit 130 Ctrl-C (or SIGTERM/SIGHUP: 143/129) in the
+                                                middle of something: says where it stopped
 
 The CLI turns each of these into one line on stderr and its ``exit_code``;
 nothing else in the library prints.
@@ -98,6 +100,14 @@ class DeviceError(SpidercalError, OSError):
 
 class DeviceTimeout(DeviceError, TimeoutError):
     """The controller did not answer in time."""
+
+
+class Interrupted(SpidercalError):
+    """Ctrl-C (or a stopping signal) during a command that can say where it stopped and what
+    state it left (the servos hold, powered; progress kept); the CLI prints the message and
+    exits 130 (or 128 + the signal's number)."""
+
+    exit_code = ExitStatus.INTERRUPTED
 
 
 class NotWritable(SpidercalError):

@@ -142,3 +142,42 @@ def test_the_walked_summary_adds_up(tmp_path, monkeypatch, capsys):
     assert distance == 5.0
     # the printed figures agree with each other to their printed precision
     assert abs(distance / seconds - speed) <= 0.01 + speed * 0.005 / seconds, (distance, seconds, speed)
+
+
+def _interrupt_after(monkeypatch, ticks: int):
+    """Ctrl-C while the walk streams, after ``ticks`` ticks were sent."""
+    from spidercal.rig import Rig
+
+    def stream(self, q_ticks, progress=None):
+        for k in range(ticks):
+            progress(k)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Rig, "stream", stream)
+
+
+def test_ctrl_c_in_a_walk_says_where_it_stopped_and_what_to_do(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("SPIDERCAL_STATE", str(tmp_path / "dry-run.json"))
+    _interrupt_after(monkeypatch, 40)
+    assert main(["walk", "--dz", "10", "--fast"]) == 130
+    out, err = capsys.readouterr()
+    assert "powering up 12 servo(s) one at a time" in out
+    line, = err.strip().splitlines()
+    m = re.match(r"spidercal: walk stopped at ([\d.]+) s of ([\d.]+) s \(tick 40 of (\d+), (.+)\); the servos hold "
+                 r"where they are, powered", line)
+    assert m, line
+    assert 0 < float(m.group(1)) < float(m.group(2))
+    assert "`spidercal relax` turns them off" in line and "walked" not in out
+
+
+def test_a_signal_in_a_walk_names_the_signal_and_where(tmp_path, monkeypatch, capsys):
+    import signal
+
+    from spidercal import cli
+
+    monkeypatch.setenv("SPIDERCAL_STATE", str(tmp_path / "dry-run.json"))
+    _interrupt_after(monkeypatch, 3)
+    monkeypatch.setattr(cli, "_signalled", [signal.SIGTERM])
+    assert main(["walk", "--dz", "10", "--fast"]) == 143
+    err = capsys.readouterr().err
+    assert err.startswith("spidercal: stopped by SIGTERM: walk stopped at ") and "tick 3 of" in err

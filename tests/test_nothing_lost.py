@@ -106,15 +106,16 @@ def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code):
     stand = spidercal("stand", "--profile", str(robot), env=env)
     assert stand.wait(60) == 0
     walk = spidercal("walk", "--dz", "30", "--profile", str(robot), env=env)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not state.exists():
-        time.sleep(0.05)
-    time.sleep(3.0)  # planned (1-3 s), and streaming
+    plan = walk.stdout.readline()  # printed (and flushed) once planned, before anything moves
+    assert plan.startswith("plan: "), plan
+    time.sleep(1.5)  # standing (already), then streaming: the walk takes about 3 s
     walk.send_signal(sig)
     out, err = walk.communicate(timeout=30)
     assert walk.returncode == code, (out, err)
-    assert err.strip().splitlines()[-1] == (f"spidercal: stopped by {signal.Signals(sig).name} (any servos that were moving "
-                                             "hold where they are, powered; `spidercal relax` turns them off)")
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"spidercal: stopped by {signal.Signals(sig).name}: walk stopped at "), last
+    assert last.endswith("the servos hold where they are, powered, and the robot may stand on three legs: "
+                         "`spidercal stand` puts it on four, `spidercal relax` turns them off"), last
     assert "Traceback" not in err and "walked" not in out
     import json
 

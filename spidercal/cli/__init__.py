@@ -13,7 +13,7 @@ import sys
 import typer
 
 from .. import __version__
-from ..errors import ExitStatus, ProfileError, SpidercalError
+from ..errors import ExitStatus, Interrupted, ProfileError, SpidercalError
 
 HELP = """\
 Bring up, calibrate and walk a four-legged, twelve-servo spider robot.
@@ -86,16 +86,22 @@ def _on_signal(signum, frame) -> None:
 
 
 def _interrupted(exc: BaseException | None = None) -> int:
-    """The line and the exit code of an interrupt: Ctrl-C 130, SIGTERM 143, SIGHUP 129."""
+    """The line and the exit code of an interrupt: Ctrl-C 130, SIGTERM 143, SIGHUP 129.
+
+    An :class:`~spidercal.errors.Interrupted` says where the command stopped; a bare one only
+    that it did."""
     import signal
 
+    from ..errors import Interrupted
+
+    told = str(exc) if isinstance(exc, Interrupted) else ""
     if not _signalled:
-        sys.stderr.write("spidercal: interrupted\n")
+        sys.stderr.write(f"spidercal: {told or 'interrupted'}\n")
         return ExitStatus.INTERRUPTED
     signum = _signalled[-1]
     name = signal.Signals(signum).name
-    sys.stderr.write(f"spidercal: stopped by {name} (any servos that were moving hold where they are, powered; "
-                     "`spidercal relax` turns them off)\n")
+    sys.stderr.write(f"spidercal: stopped by {name}" + (f": {told}\n" if told else
+                     " (any servos that were moving hold where they are, powered; `spidercal relax` turns them off)\n"))
     return 128 + signum
 
 
@@ -150,6 +156,10 @@ def main(argv: list[str] | None = None) -> int:
         exc.show()
         return ExitStatus.BAD_INPUT if exc.exit_code == 2 else exc.exit_code
     except KeyboardInterrupt as exc:
+        if debug:
+            raise
+        return _interrupted(exc)
+    except Interrupted as exc:
         if debug:
             raise
         return _interrupted(exc)

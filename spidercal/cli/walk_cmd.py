@@ -69,7 +69,7 @@ def walk(
     device_number: Optional[int] = device_option(),
     state: Optional[str] = state_option(),
 ) -> None:
-    from ..errors import BadInput
+    from ..errors import BadInput, Interrupted
     from ..gait.run import stance_q, write_trace
     from ..gait.walk import plan_walk
 
@@ -107,6 +107,7 @@ def walk(
         return
     if not as_json:
         out.print(_plan_line(w, p), soft_wrap=True)
+        out.file.flush()  # the plan shows before the walk, through a pipe (| tee) too
     if plan_only:
         _print_footfalls(out, w)
         return
@@ -127,23 +128,33 @@ def walk(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     report = None
-    with rig:
-        from ..kinematics import JOINTS, LEGS
+    sent = [-1]  # the last tick sent, for a Ctrl-C's message
+    try:
+        with rig:
+            from ..kinematics import JOINTS, LEGS
 
-        q0 = stance_q(p)
-        print_notes(rig)
-        rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
-        print_notes(rig)
-        with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
-            task = bar.add_task("walking", total=len(ticks.t))
+            q0 = stance_q(p)
+            print_notes(rig)
+            stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+            off = [s for s in stance if rig.commanded.get(s) is None]
+            if off and not as_json:
+                # the servos that are off come on one at a time: say so, rather than seconds of silence
+                out.print(f"powering up {len(off)} servo(s) one at a time, then standing", soft_wrap=True)
+            rig.move(stance, speed_limit=1.0)
+            print_notes(rig)
+            with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                          TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
+                task = bar.add_task("walking", total=len(ticks.t))
 
-            def advance(k: int) -> None:
-                bar.update(task, completed=k + 1, description=ticks.phase[k])
+                def advance(k: int) -> None:
+                    sent[0] = k
+                    bar.update(task, completed=k + 1, description=ticks.phase[k])
 
-            rig.stream(ticks.q, progress=advance)
-        if hasattr(rig.backend, "report"):
-            report = rig.backend.report(expected=w.final_pose)
+                rig.stream(ticks.q, progress=advance)
+            if hasattr(rig.backend, "report"):
+                report = rig.backend.report(expected=w.final_pose)
+    except KeyboardInterrupt:
+        raise Interrupted(_stopped_where(w, sent[0])) from None
     end = w.final_pose
     if as_json:
         doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
@@ -161,6 +172,18 @@ def walk(
     if report is not None:
         for line in report.lines():
             out.print(f"sim: {line}", soft_wrap=True)
+
+
+def _stopped_where(w, k: int) -> str:
+    """Where a walk stopped, for the Ctrl-C line: the tick, its time and phase, and what to do."""
+    ticks = w.ticks
+    if k < 0:
+        where = "walk stopped before its first step (while standing up)"
+    else:
+        where = (f"walk stopped at {float(ticks.t[k]):.2f} s of {w.duration:.2f} s (tick {k + 1} of {len(ticks.t)}, "
+                 f"{ticks.phase[k]})")
+    return (where + "; the servos hold where they are, powered, and the robot may stand on three legs: "
+            "`spidercal stand` puts it on four, `spidercal relax` turns them off")
 
 
 def _plan_line(w, p) -> str:

@@ -181,3 +181,22 @@ def test_a_signal_in_a_walk_names_the_signal_and_where(tmp_path, monkeypatch, ca
     assert main(["walk", "--dz", "10", "--fast"]) == 143
     err = capsys.readouterr().err
     assert err.startswith("spidercal: stopped by SIGTERM: walk stopped at ") and "tick 3 of" in err
+
+
+@pytest.mark.parametrize("words, cword, expected", [
+    ("spidercal wa", 1, ["walk"]),
+    ("spidercal walk --pro", 2, ["--profile"]),
+    ("spidercal jog rb", 2, ["RB.1", "RB.2", "RB.3"]),
+    ("spidercal walk --backend ss", 3, ["ssc32"]),
+    ("spidercal walk --profile komaromi", 3, ["komaromi-2022"]),
+])
+def test_shell_completion_completes_commands_options_servos_and_profiles(words, cword, expected):
+    # the real process: that is what the shell runs (--install-completion sets it up)
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, _SPIDERCAL_COMPLETE="complete_bash", COMP_WORDS=words, COMP_CWORD=str(cword))
+    r = subprocess.run([sys.executable, "-c", "from spidercal.cli import main; main()"], env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == expected, (r.stdout, r.stderr)

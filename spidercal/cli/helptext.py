@@ -100,8 +100,43 @@ def _extras(param, ctx) -> str:
     return f"  [{'; '.join(parts)}]" if parts else ""
 
 
+def _complete_servo(ctx, param, incomplete: str):
+    servos = [f"{leg}.{j}" for leg in ("RF", "RB", "LF", "LB") for j in (1, 2, 3)]
+    return [s for s in servos if s.lower().startswith(incomplete.lower())]
+
+
+def _complete_backend(ctx, param, incomplete: str):
+    from ..backends import backend_names
+
+    return [n for n in backend_names() if n.startswith(incomplete)]
+
+
+def _complete_profile(ctx, param, incomplete: str):
+    """Bundled profile names, and the *.yaml / *.yml files where the user is typing."""
+    import glob
+
+    from ..profile import bundled_profiles
+
+    found = [n for n in bundled_profiles() if n.startswith(incomplete)]
+    found += sorted(glob.glob(incomplete + "*.yaml") + glob.glob(incomplete + "*.yml") + glob.glob(incomplete + "*/"))
+    return found
+
+
+#: shell completion of values, by parameter name (``--install-completion`` sets it up)
+COMPLETIONS = {"servo": _complete_servo, "servos": _complete_servo, "backend": _complete_backend,
+               "profile": _complete_profile, "profile_opt": _complete_profile, "source": _complete_profile}
+
+
 class Command(TyperCommand):
     """A spidercal command: man-page usage and help, one whole line in the command list."""
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        for param in params:
+            complete = COMPLETIONS.get(param.name or "")
+            if complete is not None and getattr(param, "_custom_shell_complete", None) is None:
+                param._custom_shell_complete = complete
+        return params
 
     def collect_usage_pieces(self, ctx):
         pieces = [self.options_metavar] if self.options_metavar else []

@@ -215,3 +215,8 @@ def parse_quantity(text: str, dimension: str, default_factor: float = 1.0) -> fl
     if q.dimension != dimension:
         raise ExpressionError(f"{text!r} is {_an(q.dimension)}, expected {_an(dimension)}")
     return q.value
+
+
+def count(n: int, word: str, plural: str | None = None) -> str:
+    """``1 error``, ``2 errors``, ``0 warnings``: a number and its noun, agreeing."""
+    return f"{n} {word if n == 1 else (plural or word + 's')}"

@@ -161,7 +161,7 @@ def test_ctrl_c_in_a_walk_says_where_it_stopped_and_what_to_do(tmp_path, monkeyp
     _interrupt_after(monkeypatch, 40)
     assert main(["walk", "--dz", "10", "--fast"]) == 130
     out, err = capsys.readouterr()
-    assert "powering up 12 servo(s) one at a time" in out
+    assert "powering up 12 servos one at a time" in out
     line, = err.strip().splitlines()
     m = re.match(r"spidercal: walk stopped at ([\d.]+) s of ([\d.]+) s \(tick 40 of (\d+), (.+)\); the servos hold "
                  r"where they are, powered", line)
@@ -200,3 +200,14 @@ def test_shell_completion_completes_commands_options_servos_and_profiles(words, 
     r = subprocess.run([sys.executable, "-c", "from spidercal.cli import main; main()"], env=env,
                        capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == expected, (r.stdout, r.stderr)
+
+
+def test_counts_agree_with_their_nouns(write_profile, reference_text, capsys):
+    from spidercal.units import count
+
+    assert (count(0, "error"), count(1, "error"), count(2, "error")) == ("0 errors", "1 error", "2 errors")
+    # a profile with exactly one problem says "1 problem", not "1 problem(s)" or "1 problems"
+    bad = write_profile(reference_text.replace("spidercal: 1", "spidercal: 1\nbogus_key: 3", 1))
+    assert main(["reach", "--profile", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == "spidercal: error: 1 problem reading the profile"

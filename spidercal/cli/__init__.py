@@ -168,7 +168,9 @@ def main(argv: list[str] | None = None) -> int:
             raise
         for problem in exc.problems:
             sys.stderr.write(f"{problem}\n")
-        sys.stderr.write(f"spidercal: error: {len(exc.problems)} problem(s) reading the profile\n")
+        from ..units import count
+
+        sys.stderr.write(f"spidercal: error: {count(len(exc.problems), 'problem')} reading the profile\n")
         return exc.exit_code
     except SpidercalError as exc:
         if debug:

@@ -12,6 +12,7 @@ from typing import List, Optional
 import typer
 
 from . import app
+from ..units import count
 from .common import console, profile_option
 
 
@@ -189,7 +190,7 @@ def github_lines(reports, strict: bool) -> list[str]:
             message = f"{f.path}: {f.message}" if f.path else f.message
             lines.append(f"::{level} {props}::{_escape_data(message)}")
         status = r.status(strict)
-        lines.append(f"{r.file}: {status} ({len(r.errors)} errors, {len(r.warnings)} warnings)")
+        lines.append(f"{r.file}: {status} ({count(len(r.errors), 'error')}, {count(len(r.warnings), 'warning')})")
     return lines
 
 
@@ -220,9 +221,9 @@ def render_header(report, strict: bool = False):
     head.append(status.upper(), style=_STYLE[status])
     counts = []
     if report.errors:
-        counts.append(f"{len(report.errors)} error{'s' * (len(report.errors) != 1)}")
+        counts.append(count(len(report.errors), "error"))
     if report.warnings:
-        counts.append(f"{len(report.warnings)} warning{'s' * (len(report.warnings) != 1)}")
+        counts.append(count(len(report.warnings), "warning"))
     if counts:
         head.append(f" ({', '.join(counts)})")
     return head

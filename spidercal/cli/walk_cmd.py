@@ -12,6 +12,7 @@ import typer
 from . import app
 from .bringup_cmd import backend_option, baud_option, device_option, load_for_motion, open_rig, port_option, print_notes, state_option
 from .common import angle, console, length, profile_option
+from ..units import count
 from .common import NUMBERS
 
 WALK_HELP = """\
@@ -139,7 +140,7 @@ def walk(
             off = [s for s in stance if rig.commanded.get(s) is None]
             if off and not as_json:
                 # the servos that are off come on one at a time: say so, rather than seconds of silence
-                out.print(f"powering up {len(off)} servo(s) one at a time, then standing", soft_wrap=True)
+                out.print(f"powering up {count(len(off), 'servo')} one at a time, then standing", soft_wrap=True)
             rig.move(stance, speed_limit=1.0)
             print_notes(rig)
             with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
@@ -188,7 +189,7 @@ def _stopped_where(w, k: int) -> str:
 
 def _plan_line(w, p) -> str:
     s = w.summary()
-    parts = [f"plan: {w.gait} gait, {w.steps} step(s), swing order {' '.join(w.order)}"]
+    parts = [f"plan: {w.gait} gait, {count(w.steps, 'step')}, swing order {' '.join(w.order)}"]
     if w.swing is not None:
         parts.append(f"swing {w.swing:.2f} s, cycle {w.cycle:.2f} s")
     parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.2f} s "

@@ -172,7 +172,7 @@ def test_ik_text_shows_the_calibration_chain(cli):
         (["ik", "RF", "1", "2", "3deg"], 2, "Z: '3deg' is an angle, expected a length"),
         (["fk", "RX", "1", "2", "3"], 2, "unknown leg 'RX'"),
         (["fk", "RF", "1", "2", "nan"], 2, "T3:"),
-        (["fk", "RF", "1", "2"], 2, "Missing argument"),
+        (["fk", "RF", "1", "2"], 2, "fk: T3 is missing"),
         (["fk", "RF", "0", "0", "1", "--profile", "nope"], 2, "no bundled profile of that name"),
         (["validate", "--format", "xml"], 2, "xml"),
     ],

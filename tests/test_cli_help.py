@@ -70,7 +70,7 @@ def test_the_command_list_is_whole(capsys):
 def test_a_misspelled_option_is_named_with_the_right_one(argv, wrong, right, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert f"No such option: {wrong}" in err
+    assert f"no such option: {wrong}" in err
     assert right in err
     assert "unexpected extra argument" not in err
 
@@ -211,3 +211,22 @@ def test_counts_agree_with_their_nouns(write_profile, reference_text, capsys):
     assert main(["reach", "--profile", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.strip().splitlines()[-1] == "spidercal: error: 1 problem reading the profile"
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["record", "RF.2", "limit"], "spidercal: error: record: WHAT: 'limit' is not one of zero, negative-limit, "
+                                  "positive-limit, direction (see spidercal record --help)"),
+    (["record", "RF.2"], "spidercal: error: record: WHAT is missing (zero, negative-limit, positive-limit, direction) "
+                         "(see spidercal record --help)"),
+    (["validate", "-f", "xml"], "spidercal: error: validate: --format: 'xml' is not one of text, json, github "
+                                "(see spidercal validate --help)"),
+    (["jog", "RF.2", "--speed", "fast"], "spidercal: error: jog: --speed: not a number (see spidercal jog --help)"),
+    (["fk", "RF", "1", "2"], "spidercal: error: fk: T3 is missing (see spidercal fk --help)"),
+    (["walk", "--dx", "1", "extra"], "spidercal: error: walk: unexpected extra argument: extra (see spidercal walk --help)"),
+    (["bogus"], "spidercal: error: no such command 'bogus' (see spidercal --help)"),
+])
+def test_usage_errors_are_one_line_in_our_words(argv, line, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip() == line
+    assert captured.out == ""

@@ -117,6 +117,44 @@ def _install_signals() -> None:
                 pass
 
 
+def _usage_message(exc) -> str:
+    """click's usage error as one line in our words: what is wrong, and where the help is.
+
+    ``Invalid value for 'what': Value error, 'limit' is not one of …`` becomes
+    ``record WHAT: 'limit' is not one of zero, negative-limit, …``; ``Missing argument 'what'.
+    Choose from:\n\tzero,…`` becomes ``record: WHAT is missing (zero, negative-limit, …)``.
+    """
+    import re
+
+    from .helptext import _choices, argument_word
+
+    ctx = getattr(exc, "ctx", None)
+    command = ctx.command_path if ctx is not None else "spidercal"
+    where = command.removeprefix("spidercal").strip()
+    param = getattr(exc, "param", None)
+    name = None
+    if param is not None:
+        name = argument_word(param).strip("[].") if param.param_type_name == "argument" else max(param.opts, key=len)
+    kind = type(exc).__name__
+    text = exc.format_message()
+    text = text.replace("Value error, ", "")
+    text = re.sub(r"Input should be a valid (number|integer)[^.]*", lambda m: f"not {'a number' if m[1] == 'number' else 'a whole number'}", text)
+    text = re.sub(r"'([^']*)' is not one of ((?:'[^']*'(?:, )?)+)",
+                  lambda m: f"'{m[1]}' is not one of " + ", ".join(re.findall(r"'([^']*)'", m[2])), text)
+    if kind == "MissingParameter" and name:
+        choices = _choices(param)
+        text = f"{name} is missing" + (f" ({', '.join(str(c) for c in choices)})" if choices else "")
+    elif kind == "BadParameter" and name:
+        text = re.sub(r"^Invalid value for [^:]*: ", "", text)
+        text = f"{name}: {text}"
+    text = re.sub(r"^Option '([^']*)' requires an argument", r"\1 needs a value", text)
+    text = re.sub(r"^Got unexpected extra argument(?:\(s\)|s)? \((.*)\)$", r"unexpected extra argument: \1", text)
+    text = " ".join(text.split()).rstrip(".")
+    text = re.sub(r"^(No such|Missing|Invalid)", lambda m: m[1].lower(), text)
+    prefix = f"{where}: " if where else ""
+    return f"{prefix}{text} (see {command} --help)"
+
+
 def _show_warnings() -> None:
     """Library warnings (a state file that could not be written) as one line each."""
     import warnings
@@ -153,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     except usage_error as exc:
         if debug:
             raise
-        exc.show()
+        _error_line(_usage_message(exc))
         return ExitStatus.BAD_INPUT if exc.exit_code == 2 else exc.exit_code
     except KeyboardInterrupt as exc:
         if debug:

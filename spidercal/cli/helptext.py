@@ -61,7 +61,8 @@ def _element(annotation):
 
 
 def _choices(param) -> list[str] | None:
-    choices = getattr(getattr(param, "type", None), "choices", None)
+    choices = getattr(getattr(param, "type", None), "choices", None) or \
+        getattr(getattr(param, "type_descriptor", None), "choices", None)
     if not choices:
         return None
     return [getattr(c, "value", c) for c in choices]

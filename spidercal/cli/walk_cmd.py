@@ -38,6 +38,12 @@ standing at the target. With --backend sim the walk runs in a physics
 simulator (pip install 'spidercal[sim]') and its report follows: tilt, how far
 planted feet slid, where the robot really ended.
 
+--plot draws the walk from above: the footholds numbered by step, the support
+triangle of the tightest lift, the centre of mass coloured by its margin, the
+reach sectors at the start and the end. --animate shows the legs moving, tick
+by tick at about 15 frames a second, from above and from the side (.gif; .mp4
+needs ffmpeg). Both are written before the robot moves.
+
 --pose takes the thesis's ROS command instead: position in metres along ROS x
 (forward) and y (left), the heading from the whole quaternion (REP-103).
 """
@@ -63,6 +69,8 @@ def walk(
                              "(the default); --no-sag sends the plan as it is."),
     trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),
+    animate: Optional[Path] = typer.Option(None, "--animate", help="Animate the legs moving (top and side view) into a "
+                                           ".gif, or an .mp4 with ffmpeg (needs matplotlib)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run and sim: no real-time pacing."),
     profile: Optional[str] = profile_option(),
     backend: str = backend_option(),
@@ -96,7 +104,11 @@ def walk(
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
     from .common import output_path
 
-    for where, option in ((trace, "--trace"), (plot, "--plot")):
+    if animate is not None:
+        from ..gait.animate import check_animation_path
+
+        check_animation_path(animate)
+    for where, option in ((trace, "--trace"), (plot, "--plot"), (animate, "--animate")):
         if where is not None:
             output_path(where, option)  # before planning: nobody waits to learn the folder is missing
     p = load_for_motion(profile)
@@ -118,6 +130,10 @@ def walk(
         from ..gait.plot import plot_walk
 
         plot_walk(plot, p, w)
+    if animate is not None and len(w.ticks.t):
+        from ..gait.animate import animate_walk
+
+        animate_walk(animate, p, w)
     ticks = w.ticks
     if not len(ticks.t):
         if as_json:
@@ -157,7 +173,7 @@ def walk(
         f"walked {w.distance:.1f} cm and {math.degrees(turn):+.1f}° in {w.duration:.1f} s "
         f"({w.speed:.2f} cm/s, {math.degrees(w.turn_rate):.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "
         f"yaw {math.degrees(end[2]):+.1f}° on {rig.identity}" + (f"; trace in {trace}" if trace else "")
-        + (f"; plot in {plot}" if plot else ""),
+        + (f"; plot in {plot}" if plot else "") + (f"; animation in {animate}" if animate else ""),
         soft_wrap=True,
     )
     if report is not None:

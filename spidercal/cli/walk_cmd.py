@@ -139,7 +139,7 @@ def walk(
         if as_json:
             typer.echo(json.dumps({"spidercal_walk": 1, "profile": p.name, "plan": summary, "result": None}, indent=1))
         else:
-            out.print("nothing to walk")
+            out.print("nothing to walk" + (f"; {animate} not written: nothing moves" if animate is not None else ""))
         return
     rig = open_rig(p, backend, port, baud, device_number, state, realtime=not fast)
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn

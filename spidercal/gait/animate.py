@@ -15,6 +15,7 @@ matplotlib is imported only here (``pip install 'spidercal[plot]'``).
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from pathlib import Path
@@ -140,6 +141,8 @@ def animate_walk(path: str | Path, profile: Profile, walk, fps: float = FPS) -> 
     scale = 5.6 / max(w_top, (zlim[1] - zlim[0]))  # inches per cm
     fig_w = max(w_top, h_top) * scale + 1.2
     fig_h = (h_top + h_side) * scale + 1.9
+    # whole, even pixel counts: H.264 takes no odd frame sizes
+    fig_w, fig_h = (math.ceil(v * DPI / 2) * 2 / DPI for v in (fig_w, fig_h))
     fig, (ax, side) = plt.subplots(2, 1, figsize=(fig_w, fig_h), height_ratios=[h_top, h_side], layout="constrained")
     for a in (ax, side):
         a.set_aspect("equal")
@@ -216,7 +219,7 @@ def animate_walk(path: str | Path, profile: Profile, walk, fps: float = FPS) -> 
         # 1000 / fps twice: give it an fps just under the delay that the frame should have
         writer = PillowWriter(fps=1000.0 / (gif_delay_ms(rate, fps) + 0.5))
     else:
-        writer = FFMpegWriter(fps=frame_fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+        writer = FFMpegWriter(fps=frame_fps, codec="h264")  # matplotlib adds -pix_fmt yuv420p
     part = path.with_name(f".{path.stem}.partial{path.suffix}")
     try:
         with writer.saving(fig, str(part), DPI):

@@ -225,7 +225,7 @@ def plot_walk(path: str | Path, profile: Profile, walk) -> Path:
     # the figure takes the drawing's shape: no wide white bands beside a square walk
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     width = min(max(AXES_HEIGHT * (x1 - x0) / max(y1 - y0, 1e-9), 4.5), 11.0)
-    fig.set_size_inches(max(width + 1.8, 8.0), AXES_HEIGHT + 2.4)
+    fig.set_size_inches(max(width + 2.5, 8.0), AXES_HEIGHT + 2.4)
     ax.grid(True, alpha=0.25, lw=0.5)
     ax.tick_params(labelsize=8)
     fig.legend(handles=foot_handles + com_handles + lift_handles + body_handles, loc="outside lower center", ncols=2, fontsize=8, frameon=False)

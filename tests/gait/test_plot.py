@@ -168,3 +168,20 @@ def test_animate_into_a_missing_folder_is_refused_before_planning(tmp_path, caps
     assert err.strip().splitlines() == [
         f"spidercal: error: --animate: {tmp_path / 'no'} does not exist (make it first, or write somewhere else)"]
     assert "plan:" not in out
+
+
+def test_ffmpeg_failing_is_one_line(tmp_path, capsys, monkeypatch):
+    """An ffmpeg that takes the frames and then fails (a codec it lacks, a full disk) is exit 2, not a traceback."""
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\ncat > /dev/null\necho 'Unknown encoder' >&2\nexit 1\n", encoding="utf-8")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}:/usr/bin:/bin")
+    monkeypatch.setitem(__import__("matplotlib").rcParams, "animation.ffmpeg_path", str(fake))
+    out_file = tmp_path / "walk.mp4"
+    rc, out, err = _run(capsys, "walk", "--dz", "4", "--fast", "--animate", str(out_file),
+                        "--state", str(tmp_path / "s.json"))
+    assert rc == 2
+    assert err.strip().splitlines() == ["spidercal: error: --animate: ffmpeg could not write walk.mp4 (exit status 1)"]
+    assert not out_file.exists() and not list(tmp_path.glob(".*partial*"))
+    assert not (tmp_path / "s.json").exists()  # drawn before anything connects: nothing moved

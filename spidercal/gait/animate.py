@@ -113,7 +113,7 @@ def animate_walk(path: str | Path, profile: Profile, walk, fps: float = FPS) -> 
         from matplotlib.patches import Polygon
     except ImportError:
         raise BadInput("--animate needs matplotlib: pip install 'spidercal[plot]'") from None
-    from .plot import LEG_COLOURS, body_outline
+    from .plot import LEG_COLOURS
 
     rate = float(profile.gait.rate_hz)
     frames = frame_ticks(len(ticks.t), rate, fps)
@@ -137,7 +137,7 @@ def animate_walk(path: str | Path, profile: Profile, walk, fps: float = FPS) -> 
     zlim = (float(zs.min()) - pad, float(zs.max()) + pad)
     ylim = (-1.0, float(max(height.max(), H + float(corners[:, 1].max()))) + 3.0)
     w_top, h_top, h_side = xlim[1] - xlim[0], zlim[1] - zlim[0], ylim[1] - ylim[0]
-    # both panels at one scale: the side view is as wide as the walk is long
+    # the panels at about one scale: the side view spans the top view's z range
     scale = 5.6 / max(w_top, (zlim[1] - zlim[0]))  # inches per cm
     fig_w = max(w_top, h_top) * scale + 1.2
     fig_h = (h_top + h_side) * scale + 1.9

@@ -1,4 +1,5 @@
-"""`spidercal profile show|new|list` — look at a profile, start a new one."""
+"""`spidercal profile show|new|list|diff|restore` — look at a profile, start a new one, compare
+two, put a backup back."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from . import app
 from .common import PROFILE_HELP, console
 
 profile_app = typer.Typer(
-    help="Show, list and create profiles.",
+    help="Show, list, create, compare and restore profiles.",
     no_args_is_help=True,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -156,3 +157,141 @@ def list_profiles() -> None:
             continue
         if p.description:
             out.print(f"  {p.description.strip().splitlines()[0]}", style="dim")
+
+
+# --- diff and restore ------------------------------------------------------------------
+
+def _profile_argument(text: str, argument: str):
+    """Read a profile named on the command line (a path, or a bundled profile's name);
+    :class:`BadInput` (exit 2) names the argument."""
+    from ..errors import BadInput
+    from ..profile import bundled_profiles, read_profile, resolve_profile
+
+    try:
+        path = resolve_profile(text)
+    except BadInput:
+        names = ", ".join(bundled_profiles()) or "none"
+        raise BadInput(f"{argument}: no file {text!r} and no bundled profile of that name (bundled: {names})") from None
+    return read_profile(path)
+
+
+def _label(d) -> str:
+    if d.section == "calibration" and d.servo:
+        return f"{d.servo} {d.field}"
+    if d.section == "geometry" and d.servo:
+        return f"{d.servo} {d.field}"
+    return d.path
+
+
+def render_differences(differences, a_title: str, b_title: str):
+    """The differences as a table: field, A, B, unit (the profile's units)."""
+    from rich.table import Table
+
+    from ..profile.diff import shown
+
+    table = Table(box=None, padding=(0, 2, 0, 0), show_edge=False)
+    table.add_column("section")
+    table.add_column("field")
+    table.add_column(a_title, overflow="fold")
+    table.add_column(b_title, overflow="fold")
+    table.add_column("unit")
+    for d in differences:
+        table.add_row(d.section, _label(d), shown(d.a, d.a_default), shown(d.b, d.b_default), d.unit)
+    return table
+
+
+def differences_json(differences) -> list[dict]:
+    from ..profile.diff import as_json, shown
+
+    return [
+        {"section": d.section, "path": d.path, "servo": d.servo, "field": d.field, "unit": d.unit or None,
+         "a": as_json(d.a), "b": as_json(d.b), "a_text": shown(d.a, d.a_default), "b_text": shown(d.b, d.b_default)}
+        for d in differences
+    ]
+
+
+@profile_app.command("diff")
+def diff(
+    a: str = typer.Argument(..., metavar="A", help="The first profile: a file, or the name of a bundled profile."),
+    b: str = typer.Argument(..., metavar="B", help="The second profile: a file, or the name of a bundled profile."),
+    as_json: bool = typer.Option(False, "--json", help="Print the differences as JSON."),
+) -> int:
+    """The differences between two profiles, field by field (geometry, calibration per
+    servo, controller, gait, history), in the profile's units. The parsed values are
+    compared, not the text: comments, layout and how a number is written do not count.
+    Exit 0 when they are the same, 1 when they differ (like diff)."""
+    import json
+
+    from ..profile.diff import diff_profiles
+
+    pa, pb = _profile_argument(a, "A"), _profile_argument(b, "B")
+    found = diff_profiles(pa, pb)
+    if as_json:
+        doc = {"a": {"name": pa.name, "path": str(pa.source)}, "b": {"name": pb.name, "path": str(pb.source)},
+               "equal": not found, "differences": differences_json(found)}
+        typer.echo(json.dumps(doc, indent=1, ensure_ascii=False))
+        return 1 if found else 0
+    out = console()
+    out.print(f"A: {pa.name}  {pa.source}")
+    out.print(f"B: {pb.name}  {pb.source}")
+    if not found:
+        out.print("the same profile (no field differs)")
+        return 0
+    out.print(render_differences(found, "A", "B"))
+    out.print(f"{len(found)} field{'s' * (len(found) != 1)} differ")
+    return 1
+
+
+@profile_app.command("restore")
+def restore(
+    profile: str = typer.Argument(..., metavar="PROFILE", help="The profile file whose backup (PROFILE.bak) to put back."),
+    yes: bool = typer.Option(False, "--yes", "-y", help="Restore without asking."),
+) -> int:
+    """Put back the backup the last save kept (PROFILE.bak). Shows what it changes and
+    asks first (unless --yes); the current file becomes the new backup, so a second
+    restore undoes the first. Atomic, under the folder's save lock, with a history entry.
+    No backup: exit 1; a backup that does not read as a profile is never restored (exit 2)."""
+    import sys
+
+    from ..errors import BadInput, Refused
+    from ..profile import bundled_dir, bundled_profiles, resolve_profile
+    from ..profile.restore import plan_restore, restore as restore_backup
+
+    try:
+        path = resolve_profile(profile)
+    except BadInput:
+        names = ", ".join(bundled_profiles()) or "none"
+        raise BadInput(f"PROFILE: no file {profile!r} and no bundled profile of that name (bundled: {names})") from None
+    if bundled_dir().resolve() in path.resolve().parents:
+        raise Refused(f"{path.stem} is a bundled profile and is never written; nothing to restore")
+    plan = plan_restore(path)
+    out = console()
+    if plan.identical:
+        out.print(f"{plan.backup} holds exactly what {plan.path} holds: nothing to restore")
+        return 0
+    out.print(f"restore {plan.backup} over {plan.path}")
+    if plan.current is None and plan.current_digest is None:
+        out.print(f"{plan.path} does not exist: the backup becomes it")
+    elif plan.current is None:
+        out.print(f"{plan.path} does not read as a profile ({len(plan.current_problems)} problem(s)); the backup replaces it whole:")
+        for line in plan.current_problems[:5]:
+            out.print(f"  {line}", soft_wrap=True)
+    elif not plan.differences:
+        out.print("the same profile in both (only comments or layout differ)")
+    else:
+        out.print(render_differences(plan.differences, "now", "after the restore"))
+        out.print(f"{len(plan.differences)} field{'s' * (len(plan.differences) != 1)} change")
+    if not yes:
+        out.print(f"restore it? the current file becomes {plan.backup.name} [y/N]", end=" ")
+        sys.stdout.flush()
+        answer = sys.stdin.readline().strip().lower()
+        if not sys.stdin.isatty():
+            out.print(answer)
+        if answer not in ("y", "yes"):
+            out.print("nothing restored")
+            return 1
+    written = restore_backup(plan)
+    out.print(f"restored {written} from its backup; the file it replaced is now {plan.backup.name} "
+              f"(spidercal profile restore {written} again undoes this)" if plan.current_digest else
+              f"restored {written} from its backup")
+    return 0

@@ -1,0 +1,183 @@
+"""Put back the backup the last save kept: ``NAME.yaml.bak`` becomes ``NAME.yaml`` again.
+
+:func:`plan_restore` reads both files and says what the restore would change
+(the backup must read as a profile, or nothing is restored); :func:`restore`
+does it, under the folder's save lock, only if neither file changed since the
+plan was made:
+
+1. the current file's bytes go to a temporary file beside the backup (fsync'ed);
+2. the backup's text, with a history entry for the restore appended in place
+   (comments and layout kept; the canonical layout if that cannot be done), is
+   written atomically over the profile;
+3. the temporary file is renamed over the backup.
+
+So the file that was replaced is the new backup and a second restore undoes the
+first. At every moment both versions exist whole on disk: a kill after (1)
+leaves the files as they were (and a stale temporary file, which the next save
+removes); after (2) the replaced version waits in the temporary file for one
+rename.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+from ..errors import BadInput, NotWritable, ProfileError, Refused
+from ..fileio import LockTimeout, _fsync_dir, atomic_write, locked, stale_temps
+from .diff import Difference, diff_profiles
+from .load import parse_profile
+from .model import HistoryEntry, Profile
+from .save import _in_place, backup_path, dump_profile
+
+
+@dataclass
+class RestorePlan:
+    """What a restore of ``path`` from ``backup`` would do.
+
+    ``current`` is None when the profile file is missing or does not read as a
+    profile (``current_problems`` then says why); ``differences`` are current →
+    backup (empty when both hold the same profile, or there is no current to compare).
+    """
+
+    path: Path
+    backup: Path
+    restored: Profile
+    current: Profile | None
+    current_problems: list[str]
+    differences: list[Difference]
+    current_digest: str | None  # sha256 of the file's bytes (None: no file)
+    backup_digest: str
+
+    @property
+    def identical(self) -> bool:
+        """Both files hold exactly the same bytes: there is nothing to restore."""
+        return self.current_digest == self.backup_digest
+
+
+def _digest(raw: bytes) -> str:
+    return hashlib.sha256(raw).hexdigest()
+
+
+def plan_restore(path: str | Path) -> RestorePlan:
+    """Read ``path`` and its backup; what restoring the backup would change.
+
+    Raises :class:`Refused` (exit 1) when there is no backup and :class:`BadInput`
+    (exit 2) when the backup cannot be read or does not read as a profile (it is
+    then never restored), both naming the file.
+    """
+    path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    bak = backup_path(path)
+    if not bak.exists():
+        raise Refused(f"{path}: no backup to restore ({bak.name} does not exist: a save keeps one, "
+                      "so this profile has not been saved over yet); nothing changed")
+    try:
+        bak_raw = bak.read_bytes()
+    except OSError as exc:
+        raise BadInput(f"{bak}: cannot read the backup ({exc.strerror or exc}); nothing restored") from None
+    try:
+        restored = parse_profile(bak_raw.decode("utf-8"), str(bak))
+    except UnicodeDecodeError:
+        raise BadInput(f"{bak}: the backup is not UTF-8 text, so it is not a profile: not restored; nothing changed") from None
+    except ProfileError as exc:
+        lines = [str(p) for p in exc.problems]
+        raise BadInput(f"{bak}: the backup does not read as a profile ({len(lines)} problem(s)), so it is not restored; "
+                       "nothing changed\n" + "\n".join(lines)) from None
+    restored.source, restored.digest = path, _digest(bak_raw)
+
+    current, problems, digest = None, [], None
+    if path.exists():
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise NotWritable(f"{path}: cannot read it ({exc.strerror or exc}); nothing restored") from None
+        digest = _digest(raw)
+        try:
+            current = parse_profile(raw.decode("utf-8"), str(path))
+        except UnicodeDecodeError:
+            problems = [f"{path}: not UTF-8 text"]
+        except ProfileError as exc:
+            problems = [str(p) for p in exc.problems]
+    differences = diff_profiles(current, restored) if current is not None else []
+    return RestorePlan(path, bak, restored, current, problems, differences, digest, _digest(bak_raw))
+
+
+def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: datetime | None = None) -> Path:
+    """Restore ``plan.backup`` over ``plan.path`` (see the module's steps); returns the path.
+
+    Raises :class:`Refused` when either file changed since :func:`plan_restore`
+    read it (nothing is written then) or another save holds the folder too long,
+    :class:`NotWritable` (exit 2) when the folder cannot be written.
+    """
+    path, bak = plan.path, plan.backup
+    stamp = (when or datetime.now(timezone.utc)).astimezone(timezone.utc)
+    entry = HistoryEntry(
+        when=stamp.replace(microsecond=0).isoformat().replace("+00:00", "Z"),
+        what="restore",
+        old=None,
+        new=bak.name,
+        note=f"{note}: put back the backup of {path.name}" + (f" (the file it replaced is now {bak.name})" if plan.current_digest else ""),
+    )
+    try:
+        with locked(path):
+            bak_raw = bak.read_bytes() if bak.exists() else b""
+            if _digest(bak_raw) != plan.backup_digest:
+                raise Refused(f"{bak}: changed since it was read; nothing restored (run the restore again)")
+            raw = path.read_bytes() if path.exists() else None
+            if (None if raw is None else _digest(raw)) != plan.current_digest:
+                raise Refused(f"{path}: changed since it was read; nothing restored (run the restore again)")
+            new = parse_profile(bak_raw.decode("utf-8"), str(path))
+            new.history.append(entry)
+            # the backup's own text, its history grown in place; else the canonical layout
+            text = _in_place(bak_raw, str(path), new)
+            if text is None:
+                text = dump_profile(new)
+                if parse_profile(text, str(path)) != new:  # pragma: no cover - a writer bug, never the user's
+                    raise RuntimeError("internal error: the restored profile does not read back the same")
+            for stale in stale_temps(path):  # left by a save that was killed
+                with contextlib.suppress(OSError):
+                    stale.unlink()
+            keep = None
+            if raw is not None:
+                keep = _write_temp(bak, raw, like=path)
+            try:
+                atomic_write(path, text.encode("utf-8"), like=path if path.exists() else bak)
+                if keep is not None:
+                    os.replace(keep, bak)
+                    keep = None
+                    _fsync_dir(bak.parent if str(bak.parent) else Path("."))
+            finally:
+                if keep is not None:
+                    with contextlib.suppress(OSError):
+                        os.unlink(keep)
+    except LockTimeout as exc:
+        raise Refused(f"{exc}; nothing restored: try again when it is done") from None
+    except OSError as exc:
+        raise NotWritable(f"{path}: cannot write here ({exc.strerror or exc}); nothing restored, the files are as they were") from None
+    return path
+
+
+def _write_temp(beside: Path, data: bytes, like: Path) -> str:
+    """``data`` in a temporary file beside ``beside`` (named as :func:`stale_temps` finds
+    them), fsync'ed, with ``like``'s mode; its name."""
+    folder = beside.parent if str(beside.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{beside.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if like.exists():
+            os.chmod(tmp, like.stat().st_mode & 0o7777)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return tmp

@@ -225,7 +225,28 @@ def jog(
 ) -> None:
     """Jog one servo. With --to, --by or --us: move, read the pulse back, and exit (exit 3
     with both values when the controller holds another, e.g. clamped). Without: a live view
-    of the servo with keys to nudge it and record zero, limits and direction."""
+    of the servo with keys to nudge it and record zero, limits and direction.
+
+    \b
+    Keys in the live view:
+      ←/→  h/l        nudge by the step
+      ↑/↓  k/j        step ×10 / ÷10 (0.001, 0.01, 0.1 rad)
+      0               go to the joint's zero (q = 0)
+      c               go to the servo's pulse centre (σ = 0)
+      = VALUE enter   go to a typed target: 0.3 (rad), 12deg, 0.2rad, 0.1pi, 1500us (esc cancels)
+      z               record the zero here
+      [  ]            record the negative / positive limit here
+      d               flip the direction
+      u               undo the last record
+      Tab  Shift-Tab  next / previous servo
+      space           relax the servo (pulses off)
+      s               save the records (atomic, the old file kept as .bak)
+      S NAME enter    save as a new profile NAME.yaml (the original stays as it is)
+      ?               all keys on screen
+      q               quit (asks first when records are unsaved)
+    Nudges and typed targets may pass a recorded limit (that is how one is found) but
+    never the servo's nominal travel or the controller's pulse range, nor the slew limit.
+    Ctrl-C stops at once: the servos hold where they are (exit 130)."""
     from ..errors import BadInput, Refused
     from ..profile import parse_servo
 

@@ -4,7 +4,13 @@ The view is a pure function of :class:`JogSession` (:func:`build_view`), shown
 with rich's ``Live`` and redrawn after each key. Records (zero, limits,
 direction) change the profile in memory at once — the view and the safety
 gate use them right away — and are written only by ``s`` (atomically, with a
-backup and history). ``q`` asks before dropping unsaved records.
+backup and history). ``q`` asks before dropping unsaved records; ``S`` saves them as a new profile
+under a name typed in the view instead (the original file is left as it is).
+
+``=`` then a value and enter sets the servo's target directly: ``0.3`` (rad),
+``12deg``, ``0.2rad``, ``0.1pi``, or a pulse ``1500us``. It goes through the
+same gate as a nudge (the nominal travel, the pulse range, the slew limit); a
+refused value says why on the message line and nothing moves.
 
 While this view is open a servo may be nudged past its recorded limits (that
 is how a limit is found), but never past the servo's nominal travel, and
@@ -33,8 +39,49 @@ STEPS = (0.001, 0.01, 0.1)  # rad
 KEYS_HELP = (
     "←/→ h/l nudge   ↑/↓ k/j step ×10 ÷10   0 joint zero   c servo centre   z record zero here\n"
     "[ / ] record negative / positive limit here   d flip direction   Tab / Shift-Tab next / previous servo\n"
-    "space relax (pulses off)   u undo last record   s save   ? help   q quit"
+    "space relax (pulses off)   u undo last record   s save   ? help   q quit\n"
+    "= type a target, enter sets it (0.3, 12deg, 0.2rad, 1500us; esc cancels)   S save as a new profile (type its name)"
 )
+KEYS_SHORT = "←/→ nudge  ↑/↓ step  0 zero  c centre  z [ ] d record  s save  u undo  ? help  q quit  = target  S save as"
+TARGET_EXAMPLES = "0.3, 12deg, 0.2rad, 0.1pi or 1500us"
+ENTER = ("\r", "\n")
+BACKSPACE = ("\x7f", "\x08")
+ESCAPE = "\x1b"
+
+
+def parse_target(text: str) -> tuple[str, float]:
+    """A typed target: ``("us", µs)`` for a pulse (``1500us``, ``1500 µs``), else ``("q", rad)``
+    for a joint angle (``0.3``, ``12deg``, ``0.2rad``, ``0.1pi``); :class:`BadInput` says why not."""
+    from .common import angle
+
+    value = text.strip()
+    if not value:
+        raise BadInput(f"no target typed: type one, e.g. {TARGET_EXAMPLES}")
+    for unit in ("us", "µs"):
+        if value.lower().endswith(unit):
+            number = value[: -len(unit)].strip()
+            try:
+                us = float(number)
+            except ValueError:
+                raise BadInput(f"{value!r} is not a pulse width: write e.g. 1500us") from None
+            if not math.isfinite(us) or us <= 0:
+                raise BadInput(f"{value!r} is not a pulse width: write e.g. 1500us")
+            return "us", us
+    try:
+        return "q", angle(value, "target")
+    except BadInput as exc:
+        raise BadInput(f"{exc}".replace("(e.g. 15deg or 0.3rad; a plain number is in rad)",
+                                        f"(type e.g. {TARGET_EXAMPLES}; a plain number is in rad)")) from None
+
+
+def save_as_target(text: str) -> Path:
+    """The file a typed "save as" name means: ``NAME.yaml``, or the name itself if it ends in
+    .yaml/.yml (as ``profile new`` takes it); :class:`BadInput` for one that cannot be a name."""
+    name = text.strip()
+    path = Path(name) if name.endswith((".yaml", ".yml")) else Path(f"{name}.yaml")
+    if not name or not path.stem or path.name.startswith(".") or any(ch in name for ch in "\n\r\t"):
+        raise BadInput("type a name for the new profile (e.g. myspider), then enter")
+    return path
 
 
 @dataclass
@@ -59,6 +106,8 @@ class JogSession:
     confirm_save_as: bool = False
     done: bool = False
     readback: Any = None  # a Mismatch when the controller does not hold what it was sent
+    typing: str | None = None  # "target" after =, "save as" after S: keys go into `typed`
+    typed: str = ""
 
     # --- what the keys do ------------------------------------------------
     @property
@@ -147,6 +196,72 @@ class JogSession:
         self.unsaved.clear()
         self.message = f"saved {records} to {path} (backup: {path.name}.bak)"
 
+    # --- typing: = target, S save as -------------------------------------
+    def _type(self, key: str) -> None:
+        """A key while a target or a name is being typed."""
+        if key == ESCAPE:
+            self.message = f"{'target' if self.typing == 'target' else 'save as'} cancelled"
+            self.typing, self.typed = None, ""
+        elif key in BACKSPACE:
+            self.typed = self.typed[:-1]
+        elif key in ENTER:
+            what, text = self.typing, self.typed
+            self.typing, self.typed = None, ""
+            if what == "target":
+                self.set_target(text)
+            else:
+                self.save_as(text)
+        elif len(key) == 1 and key.isprintable():
+            self.typed += key
+        # arrows, Tab and the like mean nothing in a typed value
+
+    def set_target(self, text: str) -> None:
+        """Move to a typed target, through the same gate as a nudge; a refusal says why."""
+        try:
+            kind, value = parse_target(text)
+        except BadInput as exc:
+            self.message = f"not moved: {exc}"
+            return
+        q = self.rig.gate.check_pulse(self.servo, value, recording_limits=True) if kind == "us" else value
+        self.message = ""
+        self.move_to(q)  # refused: Refused, shown by handle(); nothing moved
+        spec = self.rig.gate.joints[self.servo]
+        done = f"{self.name} to q {no_negative_zero(q):+.4f} rad ({spec.us(q):.1f} µs), typed {text.strip()}"
+        self.message = f"{done}; {self.message}" if self.message else done  # with the rig's note, if any
+
+    def save_as(self, text: str) -> None:
+        """Save the profile, records and all, as a new file; the original stays as it is, and
+        later saves (s) go to the new file."""
+        from ..errors import NotWritable
+        from ..profile import save_profile
+        from .common import output_path
+
+        try:
+            path = save_as_target(text)
+            output_path(path, "save as")
+        except BadInput as exc:
+            self.message = f"not saved: {exc}"
+            return
+        if path.exists():
+            self.message = f"not saved: {path} already exists; S again and type another name"
+            return
+        p = self.profile
+        before = (p.name, len(p.history), p.source, p.digest)
+        origin = f"{p.name} ({p.source})" if p.source else p.name
+        count = len(self.unsaved)
+        p.record("name", path.stem, note=f"spidercal jog: saved as a new profile, from {origin}")
+        p.source, p.digest = None, None
+        try:
+            written = save_profile(p, path)
+        except (Refused, NotWritable) as exc:
+            p.name, p.source, p.digest = before[0], before[2], before[3]
+            del p.history[before[1]:]
+            self.message = f"not saved: {exc}"
+            return
+        self.unsaved.clear()
+        self.message = (f"saved {count} record{'s' * (count != 1)} as a new profile {written} (the original is as it "
+                        f"was); s now saves to {written}; use it with --profile {written}")
+
     def save_as_path(self) -> Path:
         """``NAME.yaml`` in the current folder, or ``NAME-2.yaml``… if that is taken."""
         stem = self.profile.name
@@ -164,6 +279,12 @@ class JogSession:
 
     def handle(self, key: str) -> None:
         """One key press. Refusals become the message line; device errors propagate."""
+        if self.typing is not None:
+            try:
+                self._type(key)
+            except Refused as exc:
+                self.message = str(exc)
+            return
         if self.confirm_quit and key != "q":
             self.confirm_quit = False
             self.message = "quit cancelled"
@@ -213,6 +334,12 @@ class JogSession:
             self.save()
         elif key == "?":
             self.show_help = not self.show_help
+        elif key == "=":
+            self.typing, self.typed = "target", ""
+            self.message = f"target for {self.name}: type {TARGET_EXAMPLES}, enter sets it, esc cancels"
+        elif key == "S":
+            self.typing, self.typed = "save as", ""
+            self.message = "save as: type a name for the new profile (NAME or NAME.yaml), enter saves, esc cancels"
         elif key == "q":
             if self.unsaved and not self.confirm_quit:
                 self.confirm_quit = True
@@ -278,7 +405,9 @@ def build_view(session: JogSession):
         grid.add_row("unsaved", "none")
     if session.message:
         grid.add_row("", Text(session.message, style="cyan"))
-    grid.add_row("keys", KEYS_HELP if session.show_help else "←/→ nudge  ↑/↓ step  0 zero  c centre  z [ ] d record  s save  u undo  ? help  q quit")
+    if session.typing is not None:
+        grid.add_row("= target" if session.typing == "target" else "save as", Text(f"{session.typed}▏", style="bold"))
+    grid.add_row("keys", KEYS_HELP if session.show_help else KEYS_SHORT)
     return Panel(grid, title=title, title_align="left")
 
 

@@ -186,7 +186,8 @@ def read_status(profile: Profile, backend: Backend, targets: dict[int, float], e
             state = MOVING
         else:
             state = NOT_THERE
-            notes.append(f"sent {target:.1f} µs, the controller holds {us:.1f} µs and nothing moves ({backend.range_hint})")
+            notes.append(f"sent {target:.1f} µs, the controller holds {us:.1f} µs and nothing moves: clamped, stalled, "
+                         f"or driven by another program? ({backend.range_hint})")
         q = None if us is None else spec.q_from_us(us)
         if q is not None:
             if not math.isfinite(q) or q < spec.lower - 1e-9:

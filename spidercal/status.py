@@ -24,7 +24,7 @@ Units: pulses µs, joint angles q rad (θ = offset + q).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .backends.base import Backend
 from .profile.model import Profile
@@ -96,7 +96,6 @@ class RigStatus:
     servos: list[ServoStatus]
     moving: bool
     errors: ControllerErrors
-    notes: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
         return {
@@ -105,7 +104,6 @@ class RigStatus:
             "moving": self.moving,
             "errors": self.errors.to_json(),
             "servos": [s.to_json() for s in self.servos],
-            "notes": self.notes,
         }
 
 

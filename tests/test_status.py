@@ -167,6 +167,7 @@ def test_maestro_status_asks_only_questions_and_shows_what_the_controller_says(r
     rc, _, err = run(capsys, "jog", "RF.2", "--to", "0.3", *options)
     assert rc == 0, err
     commands_sent(port, rx)
+    memory = (tmp_path / "targets.json").read_bytes()
 
     doc = status_json(capsys, *options)
     assert doc["backend"] == "maestro" and doc["identity"].startswith(f"Pololu Maestro on {port}")
@@ -201,6 +202,7 @@ def test_maestro_status_asks_only_questions_and_shows_what_the_controller_says(r
     assert rc == 0, err
     assert ("controller errors: serial timeout error (the Maestro's serial timeout passed without a command) (0x0020)"
             in out.splitlines())
+    assert (tmp_path / "targets.json").read_bytes() == memory  # the targets remembered stay as the jog left them
 
 
 # --- --watch, on a terminal ------------------------------------------------------------------

@@ -25,7 +25,7 @@ from typing import Any
 from .errors import Refused
 
 from .fileio import atomic_write
-from .kinematics import JOINTS, LEGS
+from .kinematics import JOINTS, LEGS, sigma_to_q, us_to_sigma
 from .profile.model import Profile
 
 STEPS = ("channel", "direction", "zero", "negative_limit", "positive_limit")
@@ -167,11 +167,11 @@ def record_changes(profile: Profile, leg: str, joint: int, what: str, us: float 
     if not math.isfinite(us):
         raise Refused(f"{name}: {us} µs is not a pulse; nothing recorded")
     servo = profile.servo_for(leg, joint)
-    sigma = (us - servo.center_us) / servo.us_per_rad
+    sigma = us_to_sigma(us, servo.center_us, servo.us_per_rad)
     if abs(sigma) > servo.travel / 2 + 1e-9:
         raise Refused(f"{name}: {us:.1f} µs is past the servo's nominal travel; nothing recorded")
     if what == "zero":
-        new_a = round(-jt.direction * sigma, 4) + 0.0
+        new_a = round(-sigma_to_q(sigma, jt.direction, 0.0), 4) + 0.0  # the a that puts q = 0 here
         shift = new_a - a
         out = [RecordChange(f"{base}.assembly_offset", new_a)]
         why = f"shifted {shift:+.4f} rad with the zero (the same pulse on the robot)"
@@ -187,7 +187,7 @@ def record_changes(profile: Profile, leg: str, joint: int, what: str, us: float 
             if abs(shift) > 1e-12:
                 out.append(RecordChange(f"{base}.{key}", moved, why))
         return out
-    q = round(jt.direction * sigma + a, 4) + 0.0
+    q = round(sigma_to_q(sigma, jt.direction, a), 4) + 0.0
     if what == "negative-limit" and not q < 0:
         raise Refused(f"{name}: q {q:+.4f} rad is not below the joint's zero, where a negative limit must be; nothing recorded")
     if what == "positive-limit" and not q > 0:

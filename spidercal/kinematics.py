@@ -204,30 +204,115 @@ def inverse(
 #   σ  = direction · (q − assembly_offset)  servo angle from its pulse centre
 #   µs = center_us + us_per_rad · σ         pulse width
 #
-# All functions broadcast: pass arrays of shape (..., 3) for one leg or
-# (..., 4, 3) for the robot with parameter arrays of matching shape.
+# This is the only place these formulas are written. Every other module —
+# the safety gate, the gait's ticks, fk/ik's table, `profile show`, the
+# validator, record/calibrate, the simulator — goes through the functions
+# below, or through :class:`CalibrationChain`'s methods on an object holding
+# the five parameters: :class:`ServoChain` for one servo (floats), the
+# profile's :class:`~spidercal.profile.model.Calibration` for the robot
+# ((4, 3) arrays, leg in ``LEGS`` order × joint), the safety gate's JointSpec.
+#
+# All functions broadcast: plain numbers give plain numbers; arrays of shape
+# (..., 3) for one leg or (..., 4, 3) for the robot go with parameter arrays
+# of matching shape. Sequences (lists, tuples) are taken as float arrays.
+
+
+def _number(x):
+    if isinstance(x, (int, float, np.ndarray, np.generic)):
+        return x
+    return np.asarray(x, dtype=float)
 
 
 def theta_to_q(theta, offset):
-    return np.asarray(theta, dtype=float) - offset
+    """Joint command q (rad) of kinematic angle θ: ``q = θ − offset``."""
+    return _number(theta) - offset
 
 
 def q_to_theta(q, offset):
-    return np.asarray(q, dtype=float) + offset
+    """Kinematic angle θ (rad) of joint command q: ``θ = offset + q``."""
+    return _number(q) + offset
 
 
 def q_to_sigma(q, direction, assembly_offset):
-    return direction * (np.asarray(q, dtype=float) - assembly_offset)
+    """Servo angle σ (rad from the pulse centre): ``σ = direction·(q − assembly_offset)``."""
+    return direction * (_number(q) - assembly_offset)
 
 
 def sigma_to_q(sigma, direction, assembly_offset):
+    """Joint command q of servo angle σ: ``q = direction·σ + assembly_offset``."""
     # direction is ±1, so dividing by it is multiplying by it
-    return direction * np.asarray(sigma, dtype=float) + assembly_offset
+    return direction * _number(sigma) + assembly_offset
 
 
 def sigma_to_us(sigma, center_us, us_per_rad):
-    return center_us + us_per_rad * np.asarray(sigma, dtype=float)
+    """Pulse width (µs) of servo angle σ: ``µs = center_us + us_per_rad·σ``."""
+    return center_us + us_per_rad * _number(sigma)
 
 
 def us_to_sigma(us, center_us, us_per_rad):
-    return (np.asarray(us, dtype=float) - center_us) / us_per_rad
+    """Servo angle σ (rad) of a pulse width: ``σ = (µs − center_us) / us_per_rad``."""
+    return (_number(us) - center_us) / us_per_rad
+
+
+class CalibrationChain:
+    """The chain's conversions for anything holding ``offset``, ``direction``,
+    ``assembly_offset``, ``center_us`` and ``us_per_rad`` — floats for one servo,
+    arrays (the profile's ``(4, 3)``) for many. Angles rad, pulses µs."""
+
+    offset: float
+    direction: int
+    assembly_offset: float
+    center_us: float
+    us_per_rad: float
+
+    def q(self, theta):
+        """q of kinematic angle θ."""
+        return theta_to_q(theta, self.offset)
+
+    def theta(self, q):
+        """Kinematic angle θ of q."""
+        return q_to_theta(q, self.offset)
+
+    def sigma(self, q):
+        """Servo angle σ of q."""
+        return q_to_sigma(q, self.direction, self.assembly_offset)
+
+    def us(self, q):
+        """Pulse width of q."""
+        return sigma_to_us(self.sigma(q), self.center_us, self.us_per_rad)
+
+    def q_from_us(self, us):
+        """q of a pulse width."""
+        return sigma_to_q(us_to_sigma(us, self.center_us, self.us_per_rad), self.direction, self.assembly_offset)
+
+    def us_from_theta(self, theta):
+        """Pulse width of kinematic angle θ."""
+        return self.us(self.q(theta))
+
+    def theta_from_us(self, us):
+        """Kinematic angle θ of a pulse width."""
+        return self.theta(self.q_from_us(us))
+
+
+@dataclass(frozen=True)
+class ServoChain(CalibrationChain):
+    """One servo's calibration chain (SPEC §1.4), plain floats: rad, µs, µs/rad."""
+
+    offset: float
+    direction: int
+    assembly_offset: float
+    center_us: float
+    us_per_rad: float
+
+
+def servo_chain(profile, leg: str, joint: int) -> ServoChain:
+    """The chain of one joint of ``profile`` (its servo's overrides applied)."""
+    jt = profile.joint(leg, joint)
+    servo = profile.servo_for(leg, joint)
+    return ServoChain(
+        offset=float(jt.offset),
+        direction=jt.direction,
+        assembly_offset=float(jt.assembly_offset),
+        center_us=float(servo.center_us),
+        us_per_rad=float(servo.us_per_rad),
+    )

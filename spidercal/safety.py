@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import Refused
-from .kinematics import JOINTS, LEGS
+from .kinematics import JOINTS, LEGS, CalibrationChain, servo_chain
 from .profile.model import Profile
 
 Servo = tuple[str, int]  # ("RF", 2)
@@ -40,27 +40,20 @@ def servo_label(servo: Servo) -> str:
 
 
 @dataclass(frozen=True)
-class JointSpec:
-    """Everything the gate knows about one joint (q in rad, pulses in µs)."""
+class JointSpec(CalibrationChain):
+    """Everything the gate knows about one joint (q in rad, pulses in µs). Its chain
+    (``sigma``, ``us``, ``q_from_us``…) is :class:`~spidercal.kinematics.CalibrationChain`'s."""
 
     channel: int
     lower: float
     upper: float
+    offset: float
     direction: int
     assembly_offset: float
     center_us: float
     us_per_rad: float
     max_speed: float  # rad/s
     travel: float  # nominal full travel, rad
-
-    def sigma(self, q: float) -> float:
-        return self.direction * (q - self.assembly_offset)
-
-    def us(self, q: float) -> float:
-        return self.center_us + self.us_per_rad * self.sigma(q)
-
-    def q_from_us(self, us: float) -> float:
-        return self.direction * (us - self.center_us) / self.us_per_rad + self.assembly_offset
 
 
 class SafetyGate:
@@ -73,15 +66,17 @@ class SafetyGate:
             for j in JOINTS:
                 jt = profile.joint(leg, j)
                 servo = profile.servo_for(leg, j)
+                chain = servo_chain(profile, leg, j)
                 lo, hi = profile.limits(leg, j)
                 self.joints[(leg, j)] = JointSpec(
                     channel=jt.channel,
                     lower=lo,
                     upper=hi,
-                    direction=jt.direction,
-                    assembly_offset=float(jt.assembly_offset),
-                    center_us=float(servo.center_us),
-                    us_per_rad=float(servo.us_per_rad),
+                    offset=chain.offset,
+                    direction=chain.direction,
+                    assembly_offset=chain.assembly_offset,
+                    center_us=chain.center_us,
+                    us_per_rad=chain.us_per_rad,
                     max_speed=float(servo.max_speed),
                     travel=float(servo.travel),
                 )

@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import Problem, ProfileError, ProfileInvalid, Refused
 from .gait.stability import shift_for_margin, support_margin
-from .kinematics import JOINTS, LEGS, QUADRANT
+from .kinematics import JOINTS, LEGS, QUADRANT, servo_chain
 from .profile.load import read_profile
 from .profile.model import Profile
 from .profile.yamltree import format_path
@@ -255,8 +255,9 @@ class _Checker:
                 base = ("legs", leg, "joints", j - 1)
                 for key, q in zip(("negative_limit", "positive_limit"), p.limits(leg, j)):
                     path = base + (key,) if getattr(joint, key) is not None else base
-                    sigma = joint.direction * (q - joint.assembly_offset)
-                    us = servo.center_us + servo.us_per_rad * sigma
+                    chain = servo_chain(p, leg, j)
+                    sigma = chain.sigma(q)
+                    us = chain.us(q)
                     where = f"{name} {key} {q:+.4f} rad" + ("" if getattr(joint, key) is not None else " (default)")
                     if abs(sigma) > servo.travel / 2 + 1e-9:
                         self.error(
@@ -365,7 +366,7 @@ class _Checker:
         feet = {leg: secs[leg].centre for leg in LEGS}
         cal = p.calibration()
         try:
-            theta = stance_q(p) + cal.offset
+            theta = cal.theta(stance_q(p))
         except Refused as exc:  # a sector centre no leg can reach: said, not raised
             self.error("stance", ("gait", "r_off"), f"{exc}".replace("; nothing moved", "") +
                        ": the neutral stance stands every foot at its sector centre; check body.height, the sector "

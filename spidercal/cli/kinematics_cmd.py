@@ -20,18 +20,17 @@ def _chain_table(profile, leg: str, theta, deg: bool = False):
     """θ, q, σ, µs and the limits of one leg's three joints."""
     from rich.table import Table
 
-    from ..kinematics import JOINTS
+    from ..kinematics import JOINTS, servo_chain
 
     table = Table(box=None, padding=(0, 2, 0, 0))
     for col in ("servo", "θ", "q", "σ", "µs", "limits (q)", ""):
         table.add_column(col, justify="right" if col not in ("servo", "") else "left")
     fmt = (lambda v: f"{math.degrees(v):+.2f}°") if deg else (lambda v: f"{v:+.4f}")
     for j in JOINTS:
-        jt = profile.joint(leg, j)
-        servo = profile.servo_for(leg, j)
-        q = float(theta[j - 1]) - jt.offset
-        sigma = jt.direction * (q - jt.assembly_offset)
-        us = servo.center_us + servo.us_per_rad * sigma
+        chain = servo_chain(profile, leg, j)
+        q = chain.q(float(theta[j - 1]))
+        sigma = chain.sigma(q)
+        us = chain.us(q)
         lo, hi = profile.limits(leg, j)
         state = "" if lo - 1e-9 <= q <= hi + 1e-9 else "PAST LIMIT"
         table.add_row(f"{leg}.{j}", fmt(float(theta[j - 1])), fmt(q), fmt(sigma), f"{us:.1f}", f"{fmt(lo)} … {fmt(hi)}", state)
@@ -39,11 +38,11 @@ def _chain_table(profile, leg: str, theta, deg: bool = False):
 
 
 def _past_limits(profile, leg: str, theta) -> list[str]:
-    from ..kinematics import JOINTS
+    from ..kinematics import JOINTS, servo_chain
 
     out = []
     for j in JOINTS:
-        q = float(theta[j - 1]) - profile.joint(leg, j).offset
+        q = servo_chain(profile, leg, j).q(float(theta[j - 1]))
         lo, hi = profile.limits(leg, j)
         if q < lo - 1e-9:
             out.append(f"{leg}.{j} q {q:+.4f} rad is below negative_limit {lo:+.4f}")

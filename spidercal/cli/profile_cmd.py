@@ -36,7 +36,7 @@ def render_profile(p, deg: bool):
     from rich.table import Table
     from rich.text import Text
 
-    from ..kinematics import JOINTS, LEGS
+    from ..kinematics import JOINTS, LEGS, servo_chain
     from ..profile.model import JOINT_LABELS
 
     def ang(value: float) -> str:
@@ -83,9 +83,8 @@ def render_profile(p, deg: bool):
             continue
         for j in JOINTS:
             jt = p.joint(leg, j)
-            servo = p.servo_for(leg, j)
             lo, hi = p.limits(leg, j)
-            us = [servo.center_us + servo.us_per_rad * jt.direction * (q - jt.assembly_offset) for q in (lo, hi)]
+            us = [servo_chain(p, leg, j).us(q) for q in (lo, hi)]
             neg = ang(lo) + (written(jt.negative_limit) if jt.negative_limit is not None else " *")
             pos = ang(hi) + (written(jt.positive_limit) if jt.positive_limit is not None else " *")
             cal.add_row(

@@ -321,7 +321,7 @@ class _Designer:
         from .run import stance_q
 
         self.q_stance = stance_q(profile)
-        com = robot_com(profile, self.q_stance + self.cal.offset)
+        com = robot_com(profile, self.cal.theta(self.q_stance))
         self.com_stance = com[[0, 2]]
         self.com_height = self.H + float(com[1])
         self.hip_zero = [float(profile.joint(leg, 1).offset) for leg in LEGS]
@@ -345,7 +345,7 @@ class _Designer:
     def com_model(self, feet: np.ndarray) -> np.ndarray:
         """The whole robot's CoM in the body frame (x, z) for feet (S, 4, 3) (stance θ where unreachable)."""
         theta, _ = self.ik(feet)
-        theta = np.where(np.isnan(theta), self.q_stance + self.cal.offset, theta)
+        theta = np.where(np.isnan(theta), self.cal.theta(self.q_stance), theta)
         return robot_com(self.p, theta)[:, [0, 2]]
 
     def ground_joints(self, fb: np.ndarray, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -643,7 +643,7 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
             feet[ks, i] = forward(d.geometry[i], swing)
         if not d.p.has_masses:
             break
-        new_rel = robot_com(d.p, np.where(np.isnan(theta), d.q_stance + d.cal.offset, theta))[:, [0, 2]]
+        new_rel = robot_com(d.p, np.where(np.isnan(theta), d.cal.theta(d.q_stance), theta))[:, [0, 2]]
         change = float(np.max(np.abs(new_rel - com_rel)))
         com_rel = new_rel
         if change < 1e-6:
@@ -655,7 +655,7 @@ def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple
     # the swinging feet in the world, for plots and the trace
     air = ~planted
     feet_w[air] = to_world(np.broadcast_to(body[:, None, :], (n + 1, 4, 3))[air], feet[..., [0, 2]][air])
-    com3 = robot_com(d.p, np.where(np.isnan(theta), d.q_stance + d.cal.offset, theta))
+    com3 = robot_com(d.p, np.where(np.isnan(theta), d.cal.theta(d.q_stance), theta))
     com_actual = to_world(body, com3[:, [0, 2]])
     height = d.H + com3[:, 1]
     plan = CrawlPlan(
@@ -853,7 +853,7 @@ def check_plan(d: _Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -
     room = d.ss.room(plan.feet[..., [0, 2]])
     fail((room < -1e-6) & plan.planted, "sector",
          lambda i: f"{plan.label[i[0]]}: {LEGS[i[1]]}'s planted foot is {-room[i]:.2f} cm outside its sector")
-    reached = plan.theta - d.cal.offset  # where the joints are under their loads
+    reached = d.cal.q(plan.theta)  # where the joints are under their loads
     q = reached - plan.sag  # what the servos are told
     if np.isfinite(q).all():
         for what, val in (("q", q), ("under its load q", reached)):
@@ -1145,7 +1145,7 @@ def _resample(sol: bodypath.Solution, total: float) -> np.ndarray | None:
 def _stretch_needed(d: _Designer, plan: CrawlPlan) -> dict[int, float]:
     """Per swing (index in time order): how much longer it must be for its joints' speed,
     acceleration and jerk (a time scale s divides them by s, s², s³)."""
-    q = (plan.theta - d.cal.offset - plan.sag).reshape(len(plan.t), 12)
+    q = (d.cal.q(plan.theta) - plan.sag).reshape(len(plan.t), 12)
     if not np.isfinite(q).all():
         return {}
     seq = np.concatenate([d.q_stance.reshape(1, 12), q])

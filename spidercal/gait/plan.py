@@ -107,7 +107,7 @@ def stance_com(profile: Profile) -> np.ndarray:
     from ..mass import robot_com
     from .run import stance_q
 
-    com = robot_com(profile, stance_q(profile) + profile.calibration().offset)
+    com = robot_com(profile, profile.calibration().theta(stance_q(profile)))
     return np.array([float(com[0]), float(com[2])])
 
 

@@ -157,7 +157,6 @@ def build_ticks(profile: Profile, plan: Plan) -> Ticks:
     """Every control tick of the walk, checked. Refused (nothing moved) if any tick fails."""
     cal = profile.calibration()
     rate = float(profile.gait.rate_hz)
-    offsets = cal.offset
     bodies, feet_all, labels, stances, margins, times, durations = [], [], [], [], [], [], []
     t_now = 0.0
     fine = np.linspace(0.0, 1.0, SAMPLES_PER_PHASE + 1)
@@ -193,9 +192,8 @@ def build_ticks(profile: Profile, plan: Plan) -> Ticks:
     body = np.concatenate(bodies)
     feet = np.concatenate(feet_all)
     theta = _joint_angles(profile, feet, lambda i: f"tick {i} ({labels[i]})")
-    q = theta - offsets
-    sigma = cal.direction * (q - cal.assembly_offset)
-    us = cal.center_us + cal.us_per_rad * sigma
+    q = cal.q(theta)
+    us = cal.us(q)
     ticks = Ticks(np.array(times), labels, body, stances, feet, theta, q, us, np.array(margins), durations)
     check_ticks(profile, ticks)
     return ticks
@@ -282,5 +280,6 @@ def stance_q(profile: Profile) -> np.ndarray:
 
     secs = sectors(profile)
     feet = np.array([[secs[leg].centre[0], secs[leg].ground_y, secs[leg].centre[1]] for leg in LEGS])[None]
-    return (_joint_angles(profile, feet, lambda i: "the neutral stance") - profile.calibration().offset)[0]
+    theta = _joint_angles(profile, feet, lambda i: "the neutral stance")
+    return profile.calibration().q(theta)[0]
 

@@ -157,8 +157,8 @@ def _crawl(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool 
     except crawl.Nothing:
         return _empty(profile, "crawl", (dx, dz, phi), legs or ["RF", "LB", "LF", "RB"])
     cal = profile.calibration()
-    q = cp.theta - cal.offset - cp.sag
-    us = cal.center_us + cal.us_per_rad * (cal.direction * (q - cal.assembly_offset))
+    q = cal.q(cp.theta) - cp.sag
+    us = cal.us(q)
     stance = [[leg for i, leg in enumerate(LEGS) if cp.planted[k, i]] for k in range(len(cp.t))]
     ticks = Ticks(
         cp.t.copy(), _phases(cp), cp.body.copy(), stance, cp.feet.copy(), cp.theta.copy(), q, us,
@@ -254,7 +254,7 @@ def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray, sag: bool = Tru
     # the walk starts at rest at the neutral stance: one tick of it before the first
     t = np.concatenate([[ticks.t[0] - (ticks.t[1] - ticks.t[0]) if len(ticks.t) > 1 else 0.0], ticks.t])
     cal = profile.calibration()
-    theta0 = (stance_q(profile) + cal.offset)[None]
+    theta0 = cal.theta(stance_q(profile))[None]
     body0 = np.array([[0.0, 0.0, 0.0]])
     loads = walk_loads(profile, np.concatenate([theta0, ticks.theta]), np.concatenate([body0, ticks.body]),
                        np.concatenate([feet_w[:1], feet_w]), np.concatenate([np.ones((1, 4), dtype=bool), planted]),
@@ -263,8 +263,8 @@ def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray, sag: bool = Tru
     ticks.torque_need = loads.need[1:]
     if not sag:
         return
-    ticks.q = ticks.theta - cal.offset - ticks.sag
-    ticks.us = cal.center_us + cal.us_per_rad * (cal.direction * (ticks.q - cal.assembly_offset))
+    ticks.q = cal.q(ticks.theta) - ticks.sag
+    ticks.us = cal.us(ticks.q)
     check_ticks(profile, ticks, start_q=stance_q(profile))
 
 

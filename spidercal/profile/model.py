@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BadInput
-from ..kinematics import JOINTS, LEGS, LegGeometry
+from ..kinematics import JOINTS, LEGS, CalibrationChain, LegGeometry
 
 
 class Expr(float):
@@ -192,8 +192,11 @@ class HistoryEntry:
 
 
 @dataclass
-class Calibration:
-    """All twelve joints as ``(4, 3)`` arrays: leg (``LEGS`` order) × joint (1, 2, 3)."""
+class Calibration(CalibrationChain):
+    """All twelve joints as ``(4, 3)`` arrays: leg (``LEGS`` order) × joint (1, 2, 3).
+
+    The chain's conversions (:class:`~spidercal.kinematics.CalibrationChain`) work on
+    all twelve at once: ``cal.us(q)`` for q of shape ``(..., 4, 3)``."""
 
     channel: np.ndarray
     offset: np.ndarray

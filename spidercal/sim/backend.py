@@ -66,7 +66,7 @@ import numpy as np
 
 from ..backends.base import Backend
 from ..errors import DeviceError
-from ..kinematics import JOINTS, LEGS
+from ..kinematics import JOINTS, LEGS, servo_chain
 from ..profile.model import Profile
 from .model import mjcf, stance_theta
 
@@ -221,10 +221,7 @@ class SimBackend(Backend):
         # the robot's wiring and calibration chain, joints in LEGS × JOINTS order
         cal = self.robot.calibration()
         self._index = {int(ch): k for k, ch in enumerate(cal.channel.ravel())}
-        self._direction = cal.direction.ravel().astype(float)
-        self._assembly = cal.assembly_offset.ravel()
-        self._offset = cal.offset.ravel()
-        self._center = cal.center_us.ravel()
+        self._chain = [servo_chain(self.robot, leg, j) for leg in LEGS for j in JOINTS]
         self._per_rad = cal.us_per_rad.ravel()
         self._unwired: dict[int, float] = {}  # channels with nothing attached: the pulse they output
 
@@ -301,7 +298,7 @@ class SimBackend(Backend):
             if us == 0:
                 self._power(k, False)
                 continue
-            theta = self._offset[k] + self._direction[k] * (us - self._center[k]) / self._per_rad[k] + self._assembly[k]
+            theta = self._chain[k].theta_from_us(us)
             if not self._on[k]:
                 # a servo coming on jumps at its first target: it does not know where it was
                 self._previous[k] = self._ctrl[k] = theta
@@ -334,8 +331,7 @@ class SimBackend(Backend):
             if not self._on[k]:
                 out[ch] = None
                 continue
-            q = float(self.data.qpos[self._qadr[k]]) - self._offset[k]
-            out[ch] = float(self._center[k] + self._per_rad[k] * self._direction[k] * (q - self._assembly[k]))
+            out[ch] = float(self._chain[k].us_from_theta(float(self.data.qpos[self._qadr[k]])))
         return out
 
     def moving(self) -> bool:

@@ -271,4 +271,4 @@ def stance_theta(profile: Profile) -> np.ndarray:
     :func:`~spidercal.gait.run.stance_q` plus each joint's offset."""
     from ..gait.run import stance_q
 
-    return np.asarray(stance_q(profile), dtype=float) + profile.calibration().offset
+    return profile.calibration().theta(np.asarray(stance_q(profile), dtype=float))

@@ -9,8 +9,10 @@ interrupted pass resumes where it stopped. At the end the changes are shown
 against the profile and written in **one** atomic save, each with its history
 entry.
 
-This module holds no terminal code: the CLI asks the questions and feeds the
-answers in (so a script can answer them too).
+This module holds no terminal code. :class:`CalibrationPass` is the pass's step
+machine; it talks through the callbacks it is given (:class:`PassCallbacks`: ask,
+confirm, say, show the changes), so the CLI only asks and prints, and a script or a
+test can answer as well.
 """
 
 from __future__ import annotations
@@ -20,15 +22,17 @@ import math
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from .errors import Refused
-
+from .errors import BadInput, Refused
 from .fileio import atomic_write
 from .kinematics import JOINTS, LEGS, sigma_to_q, us_to_sigma
 from .profile.model import Profile
+from .units import no_negative_zero
 
 STEPS = ("channel", "direction", "zero", "negative_limit", "positive_limit")
+WIGGLE = 0.05  # rad either side of the zero, for the channel check
+NUDGE = 0.10  # rad, for the direction test
 
 #: what "positive" looks like on each joint (SPEC §1.1, eq. 2.1)
 POSITIVE_MEANS = {
@@ -66,8 +70,6 @@ class CalibrationSession:
     def load(cls, path: Path) -> "CalibrationSession | None":
         """The progress kept in ``path`` (None if there is none); :class:`BadInput` (exit 2)
         naming the file when it cannot be what a pass wrote."""
-        from .errors import BadInput
-
         if not path.exists():
             return None
         try:
@@ -106,6 +108,41 @@ class CalibrationSession:
             if profile.get(c.what) != c.value:
                 entries.append(profile.record(c.what, c.value, note=c.note))
         return entries
+
+
+def load_for_motion(profile_name) -> Profile:
+    """The profile ``profile_name`` names (a file, or a bundled profile's name; None: the
+    reference robot), if it passes validation: errors refuse (:class:`ProfileInvalid`,
+    nothing moved); warnings are allowed."""
+    from .errors import Problem, ProfileInvalid
+    from .profile import load
+    from .validation import validate_profile
+
+    p = load(profile_name)
+    report = validate_profile(p)
+    if report.errors:
+        raise ProfileInvalid(
+            [Problem(report.file, f.line, f.path, f.message) for f in report.errors],
+            hint=f"nothing moved; run `spidercal validate {report.file}`",
+        )
+    return p
+
+
+def is_bundled(profile: Profile) -> bool:
+    """Whether ``profile`` was read from the profiles shipped with spidercal."""
+    from .profile import bundled_dir
+
+    return bundled_dir().resolve() in Path(profile.source).resolve().parents
+
+
+def require_writable(profile: Profile) -> None:
+    """:class:`Refused` for a bundled profile, which is never written (saying how to make
+    one's own)."""
+    if is_bundled(profile):
+        raise Refused(
+            f"{profile.name} is a bundled profile and is never written; make your own first: "
+            f"spidercal profile new myspider --from {profile.name}, then --profile myspider.yaml"
+        )
 
 
 def servo_order(only: list[tuple[str, int]] | None = None) -> list[tuple[str, int]]:
@@ -242,3 +279,250 @@ def describe_changes(changes: list[RecordChange], profile_before: Profile) -> li
         new_text = "(default)" if c.value is None else str(getattr(c.value, "text", c.value))
         out.append(f"{c.path.rsplit('.', 1)[1]}: {old_text} → {new_text}" + (f" ({c.why})" if c.why else ""))
     return out
+
+
+# --- the pass: calibrate's step machine ---------------------------------------------------
+
+
+@dataclass
+class PassCallbacks:
+    """How a :class:`CalibrationPass` talks to whoever runs it.
+
+    - ``ask(question) -> str``: one answer line (stripped); raise :class:`EOFError` to stop
+      the pass (the progress is kept);
+    - ``confirm(question) -> bool``: a yes/no question (EOFError stops, as for ``ask``);
+    - ``say(text, style)``: one line of output; ``style`` is ``None``, ``"bold"`` (a
+      servo's heading) or ``"yellow"`` (a refusal: the pass goes on);
+    - ``parse_angle(text) -> float``: a typed move in rad or with a unit (``-3deg``),
+      :class:`BadInput` when it is not one;
+    - ``show_changes(rows)``: the changes about to be saved, ``(key, now, new)`` texts.
+    """
+
+    ask: Callable[[str], str]
+    confirm: Callable[[str], bool]
+    say: Callable[[str, "str | None"], None]
+    parse_angle: Callable[[str], float]
+    show_changes: Callable[[list[tuple[str, str, str]]], None]
+
+
+@dataclass
+class PassResult:
+    """How a pass ended: ``"saved"`` (``profile`` is the profile as written),
+    ``"unchanged"`` (nothing to write), ``"stopped"`` (progress kept; exit 130) or
+    ``"declined"`` (the save was declined, progress kept; exit 1)."""
+
+    outcome: str
+    profile: Profile | None = None
+
+
+def _written(value: Any) -> str:
+    return str(getattr(value, "text", value))
+
+
+def _base(leg: str, j: int) -> str:
+    return f"legs.{leg}.joints[{j - 1}]"
+
+
+class CalibrationPass:
+    """``spidercal calibrate``'s steps over the servos of ``profile``, servo by servo:
+    channel (wiggle: did the right joint move? if not, which channel is it on: moved, or
+    swapped with the servo there), direction (nudge positive: flipped if it turned the
+    other way), zero, negative and positive limit (jog, then record where it stands).
+
+    Constructing it reads the progress of an earlier pass (:func:`progress_path`; say
+    ``restart`` to drop it), refusing when the profile changed since that began, and puts
+    its pending values into ``profile``; open the rig on that profile afterwards and hand
+    it to :meth:`run`. Every answer is kept in :attr:`session`, saved after each servo;
+    nothing touches the profile's file until the end, where the changes are shown and,
+    confirmed, written in one atomic save with their history.
+    """
+
+    def __init__(self, profile: Profile, callbacks: PassCallbacks, restart: bool = False, speed: float = 1.0):
+        self.profile = profile
+        self.io = callbacks
+        self.speed = speed
+        self.path = Path(profile.source)
+        self.progress = progress_path(self.path)
+        session = None if restart else CalibrationSession.load(self.progress)
+        if session is not None and session.profile_digest != profile.digest:
+            raise Refused(f"{self.path} changed since the calibration in {self.progress} began; run again with --restart to start over")
+        if session is None:
+            session = CalibrationSession(profile.digest)
+        else:
+            self.say(f"resuming: {len(session.done)} servo(s) done ({', '.join(session.done) or 'none'}), {len(session.changes)} change(s) pending")
+        session.apply(profile)
+        self.session = session
+        self.rig = None
+
+    def say(self, text: str, style: str | None = None) -> None:
+        self.io.say(text, style)
+
+    # --- the whole pass --------------------------------------------------
+    def run(self, rig, order: list[tuple[str, int]]) -> PassResult:
+        """Calibrate the servos of ``order`` (:func:`servo_order`) on ``rig`` (a
+        :class:`~spidercal.rig.Rig` on this profile, not yet connected), then offer the
+        one save. Refusals of a move or a record are said and the pass goes on; device
+        errors propagate (the progress of finished servos is kept)."""
+        self.rig = rig
+        with rig:
+            self.say(f"calibrating {self.profile.name} ({self.path}) on {rig.identity}")
+            try:
+                for servo in order:
+                    if f"{servo[0]}.{servo[1]}" in self.session.done:
+                        continue
+                    self.calibrate_servo(servo)
+            except EOFError:
+                self.session.save(self.progress)
+                self.say(f"\nstopped; progress kept in {self.progress}: run the same command again to resume")
+                return PassResult("stopped")
+        return self.finish()
+
+    def calibrate_servo(self, servo: tuple[str, int]) -> None:
+        """All steps for one servo, then its progress saved."""
+        from .profile.model import JOINT_LABELS
+
+        leg, j = servo
+        name = f"{leg}.{j}"
+        spec = self.rig.gate.joints[servo]
+        self.say(f"\n== {name} {JOINT_LABELS[j]}, channel {spec.channel} ==", "bold")
+        self.check_channel(servo)
+        self.check_direction(servo)
+        self.jog_then_record(servo, f"[zero] jog {name} to its zero ({ZERO_MEANS[j]}).", "zero", keep=True)
+        self.jog_then_record(servo, f"[negative limit] jog {name} to where it must stop on the negative side.", "negative-limit", keep=True)
+        self.jog_then_record(servo, f"[positive limit] jog {name} to where it must stop on the positive side.", "positive-limit", keep=True)
+        self.rig.move({servo: 0.0}, speed_limit=self.speed)
+        self.session.done.append(name)
+        self.session.save(self.progress)
+
+    # --- the steps -------------------------------------------------------
+    def change(self, what: str, value: Any, note: str) -> None:
+        """One answer: kept in the session, in the profile, and in the rig's safety gate."""
+        self.session.add(what, value, note)
+        self.profile.set(what, value)
+        self.rig.recalibrate(self.profile)
+
+    def _move(self, servo, q: float) -> None:
+        self.rig.move({servo: q}, speed_limit=self.speed, recording_limits=True)
+
+    def check_channel(self, servo: tuple[str, int]) -> None:
+        """1. wiggle around the zero until the person says the right joint moved (or skips)."""
+        from .profile.model import JOINT_LABELS
+
+        p, rig = self.profile, self.rig
+        leg, j = servo
+        name = f"{leg}.{j}"
+        while True:
+            for q in (0.0, WIGGLE, -WIGGLE, 0.0):
+                self._move(servo, q)
+            if self.io.confirm(f"[channel] {name} wiggled on channel {rig.gate.joints[servo].channel}. Did the {leg} {JOINT_LABELS[j]} move?"):
+                return
+            rig.relax([servo])
+            answer = self.io.ask(f"  which channel is {name} plugged into? (number; enter skips {name})")
+            if not answer:
+                return
+            if not answer.isdigit() or int(answer) >= p.controller.channel_count:
+                self.say(f"  not a channel of this {p.controller.channel_count}-channel controller", "yellow")
+                continue
+            wanted, current = int(answer), p.joint(leg, j).channel
+            if wanted == current:
+                self.say(f"  {name} is on channel {current} already", "yellow")
+                continue
+            others = [o for o in servo_order() if o != servo and p.joint(*o).channel == wanted]
+            if others:
+                # two servos on one channel drive each other's joints: swap, or nothing
+                ol, oj = others[0]
+                other = f"{ol}.{oj}"
+                if not self.io.confirm(f"  channel {wanted} is {other}'s: swap them ({name} on {wanted}, {other} on {current})?"):
+                    self.say(f"  not changed: {name} stays on channel {current}", "yellow")
+                    continue
+                self.change(f"{_base(ol, oj)}.channel", current, f"spidercal calibrate {name}: swapped channels with {other}")
+                self.say(f"  {other} channel = {current}")
+            self.change(f"{_base(leg, j)}.channel", wanted, f"spidercal calibrate {name}: moved to channel {wanted}")
+            self.say(f"  {name} channel = {wanted}")
+
+    def check_direction(self, servo: tuple[str, int]) -> None:
+        """2. nudge positive: a servo that turned the other way has its direction flipped
+        (its explicit limits mirrored, :func:`record_changes`)."""
+        leg, j = servo
+        name = f"{leg}.{j}"
+        self._move(servo, 0.0)
+        self._move(servo, NUDGE)
+        if not self.io.confirm(f"[direction] {name} moved +{NUDGE} rad: positive means {POSITIVE_MEANS[j]}. Did it turn that way?"):
+            changes = record_changes(self.profile, leg, j, "direction", None)
+            for line in describe_changes(changes, self.profile):
+                self.say(f"  {name} {line}")
+            for c in changes:
+                self.change(c.path, c.value, f"spidercal calibrate {name}: direction test" + (f": {c.why}" if c.why else ""))
+        self._move(servo, 0.0)
+
+    def jog_then_record(self, servo: tuple[str, int], prompt: str, record_key: str, keep: bool) -> None:
+        """3., 4. jog by typed moves (``+0.02``, ``-3deg``, ``=0.5`` to go to q 0.5) until an
+        empty answer records ``record_key`` (a :data:`RECORDS` name) where the servo is —
+        read back first: only where it got to — or ``k`` (with ``keep``) keeps the value."""
+        p, rig = self.profile, self.rig
+        leg, j = servo
+        while True:
+            q = rig.commanded[servo]
+            where = "off" if q is None else f"q {no_negative_zero(q):+.4f} rad, {rig.gate.joints[servo].us(q):.1f} µs"
+            answer = self.io.ask(f"{prompt} [{where}] move (+0.02, -3deg, =0.5), enter records{', k keeps it' if keep else ''}:")
+            if answer == "":
+                missed = rig.verify([servo])
+                if missed:  # only where the servo got to
+                    self.say(f"  not recorded: {missed[0]}", "yellow")
+                    continue
+                us = None if q is None else rig.gate.joints[servo].us(q)
+                try:
+                    changes = record_changes(p, leg, j, record_key, us)
+                except Refused as exc:
+                    self.say(f"  {exc}", "yellow")
+                    continue
+                for line in describe_changes(changes, p):
+                    self.say(f"  {leg}.{j} {line}")
+                for c in changes:
+                    self.change(c.path, c.value, f"spidercal calibrate {leg}.{j} {record_key} at {us:.2f} µs" + (f": {c.why}" if c.why else ""))
+                return
+            if keep and answer.lower() == "k":
+                return
+            if answer.lower() in ("q", "quit"):
+                raise EOFError
+            try:
+                if answer.startswith("="):
+                    target = self.io.parse_angle(answer[1:])
+                else:
+                    if q is None:
+                        raise Refused(f"{leg}.{j} is off: give a position with =, e.g. =0")
+                    target = q + self.io.parse_angle(answer)
+                self._move(servo, target)
+            except (Refused, BadInput) as exc:  # a refused move is a message, the pass goes on
+                self.say(f"  {exc}", "yellow")
+
+    # --- the end: the diff, then one save --------------------------------
+    def finish(self) -> PassResult:
+        """Show what changed against the file as it is now and, confirmed, write it all in
+        one atomic save (a backup, a history entry per change); :class:`Refused` when the
+        file changed on disk during the pass (nothing written, progress kept)."""
+        from .profile import read_profile, save_profile
+
+        path, progress, session = self.path, self.progress, self.session
+        fresh = read_profile(path)
+        if fresh.digest != session.profile_digest:
+            raise Refused(f"{path} changed on disk during the calibration; nothing written (progress kept in {progress})")
+        real = [c for c in session.changes if fresh.get(c.what) != c.value]
+        if not real:
+            progress.unlink(missing_ok=True)
+            self.say("no changes: the profile already holds these values")
+            return PassResult("unchanged")
+        self.io.show_changes([(c.what, _written(fresh.get(c.what)), _written(c.value)) for c in real])
+        try:
+            ok = self.io.confirm(f"write these {len(real)} change(s) to {path} (the old file is kept as .bak)?")
+        except EOFError:
+            ok = False
+        if not ok:
+            session.save(progress)
+            self.say(f"nothing written; progress kept in {progress}")
+            return PassResult("declined")
+        entries = session.record_into(fresh)
+        written = save_profile(fresh)
+        progress.unlink(missing_ok=True)
+        self.say(f"saved {len(entries)} change(s) to {written}; previous version in {written.name}.bak")
+        return PassResult("saved", fresh)

@@ -50,6 +50,11 @@ def rad(degrees: float) -> float:
     return math.radians(degrees)
 
 
+def no_negative_zero(value: float) -> float:
+    """For display: rounding noise around 0 shows as 0.0000, never -0.0000."""
+    return 0.0 if abs(value) < 5e-5 else value
+
+
 class ExpressionError(ValueError):
     """An expression that cannot be evaluated; the message says why."""
 

@@ -62,22 +62,6 @@ def print_notes(rig) -> None:
     rig.notes.clear()
 
 
-def load_for_motion(profile_name):
-    """A profile that passes validation (errors refuse; warnings allowed)."""
-    from ..errors import Problem, ProfileInvalid
-    from ..profile import load
-    from ..validation import validate_profile
-
-    p = load(profile_name)
-    report = validate_profile(p)
-    if report.errors:
-        raise ProfileInvalid(
-            [Problem(report.file, f.line, f.path, f.message) for f in report.errors],
-            hint=f"nothing moved; run `spidercal validate {report.file}`",
-        )
-    return p
-
-
 def profile_lock(path):
     """The profile's save lock, for a whole read-modify-write; a folder that cannot hold the
     lock is :class:`NotWritable` (exit 2), a lock held too long a refusal (exit 1)."""
@@ -97,18 +81,6 @@ def profile_lock(path):
             raise NotWritable(f"{path}: cannot write here ({exc.strerror}); nothing was recorded") from None
 
     return guard()
-
-
-def require_writable(profile) -> None:
-    from ..errors import Refused
-    from ..profile import bundled_dir
-
-    source = Path(profile.source).resolve()
-    if bundled_dir().resolve() in source.parents:
-        raise Refused(
-            f"{profile.name} is a bundled profile and is never written; make your own first: "
-            f"spidercal profile new myspider --from {profile.name}, then --profile myspider.yaml"
-        )
 
 
 @app.command("ports")
@@ -226,6 +198,7 @@ def jog(
     """Jog one servo. With --to, --by or --us: move, read the pulse back, and exit (exit 3
     with both values when the controller holds another, e.g. clamped). Without: a live view
     of the servo with keys to nudge it and record zero, limits and direction."""
+    from ..calibration import load_for_motion
     from ..errors import BadInput, Refused
     from ..profile import parse_servo
 
@@ -297,6 +270,7 @@ def record(
     reach is refused). A new zero moves explicit limits with it and a flipped direction
     mirrors them, so that they stay where they are on the robot. Saved in place (your
     comments stay), atomically, with a backup and a history entry."""
+    from ..calibration import require_writable
     from ..errors import BadInput, Refused
     from ..profile import load, parse_servo, read_profile, save_profile
     from ..profile.save import backup_path
@@ -365,6 +339,7 @@ def report_after_change(profile, out) -> None:
 
 
 def _pose_command(pose: str, profile, speed, backend, port, baud, device_number, state) -> None:
+    from ..calibration import load_for_motion
     from ..gait.run import stance_q
     from ..kinematics import JOINTS, LEGS
 

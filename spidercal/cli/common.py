@@ -8,7 +8,7 @@ import sys
 import typer
 
 from ..errors import BadInput
-from ..units import ANGLE, LENGTH, ExpressionError, parse_quantity
+from ..units import ANGLE, LENGTH, ExpressionError, no_negative_zero, parse_quantity  # noqa: F401 (for the commands)
 
 PROFILE_HELP = "Profile file, or the name of a bundled profile. Default: the reference robot komaromi-2022."
 
@@ -79,8 +79,3 @@ def angle(text: str, option: str, default_unit: str = "rad") -> float:
 
 def length(text: str, option: str) -> float:
     return quantity(text, LENGTH, option, "cm")
-
-
-def no_negative_zero(value: float) -> float:
-    """For display: rounding noise around 0 shows as 0.0000, never -0.0000."""
-    return 0.0 if abs(value) < 5e-5 else value

@@ -124,12 +124,12 @@ class JogSession:
         self.message = f"undone: {change.text}"
 
     def save(self) -> None:
-        from ..profile import bundled_dir, save_profile
+        from ..calibration import is_bundled
+        from ..profile import save_profile
 
         count = len(self.unsaved)
         records = f"{count} record{'s' * (count != 1)}"
-        source = Path(self.profile.source).resolve()
-        if bundled_dir().resolve() in source.parents:
+        if is_bundled(self.profile):
             # the bundled profile is never written: offer a profile of the user's own instead
             target = self.save_as_path()
             if not self.confirm_save_as:

@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, load_for_motion, open_rig, port_option, print_notes, state_option
+from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, print_notes, state_option
 from .common import angle, console, length, profile_option
 
 WALK_HELP = """\
@@ -99,6 +99,8 @@ def walk(
     for where, option in ((trace, "--trace"), (plot, "--plot")):
         if where is not None:
             output_path(where, option)  # before planning: nobody waits to learn the folder is missing
+    from ..calibration import load_for_motion
+
     p = load_for_motion(profile)
     w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order, sag=sag)
     out = console()

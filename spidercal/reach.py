@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import JOINTS, LEGS, QUADRANT, REACH_REASONS, inverse
+from .kinematics import JOINTS, LEGS, QUADRANT, REACH_REASONS, inverse, q_to_theta, theta_to_q
 from .profile.model import Profile
 
 
@@ -149,7 +149,7 @@ def analyse_leg(profile: Profile, leg: str, points: np.ndarray) -> LegReach:
     offsets = np.array([float(profile.joint(leg, j).offset) for j in JOINTS])
     lower, upper = np.array([profile.limits(leg, j) for j in JOINTS]).T
     sol = inverse(geo, points, hip_zero=offsets[0], hip_range=profile.hip_range(leg))
-    q = sol.theta - offsets
+    q = theta_to_q(sol.theta, offsets)
     # room to each limit, (N, 6): joints 1-3 to their negative, then positive limits
     room = np.concatenate([q - lower, upper - q], axis=1)
     room[~sol.reachable] = -np.inf
@@ -226,14 +226,14 @@ def largest_sector(profile: Profile, leg: str, step: float = 0.01, n_y: int = 41
     offsets = np.array([float(profile.joint(leg, j).offset) for j in JOINTS])
     lower, upper = np.array([profile.limits(leg, j) for j in JOINTS]).T
     lo, hi = sector.phi_range
-    phi_ok = bool(lo - offsets[0] >= lower[0] - LIMIT_TOLERANCE and hi - offsets[0] <= upper[0] + LIMIT_TOLERANCE)
+    phi_ok = bool(theta_to_q(lo, offsets[0]) >= lower[0] - LIMIT_TOLERANCE and theta_to_q(hi, offsets[0]) <= upper[0] + LIMIT_TOLERANCE)
 
     radii = np.arange(step, float(d.d1 + d.d2 + d.d3) + step, step)
     y = np.linspace(sector.ground_y, sector.swing_top_y, n_y)
     R, Y = np.meshgrid(radii, y, indexing="ij")
     pts = sector.foot(sector.centre_bearing, R.ravel(), Y.ravel())
     sol = inverse(d.geometry, pts, hip_zero=offsets[0], hip_range=profile.hip_range(leg))
-    q = sol.theta - offsets
+    q = theta_to_q(sol.theta, offsets)
     with np.errstate(invalid="ignore"):
         ok = (q[:, 1:] >= lower[1:] - LIMIT_TOLERANCE) & (q[:, 1:] <= upper[1:] + LIMIT_TOLERANCE)
     served = (sol.reachable & ok.all(axis=1)).reshape(R.shape).all(axis=1)

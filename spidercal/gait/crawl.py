@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import BadInput, Refused
-from ..kinematics import LEGS, forward, inverse
+from ..kinematics import LEGS, forward, inverse, q_to_theta
 from ..mass import robot_com
 from ..profile.model import Profile
 from ..reach import SectorSet, sectors
@@ -735,8 +735,7 @@ def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int,
     ks = np.arange(a_k + 1, b_k)
     tau = (ks - a_k) / (b_k - a_k)
     duration = (b_k - a_k) * d.dt
-    offset = d.cal.offset[leg]
-    lo, hi = d.cal.lower[leg] + offset, d.cal.upper[leg] + offset
+    lo, hi = q_to_theta(d.cal.lower[leg], d.cal.offset[leg]), q_to_theta(d.cal.upper[leg], d.cal.offset[leg])
     lo = np.minimum(lo, np.minimum(th0, th1))
     hi = np.maximum(hi, np.maximum(th0, th1))
     geo = d.geometry[leg]

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BadInput
-from ..kinematics import JOINTS, LEGS, CalibrationChain, LegGeometry
+from ..kinematics import JOINTS, LEGS, CalibrationChain, LegGeometry, q_to_theta
 
 
 class Expr(float):
@@ -259,7 +259,7 @@ class Profile:
         """Joint 1's limits as kinematic angles θ1, for choosing the IK branch."""
         lo, hi = self.limits(leg, 1)
         offset = float(self.joint(leg, 1).offset)
-        return offset + lo, offset + hi
+        return q_to_theta(lo, offset), q_to_theta(hi, offset)
 
     def calibration(self) -> Calibration:
         """The calibration chain's parameters as ``(4, 3)`` arrays (needs all 12 joints)."""

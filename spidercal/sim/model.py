@@ -70,7 +70,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..kinematics import JOINTS, LEGS
+from ..kinematics import JOINTS, LEGS, q_to_theta
 from ..profile.model import Profile
 
 #: masses used when the profile gives none, g
@@ -144,7 +144,7 @@ def joint_range(profile: Profile, leg: str, joint: int) -> tuple[float, float]:
     """θ range of a joint (rad): ``offset + [negative_limit, positive_limit]``."""
     lo, hi = profile.limits(leg, joint)
     offset = float(profile.joint(leg, joint).offset)
-    return offset + lo, offset + hi
+    return q_to_theta(lo, offset), q_to_theta(hi, offset)
 
 
 def _joint_xml(profile: Profile, leg: str, j: int, axis: str, indent: str) -> str:

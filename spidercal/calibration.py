@@ -261,7 +261,12 @@ def _mirrored(value: Any, a: float) -> float:
     if text is None:
         return _clean(2 * a - float(value))
     twice = round(2 * a, 6)
-    text = f"-({text})" if twice == 0 else f"{twice:g}-({text})"
+    if twice == 0 and re.fullmatch(r"[+-]?\d*\.?\d+(?:pi|deg|rad)?", text.strip()):
+        # one signed term mirrors by its sign: -0.25pi → 0.25pi, not -(-0.25pi)
+        bare = text.strip().lstrip("+")
+        text = bare[1:] if bare.startswith("-") else f"-{bare}"
+    else:
+        text = f"-({text})" if twice == 0 else f"{twice:g}-({text})"
     return Expr(evaluate(text).value, text)
 
 
@@ -284,13 +289,18 @@ def describe_changes(changes: list[RecordChange], profile_before: Profile) -> li
 # --- the pass: calibrate's step machine ---------------------------------------------------
 
 
+class QuitPass(Exception):
+    """The person asked to stop (``q``): the pass ends, its progress kept."""
+
+
 @dataclass
 class PassCallbacks:
     """How a :class:`CalibrationPass` talks to whoever runs it.
 
-    - ``ask(question) -> str``: one answer line (stripped); raise :class:`EOFError` to stop
-      the pass (the progress is kept);
-    - ``confirm(question) -> bool``: a yes/no question (EOFError stops, as for ``ask``);
+    - ``ask(question) -> str``: one answer line (stripped); raise :class:`EOFError` when the
+      answers ended (a script ran out) and :class:`QuitPass` when the person quits; both
+      stop the pass with its progress kept;
+    - ``confirm(question) -> bool``: a yes/no question (EOFError and QuitPass as for ``ask``);
     - ``say(text, style)``: one line of output; ``style`` is ``None``, ``"bold"`` (a
       servo's heading) or ``"yellow"`` (a refusal: the pass goes on);
     - ``parse_angle(text) -> float``: a typed move in rad or with a unit (``-3deg``),
@@ -308,15 +318,29 @@ class PassCallbacks:
 @dataclass
 class PassResult:
     """How a pass ended: ``"saved"`` (``profile`` is the profile as written),
-    ``"unchanged"`` (nothing to write), ``"stopped"`` (progress kept; exit 130) or
-    ``"declined"`` (the save was declined, progress kept; exit 1)."""
+    ``"unchanged"`` (nothing to write), ``"quit"`` (the person quit; progress kept),
+    ``"ended"`` (the answers ran out before the pass did; progress kept) or ``"declined"``
+    (the save was declined, progress kept). ``where`` says where a quit or an end came;
+    Ctrl-C raises :class:`~spidercal.errors.Interrupted`, with where and the progress."""
 
     outcome: str
     profile: Profile | None = None
+    where: str = ""
 
 
 def _written(value: Any) -> str:
-    return str(getattr(value, "text", value))
+    """A profile value as a person reads it: its expression as written, a number to 0.0001 rad
+    (not 0.7553981633974483), and a limit not in the file as the servo's edge (not None)."""
+    text = getattr(value, "text", None)
+    if text is not None:
+        return str(text)
+    if value is None:
+        return "(not set: the servo's edge)"
+    if isinstance(value, float):
+        from .units import no_negative_zero
+
+        return f"{no_negative_zero(value):.4f}".rstrip("0").rstrip(".") if value != int(value) else f"{value:g}"
+    return str(value)
 
 
 def _base(leg: str, j: int) -> str:
@@ -353,6 +377,7 @@ class CalibrationPass:
         session.apply(profile)
         self.session = session
         self.rig = None
+        self.where = "the start"  # the step the pass is in, for a quit, an end of input or a Ctrl-C
 
     def say(self, text: str, style: str | None = None) -> None:
         self.io.say(text, style)
@@ -363,6 +388,8 @@ class CalibrationPass:
         :class:`~spidercal.rig.Rig` on this profile, not yet connected), then offer the
         one save. Refusals of a move or a record are said and the pass goes on; device
         errors propagate (the progress of finished servos is kept)."""
+        from .errors import Interrupted
+
         self.rig = rig
         with rig:
             self.say(f"calibrating {self.profile.name} ({self.path}) on {rig.identity}")
@@ -371,10 +398,19 @@ class CalibrationPass:
                     if f"{servo[0]}.{servo[1]}" in self.session.done:
                         continue
                     self.calibrate_servo(servo)
-            except EOFError:
+            except (EOFError, QuitPass, KeyboardInterrupt) as exc:
                 self.session.save(self.progress)
-                self.say(f"\nstopped; progress kept in {self.progress}: run the same command again to resume")
-                return PassResult("stopped")
+                from .units import count
+
+                kept = (f"progress kept in {self.progress} ({len(self.session.done)} of {count(len(order), 'servo')} done, "
+                        f"{count(len(self.session.changes), 'change')} pending, nothing written to the profile yet): "
+                        "run the same command again to resume")
+                if isinstance(exc, KeyboardInterrupt):
+                    raise Interrupted(f"calibrate stopped at {self.where}; the servo holds where it is, powered; {kept}") from None
+                if isinstance(exc, QuitPass):
+                    self.say(f"\nquit at {self.where}; {kept}")
+                    return PassResult("quit", where=self.where)
+                return PassResult("ended", where=f"the answers ended at {self.where}, before the pass did; {kept}")
         return self.finish()
 
     def calibrate_servo(self, servo: tuple[str, int]) -> None:
@@ -385,11 +421,17 @@ class CalibrationPass:
         name = f"{leg}.{j}"
         spec = self.rig.gate.joints[servo]
         self.say(f"\n== {name} {JOINT_LABELS[j]}, channel {spec.channel} ==", "bold")
+        self.where = f"{name}'s channel check"
         self.check_channel(servo)
+        self.where = f"{name}'s direction test"
         self.check_direction(servo)
+        self.where = f"{name}'s zero"
         self.jog_then_record(servo, f"[zero] jog {name} to its zero ({ZERO_MEANS[j]}).", "zero", keep=True)
+        self.where = f"{name}'s negative limit"
         self.jog_then_record(servo, f"[negative limit] jog {name} to where it must stop on the negative side.", "negative-limit", keep=True)
+        self.where = f"{name}'s positive limit"
         self.jog_then_record(servo, f"[positive limit] jog {name} to where it must stop on the positive side.", "positive-limit", keep=True)
+        self.where = f"{name}, back at its zero"
         self.rig.move({servo: 0.0}, speed_limit=self.speed)
         self.session.done.append(name)
         self.session.save(self.progress)
@@ -484,7 +526,7 @@ class CalibrationPass:
             if keep and answer.lower() == "k":
                 return
             if answer.lower() in ("q", "quit"):
-                raise EOFError
+                raise QuitPass
             try:
                 if answer.startswith("="):
                     target = self.io.parse_angle(answer[1:])
@@ -515,7 +557,7 @@ class CalibrationPass:
         self.io.show_changes([(c.what, _written(fresh.get(c.what)), _written(c.value)) for c in real])
         try:
             ok = self.io.confirm(f"write these {len(real)} change(s) to {path} (the old file is kept as .bak)?")
-        except EOFError:
+        except (EOFError, QuitPass):
             ok = False
         if not ok:
             session.save(progress)

@@ -89,8 +89,8 @@ def test_an_interrupted_pass_resumes_where_it_stopped(cli, robot, maestro):
     port, _ = maestro
     first = answers_for(SERVOS[0]) + answers_for(SERVOS[1]) + ["q"]
     r = run(cli, robot, port, first)
-    assert r.returncode == 130
-    assert "progress kept in" in r.stdout
+    assert r.returncode == 0  # q: the person quit, on purpose
+    assert "quit at RF.3's channel check; progress kept in" in r.stdout
     progress = robot.parent / "robot.yaml.calibrate.json"
     assert progress.exists()
     original = robot.read_bytes()
@@ -146,3 +146,14 @@ def test_a_channel_another_servo_uses_is_swapped_or_refused(cli, robot, maestro)
     assert (after.joint("RF", 1).channel, after.joint("RB", 2).channel) == (4, 0)
     channels = [after.joint(leg, j).channel for leg, j in SERVOS]
     assert len(set(channels)) == 12
+
+
+def test_answers_that_end_early_are_short_input_not_an_interrupt(cli, robot, maestro):
+    port, _ = maestro
+    r = run(cli, robot, port, answers_for(SERVOS[0]) + ["y", "y"])
+    assert r.returncode == 2, r.stdout + r.stderr  # bad input: the script was short
+    (line,) = r.stderr.strip().splitlines()
+    assert line.startswith("spidercal: error: calibrate: the answers ended at RF.2's zero, before the pass did; "
+                           "progress kept in "), line
+    assert "(1 of 12 servos done, " in line and "interrupted" not in line
+    assert (robot.parent / "robot.yaml.calibrate.json").exists()

@@ -125,12 +125,13 @@ def test_a_stopped_pass_keeps_its_progress_and_resumes(robot, tmp_path):
     order = [("RF", 1), ("RF", 2), ("RF", 3)]
     # RF.1 done (zero at +0.02), then the answers run out in RF.2's zero
     result, script, _ = run_pass(robot, ["y", "y", "+0.02", "", "k", "k", "y", "y"], order, state)
-    assert result.outcome == "stopped"
+    assert result.outcome == "ended"  # the answers ran out: not a quit, not an interrupt
+    assert result.where.startswith("the answers ended at RF.2's zero, before the pass did; progress kept in ")
+    assert "(1 of 3 servos done, 3 changes pending, nothing written to the profile yet)" in result.where
     assert read_profile(robot).history == []  # nothing written yet
     progress = json.loads(progress_path(robot).read_text())
     assert progress["done"] == ["RF.1"]
     assert [c["what"] for c in progress["changes"]][0] == "legs.RF.joints[0].assembly_offset"
-    assert "stopped; progress kept in" in script.said[-1][0]
     # again: RF.1 is skipped, RF.2 and RF.3 kept as they are; then declined, then saved
     result, script, calibration = run_pass(robot, ["y", "y", "k", "k", "k"] * 2 + ["n"], order, state)
     assert script.said[0][0] == "resuming: 1 servo(s) done (RF.1), 3 change(s) pending"  # the zero and the limits it moved
@@ -144,7 +145,7 @@ def test_a_stopped_pass_keeps_its_progress_and_resumes(robot, tmp_path):
 
 def test_a_pass_refuses_a_profile_changed_since_its_progress(robot, tmp_path):
     result, _, _ = run_pass(robot, ["y", "y", "+0.02", "", "k", "k"], [("RF", 1), ("RF", 2)], tmp_path / "st.json")
-    assert result.outcome == "stopped"
+    assert result.outcome == "ended"
     robot.write_text(robot.read_text().replace("name: robot", "name: robot2"))
     with pytest.raises(Refused, match="changed since the calibration"):
         CalibrationPass(read_profile(robot), Script([]).callbacks())
@@ -159,3 +160,49 @@ def test_nothing_to_write_when_every_value_was_kept(robot, tmp_path):
     assert result.outcome == "unchanged"
     assert script.said[-1] == ("no changes: the profile already holds these values", None)
     assert robot.read_bytes() == original and not progress_path(robot).exists()
+
+
+def test_q_quits_and_ctrl_c_interrupts_each_saying_where_with_the_progress_kept(robot, tmp_path):
+    from spidercal.errors import Interrupted
+
+    order = [("RF", 1), ("RF", 2)]
+    result, script, _ = run_pass(robot, ["y", "y", "q"], order, tmp_path / "st.json")
+    assert result.outcome == "quit" and result.where == "RF.1's zero"
+    assert script.said[-1][0].startswith("\nquit at RF.1's zero; progress kept in ")
+    assert progress_path(robot).exists() and read_profile(robot).history == []
+
+    class CtrlC(Script):
+        def ask(self, question):
+            if "negative limit" in question:
+                raise KeyboardInterrupt
+            return super().ask(question)
+
+    script = CtrlC(["y", "y", "k"])
+    calibration = CalibrationPass(read_profile(robot), script.callbacks(), restart=True)
+    rig = Rig(calibration.profile, backend_for("dry-run", calibration.profile, state=str(tmp_path / "st2.json")), realtime=False)
+    with pytest.raises(Interrupted) as caught:
+        calibration.run(rig, order)
+    message = str(caught.value)
+    assert message.startswith("calibrate stopped at RF.1's negative limit; the servo holds where it is, powered; "
+                              "progress kept in ")
+    assert "run the same command again to resume" in message
+    assert progress_path(robot).exists()
+
+
+def test_the_changes_read_as_written_not_as_python():
+    from spidercal.calibration import _mirrored, _written
+    from spidercal.profile.model import Expr
+    from spidercal.units import evaluate
+
+    def expr(text):
+        return Expr(evaluate(text).value, text)
+
+    assert _written(None) == "(not set: the servo's edge)"
+    assert _written(0.7553981633974483) == "0.7554"
+    assert _written(-1e-12) == "0" and _written(2.0) == "2"
+    # a flipped direction mirrors one signed term by its sign, a longer expression in brackets
+    assert _mirrored(expr("-0.25pi"), 0.0).text == "0.25pi"
+    assert _mirrored(expr("0.25pi"), 0.0).text == "-0.25pi"
+    assert _mirrored(expr("0.34pi+0.02"), 0.0).text == "-(0.34pi+0.02)"
+    for text in ("-0.25pi", "0.34pi+0.02", "12deg"):
+        assert float(_mirrored(expr(text), 0.0)) == pytest.approx(-evaluate(text).value, abs=1e-12)

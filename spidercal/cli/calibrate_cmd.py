@@ -18,6 +18,9 @@ by line from the terminal (or from a script on stdin). Progress is kept beside t
 profile after every servo, so an interrupted pass resumes; at the end the changes
 are shown and written in one atomic save, with a backup and history.
 
+q quits (exit 0), Ctrl-C stops at once (exit 130), and answers that end before the
+pass does (a short script) are exit 2: each keeps the progress and says where it was.
+
 While jogging to a zero or a limit, type a move in rad or with a unit (+0.02,
 -3deg, =0.5 to go to q 0.5) and press enter; an empty line records the position.
 """
@@ -48,7 +51,9 @@ class Asker:
             if answer in ("n", "no"):
                 return False
             if answer in ("q", "quit"):
-                raise EOFError
+                from ..calibration import QuitPass
+
+                raise QuitPass
             self.out.print("answer y or n (q quits, keeping the progress)")
 
 
@@ -94,9 +99,13 @@ def calibrate(
     calibration = CalibrationPass(p, callbacks, restart=restart, speed=speed)
     order = servo_order([parse_servo(s) for s in servos] if servos else None)
     rig = open_rig(p, backend, port, baud, device_number, state)
-    result = calibration.run(rig, order)
-    if result.outcome == "stopped":
-        raise typer.Exit(130)
+    result = calibration.run(rig, order)  # Ctrl-C: Interrupted, saying where and that the progress is kept
+    if result.outcome == "ended":  # a script's answers ran out: its input was short, not an interrupt
+        from ..errors import BadInput
+
+        raise BadInput(f"calibrate: {result.where}")
+    if result.outcome == "quit":
+        return
     if result.outcome == "declined":
         raise typer.Exit(1)
     if result.outcome == "saved":

@@ -220,7 +220,7 @@ def test_counts_agree_with_their_nouns(write_profile, reference_text, capsys):
                          "(see spidercal record --help)"),
     (["validate", "-f", "xml"], "spidercal: error: validate: --format: 'xml' is not one of text, json, github "
                                 "(see spidercal validate --help)"),
-    (["jog", "RF.2", "--speed", "fast"], "spidercal: error: jog: --speed: not a number (see spidercal jog --help)"),
+    (["jog", "RF.2", "--speed", "fast"], "spidercal: error: jog: --speed: 'fast' is not a number (see spidercal jog --help)"),
     (["fk", "RF", "1", "2"], "spidercal: error: fk: T3 is missing (see spidercal fk --help)"),
     (["walk", "--dx", "1", "extra"], "spidercal: error: walk: unexpected extra argument: extra (see spidercal walk --help)"),
     (["bogus"], "spidercal: error: no such command 'bogus' (see spidercal --help)"),

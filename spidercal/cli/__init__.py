@@ -138,7 +138,9 @@ def _usage_message(exc) -> str:
     kind = type(exc).__name__
     text = exc.format_message()
     text = text.replace("Value error, ", "")
+    # typer 0.29 (pydantic) and earlier (click) word a value that is not a number differently
     text = re.sub(r"Input should be a valid (number|integer)[^.]*", lambda m: f"not {'a number' if m[1] == 'number' else 'a whole number'}", text)
+    text = re.sub(r"('[^']*') is not a valid (float|integer)", lambda m: f"{m[1]} is not {'a number' if m[2] == 'float' else 'a whole number'}", text)
     text = re.sub(r"'([^']*)' is not one of ((?:'[^']*'(?:, )?)+)",
                   lambda m: f"'{m[1]}' is not one of " + ", ".join(re.findall(r"'([^']*)'", m[2])), text)
     if kind == "MissingParameter" and name:

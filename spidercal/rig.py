@@ -33,11 +33,11 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
+from . import clock as clocks
 from .backends.base import Backend
 from .errors import Refused
 from .fileio import atomic_write, locked
@@ -105,8 +105,8 @@ class Rig:
         self,
         profile: Profile,
         backend: Backend,
-        clock: Callable[[], float] = time.monotonic,
-        sleep: Callable[[float], None] = time.sleep,
+        clock: Callable[[], float] | None = None,
+        sleep: Callable[[float], None] | None = None,
         realtime: bool = True,
         memory: Path | None = None,
         memory_key: str | None = None,
@@ -114,8 +114,11 @@ class Rig:
         self.profile = profile
         self.backend = backend
         self.gate = SafetyGate(profile)
-        self.clock = clock
-        self.sleep = sleep
+        # pacing, power-up pauses, readback waits and liveness checks all go by this clock:
+        # real time unless given (tests put in one whose sleeps pass at once: spidercal.clock)
+        source = clocks.default()
+        self.clock = clock or source.now
+        self.sleep = sleep or source.sleep
         self.realtime = realtime
         self.commanded: dict[Servo, float | None] = {s: None for s in ALL_SERVOS}
         self.readings: dict[Servo, float | None] = {}  # µs, as last read from the controller

@@ -1,14 +1,23 @@
-"""Shared fixtures: the reference profile, edited copies of it, and the CLI as a process."""
+"""Shared fixtures: the reference profile, edited copies of it, and the CLI — in this process
+(``cli``: ``spidercal.cli.main`` on a clock whose sleeps pass at once) or as a real process
+(``run_cli`` / ``cli_process``: where the process is the point: signals, a pty, the entry point)."""
 
 from __future__ import annotations
 
+import io
 import os
+import signal
 import subprocess
 import tempfile
 import sys
+import time
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+
+import spidercal.clock
 
 from spidercal.profile import bundled_dir, parse_profile
 
@@ -78,5 +87,84 @@ def run_cli(*args: str, cwd: Path | None = None, env: dict | None = None, input:
 
 
 @pytest.fixture
-def cli():
+def cli_process():
+    """The CLI as a real process (``python -m spidercal``)."""
     return run_cli
+
+
+class FakeClock(spidercal.clock.Clock):
+    """Real time, except that sleeps pass at once: :meth:`now` and :meth:`wall` jump ahead by
+    every second slept. Pacing, power-up pauses, readback waits and liveness checks then run
+    exactly as with the real clock, only without waiting; an emulator given ``clock=fake.now``
+    (its servos move by this time too) stays in step with them."""
+
+    def __init__(self) -> None:
+        self.skipped = 0.0  # s slept so far (passed at once)
+
+    def now(self) -> float:
+        return time.monotonic() + self.skipped
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            self.skipped += seconds
+
+    def wall(self) -> float:
+        return time.time() + self.skipped
+
+
+@pytest.fixture
+def fake_clock(monkeypatch) -> FakeClock:
+    """Every Rig and dry-run backend made in this test runs on a :class:`FakeClock`."""
+    clock = FakeClock()
+    monkeypatch.setattr(spidercal.clock, "DEFAULT", clock)
+    return clock
+
+
+@dataclass
+class Ran:
+    """What :func:`run_cli` returns, for a command run in this process."""
+
+    args: list[str]
+    returncode: int
+    stdout: str
+    stderr: str = field(default="")
+
+
+@pytest.fixture
+def run_in_process(monkeypatch, capsys, fake_clock):
+    """``spidercal.cli.main(args)`` with run_cli's signature and result: the environment, the
+    folder and stdin as given (put back afterwards), stdout and stderr captured."""
+    from spidercal import cli as cli_module
+
+    def run(*args: str, cwd: Path | None = None, env: dict | None = None, input: str | None = None) -> Ran:
+        with monkeypatch.context() as m:
+            m.delenv("SPIDERCAL_DEBUG", raising=False)
+            m.setenv("COLUMNS", "160")
+            for key, value in (env or {}).items():
+                m.setenv(key, value)
+            if not os.environ.get("SPIDERCAL_STATE") and "XDG_STATE_HOME" not in (env or {}):
+                m.setenv("XDG_STATE_HOME", tempfile.mkdtemp(prefix="spidercal-state-"))
+            if cwd is not None:
+                m.chdir(cwd)
+            m.setattr(sys, "stdin", io.StringIO(input or ""))
+            m.setattr(cli_module, "_signalled", [])
+            m.setattr(warnings, "showwarning", warnings.showwarning)  # main() sets its own
+            handlers = {n: signal.getsignal(n) for n in (signal.SIGTERM, signal.SIGHUP)}
+            capsys.readouterr()  # what the test printed before is not the command's
+            try:
+                code = cli_module.main(list(args))
+            except SystemExit as exc:  # as the process would end
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            finally:
+                for number, handler in handlers.items():
+                    signal.signal(number, handler)
+            out, err = capsys.readouterr()
+        return Ran(list(args), int(code), out, err)
+
+    return run
+
+
+@pytest.fixture
+def cli(run_in_process):
+    """The CLI, in this process (see :func:`run_in_process`)."""
+    return run_in_process

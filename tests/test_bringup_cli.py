@@ -1,7 +1,8 @@
 """Bring-up from the command line: jog, record, stand, home, relax — as a user runs them.
 
-Every command runs as a subprocess (the ``cli`` fixture) on a writable copy of
-the reference profile and a per-test dry-run state file, so nothing here ever
+Every command runs as a user runs it, ``spidercal.cli.main`` in this process (the
+``cli`` fixture: real code paths, a clock whose sleeps pass at once) on a writable copy
+of the reference profile and a per-test dry-run state file, so nothing here ever
 touches the bundled profile or ``~/.local/state``. Expected numbers are worked
 out here from the profile text with SPEC §1.4, not taken from the library:
 
@@ -750,10 +751,11 @@ def quarter(us: float) -> float:
 
 
 @pytest.fixture
-def maestro():
+def maestro(fake_clock):
     rx: list[str] = []
-    # configured like the reference robot's controller (800–2200 µs), factory clamps otherwise
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+    # configured like the reference robot's controller (800–2200 µs), factory clamps otherwise;
+    # its servos move by the CLI's clock (bytes flow in real time, the waits between frames pass at once)
+    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200, clock=fake_clock.now)
     port, stop = start_pty_thread(emulator, log=lambda text: rx.append(text) if text.startswith("rx ") else None)
     try:
         yield Maestro(emulator, port, rx)

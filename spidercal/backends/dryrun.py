@@ -29,11 +29,11 @@ import hashlib
 import json
 import math
 import os
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
+from .. import clock as clocks
 from ..errors import DeviceError
 from ..fileio import atomic_write, locked
 from .base import Backend
@@ -65,16 +65,17 @@ class Frame:
 class DryRunBackend(Backend):
     name = "dry-run"
 
-    def __init__(self, channels: int = 32, state: str | Path | None = None, clock=time.time, persist: bool = True):
+    def __init__(self, channels: int = 32, state: str | Path | None = None, clock=None, persist: bool = True):
         super().__init__(channels)
         self.state_path = Path(state) if state is not None else default_state_path()
-        self.clock = clock
+        # time.time() unless given: the same clock as the rig that drives it (spidercal.clock)
+        self.clock = clock if clock is not None else clocks.default().wall
         self.persist = persist
         self.servos: dict[int, SimulatedServo] = {}
         self.frames: list[Frame] = []
         self.touched: set[int] = set()  # channels this command drove (its own in a merged save)
         self._loaded_digest: str | None = None
-        self._now = clock()
+        self._now = self.clock()
 
     # --- lifecycle -------------------------------------------------------
     def connect(self) -> str:

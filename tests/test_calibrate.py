@@ -12,9 +12,10 @@ SERVOS = [(leg, j) for leg in LEGS for j in JOINTS]
 
 
 @pytest.fixture
-def maestro():
+def maestro(fake_clock):
     log = []
-    path, stop = start_pty_thread(MaestroEmulator(channels=12, min_us=500, max_us=2500), log=log.append)
+    # the in-process CLI's clock: the bytes flow in real time, the waits pass at once
+    path, stop = start_pty_thread(MaestroEmulator(channels=12, min_us=500, max_us=2500, clock=fake_clock.now), log=log.append)
     yield path, log
     stop()
 

@@ -1,9 +1,11 @@
 """What the controller really does: readback, readings that lie, liveness, echoes, serial modes.
 
 Each fault of issue 9 is injected into the emulator behind a pty and the real CLI
-(a subprocess: its exit code, its time to exit and its message are the point) drives the
-real serial code against it. The emulator's own log says which pulses left: none past a
-limit, whatever the controller said.
+(``spidercal.cli.main`` in this process: its exit code, its time to exit and its message
+are the point; a real process where a hang must end one) drives the real serial code
+against it. The emulators' servos move by the CLI's clock, whose sleeps pass at once: the
+bytes flow in real time, the waits between frames do not. The emulator's own log says
+which pulses left: none past a limit, whatever the controller said.
 """
 
 from __future__ import annotations
@@ -81,11 +83,20 @@ def env_for(tmp_path: Path) -> dict:
     return env
 
 
+_cli: list = []  # this test's in-process CLI (the fixture below)
+
+
+@pytest.fixture(autouse=True)
+def _in_process(run_in_process):
+    _cli[:] = [run_in_process]
+    yield
+    _cli.clear()
+
+
 def run(tmp_path, robot, line, *args, backend="maestro"):
-    """The CLI as a process; ``.seconds`` is how long it took to exit."""
+    """The CLI, in this process; ``.seconds`` is how long it took to exit."""
     started = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "spidercal", *args, "--profile", str(robot), "--backend", backend, "--port", line.port],
-                       capture_output=True, text=True, env=env_for(tmp_path), timeout=120)
+    r = _cli[0](*args, "--profile", str(robot), "--backend", backend, "--port", line.port, env=env_for(tmp_path))
     r.seconds = time.monotonic() - started
     return r
 
@@ -115,9 +126,9 @@ def limit_pulses(robot: Path, leg: str, joint: int) -> tuple[float, float]:
 # --- readback -----------------------------------------------------------------------------
 
 
-def test_a_clamped_jog_says_so_and_record_refuses_the_clamped_position(tmp_path, robot, lines):
+def test_a_clamped_jog_says_so_and_record_refuses_the_clamped_position(fake_clock, tmp_path, robot, lines):
     # factory channel range 992–2000 µs; RF.2's limits allow 850 µs (the profile's 800–2200)
-    line = lines(MaestroEmulator(channels=12, min_us=992, max_us=2000))
+    line = lines(MaestroEmulator(clock=fake_clock.now, channels=12, min_us=992, max_us=2000))
     r = run(tmp_path, robot, line, "jog", "RF.2", "--us", "850")
     assert r.returncode == 3, r.stdout + r.stderr
     assert r.seconds < 10  # the readback waits half a second for the pulse, no more
@@ -137,8 +148,8 @@ def test_a_clamped_jog_says_so_and_record_refuses_the_clamped_position(tmp_path,
     assert robot.read_bytes() == before  # nothing recorded, nothing saved
 
 
-def test_a_jog_the_controller_reaches_reads_back_and_record_takes_it(tmp_path, robot, lines):
-    line = lines(MaestroEmulator(channels=12, min_us=800, max_us=2200))
+def test_a_jog_the_controller_reaches_reads_back_and_record_takes_it(fake_clock, tmp_path, robot, lines):
+    line = lines(MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200))
     r = run(tmp_path, robot, line, "jog", "RF.2", "--us", "1600")
     assert r.returncode == 0, r.stderr
     assert "1600.0 µs, read back)" in r.stdout
@@ -147,8 +158,8 @@ def test_a_jog_the_controller_reaches_reads_back_and_record_takes_it(tmp_path, r
     assert "at 1600.00 µs via maestro" in yaml.safe_load(robot.read_text())["history"][-1]["note"]
 
 
-def test_a_controller_that_sent_its_servos_home_is_caught_before_a_record(tmp_path, robot, lines):
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+def test_a_controller_that_sent_its_servos_home_is_caught_before_a_record(fake_clock, tmp_path, robot, lines):
+    emulator = MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "jog", "RF.2", "--us", "1600").returncode == 0
     emulator.inject_error(PROTOCOL_ERROR)  # the line hiccups: the Maestro sends its servos home (off)
@@ -161,10 +172,10 @@ def test_a_controller_that_sent_its_servos_home_is_caught_before_a_record(tmp_pa
 
 
 @pytest.mark.parametrize("remembered", [True, False], ids=["last command remembered", "no memory"])
-def test_a_lying_position_never_starts_a_ramp_past_the_limit(tmp_path, robot, lines, remembered):
+def test_a_lying_position_never_starts_a_ramp_past_the_limit(fake_clock, tmp_path, robot, lines, remembered):
     f = facts(robot, "RF", 1)
     low, high = limit_pulses(robot, "RF", 1)
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+    emulator = MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "jog", "RF.1", "--to", "0").returncode == 0
     if not remembered:
@@ -188,9 +199,9 @@ def test_a_lying_position_never_starts_a_ramp_past_the_limit(tmp_path, robot, li
     assert emulator.position_us(f.channel) == pytest.approx(quarter(f.us(0.1)))
 
 
-def test_a_walk_moves_a_servo_it_does_not_believe_by_the_controller_not_by_a_ramp(tmp_path, robot, lines):
+def test_a_walk_moves_a_servo_it_does_not_believe_by_the_controller_not_by_a_ramp(fake_clock, tmp_path, robot, lines):
     low, high = limit_pulses(robot, "RF", 1)
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+    emulator = MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand").returncode == 0
     emulator.lies = {0: [2150.0, 1]}
@@ -242,11 +253,12 @@ def hang_after(line: Line, emulator, frame_note: str, frames: int) -> list[float
     return frozen_at
 
 
-def test_a_controller_that_hangs_mid_walk_stops_it_within_a_second(tmp_path, robot, lines):
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+def test_a_controller_that_hangs_mid_walk_stops_it_within_a_second(fake_clock, tmp_path, robot, lines):
+    emulator = MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand").returncode == 0
     frozen_at = hang_after(line, emulator, "set multiple targets", 25)
+    # a real process, in real time: it must end (exit 3) within a second of the hang
     proc = subprocess.Popen([sys.executable, "-m", "spidercal", "walk", "--dz", "20", "--profile", str(robot),
                              "--backend", "maestro", "--port", line.port],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env_for(tmp_path))
@@ -260,8 +272,8 @@ def test_a_controller_that_hangs_mid_walk_stops_it_within_a_second(tmp_path, rob
     assert_no_pulse_past_a_limit(robot, line)
 
 
-def test_a_maestro_error_mid_walk_stops_it_and_says_the_servos_went_limp(tmp_path, robot, lines):
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+def test_a_maestro_error_mid_walk_stops_it_and_says_the_servos_went_limp(fake_clock, tmp_path, robot, lines):
+    emulator = MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand").returncode == 0
 
@@ -296,15 +308,15 @@ def test_a_port_that_echoes_is_not_a_controller(tmp_path, robot, lines, backend,
     assert "is an echo of what was sent" in message and "no controller answered" in message
 
 
-def test_an_ssc32_behind_an_echoing_port_is_not_believed_either(tmp_path, robot, lines):
-    line = lines(Ssc32Emulator(), wrap=Echo)
+def test_an_ssc32_behind_an_echoing_port_is_not_believed_either(fake_clock, tmp_path, robot, lines):
+    line = lines(Ssc32Emulator(clock=fake_clock.now), wrap=Echo)
     r = run(tmp_path, robot, line, "jog", "RF.2", "--to", "0.2", backend="ssc32")
     assert r.returncode == 3
     assert "the answer to VER is an echo" in one_error_line(r)
 
 
-def test_a_factory_fresh_maestro_is_told_apart_by_its_serial_mode(tmp_path, robot, lines):
-    line = lines(MaestroEmulator(serial_mode="uart-detect-baud"))
+def test_a_factory_fresh_maestro_is_told_apart_by_its_serial_mode(fake_clock, tmp_path, robot, lines):
+    line = lines(MaestroEmulator(clock=fake_clock.now, serial_mode="uart-detect-baud"))
     r = run(tmp_path, robot, line, "jog", "RF.2", "--to", "0.2")
     assert r.returncode == 3 and r.seconds < 10
     message = one_error_line(r)
@@ -312,10 +324,10 @@ def test_a_factory_fresh_maestro_is_told_apart_by_its_serial_mode(tmp_path, robo
     assert '"USB Dual Port" or "USB Chained"' in message and "115200 baud" in message
 
 
-def test_a_line_that_drops_bytes_is_caught_by_the_maestros_errors(tmp_path, robot, lines):
+def test_a_line_that_drops_bytes_is_caught_by_the_maestros_errors(fake_clock, tmp_path, robot, lines):
     from spidercal.backends.emulators import Lossy
 
-    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200)
+    emulator = MaestroEmulator(clock=fake_clock.now, channels=12, min_us=800, max_us=2200)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand").returncode == 0
     lossy = lines(emulator, wrap=lambda emu: Lossy(emu, 97))  # the same Maestro, a noisy cable
@@ -326,8 +338,8 @@ def test_a_line_that_drops_bytes_is_caught_by_the_maestros_errors(tmp_path, robo
     assert "the Maestro reports serial protocol error" in message and "limp" in message
 
 
-def test_an_ssc32_that_hangs_mid_walk_stops_it(tmp_path, robot, lines):
-    emulator = Ssc32Emulator()
+def test_an_ssc32_that_hangs_mid_walk_stops_it(fake_clock, tmp_path, robot, lines):
+    emulator = Ssc32Emulator(clock=fake_clock.now)
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand", backend="ssc32").returncode == 0
     frozen_at = hang_after(line, emulator, "group move", 25)

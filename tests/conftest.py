@@ -10,7 +10,9 @@ import signal
 import subprocess
 import tempfile
 import sys
+import threading
 import time
+import traceback
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -155,9 +157,13 @@ def run_in_process(monkeypatch, capsys, fake_clock):
                 code = cli_module.main(list(args))
             except SystemExit as exc:  # as the process would end
                 code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            except Exception:  # noqa: BLE001 - what escapes main (--debug): Python's traceback, exit 1
+                traceback.print_exc()
+                code = 1
             finally:
-                for number, handler in handlers.items():
-                    signal.signal(number, handler)
+                if threading.current_thread() is threading.main_thread():
+                    for number, handler in handlers.items():
+                        signal.signal(number, handler)
             out, err = capsys.readouterr()
         return Ran(list(args), int(code), out, err)
 

@@ -100,12 +100,12 @@ def test_a_dry_run_state_that_cannot_be_written_is_a_warning_not_a_failure(robot
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
-def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code):
+def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code, cli):
     state = tmp_path / "dry-run.json"
     env = {"SPIDERCAL_STATE": str(state)}
-    stand = spidercal("stand", "--profile", str(robot), env=env)
-    assert stand.wait(60) == 0
-    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), env=env)
+    r = cli("stand", "--profile", str(robot), env=env)  # in this process: its power-up pauses pass at once
+    assert r.returncode == 0, r.stderr
+    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), env=env)  # a real process, a real signal
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not state.exists():
         time.sleep(0.05)

@@ -221,8 +221,9 @@ def test_ssc32_lost_mid_stream(pty_servers, closing):
         backend.positions([0])
 
 
-def test_cli_jog_loses_the_controller_mid_move(cli, pty_servers, profile):
-    """A 5 s jog; the controller goes away 1 s into it: exit 3, the profile untouched."""
+def test_cli_jog_loses_the_controller_mid_move(cli_process, pty_servers, profile):
+    """A 5 s jog; the controller goes away 1 s into it: exit 3, the profile untouched (a real
+    process in real time: the move must still be going when the controller goes)."""
     log: list[str] = []
     emulator = MaestroEmulator(min_us=500, max_us=2500)
     # RF.2 (channel 1) is on at its pulse centre, so the jog streams a slow move
@@ -236,7 +237,7 @@ def test_cli_jog_loses_the_controller_mid_move(cli, pty_servers, profile):
 
     def run() -> None:
         try:
-            outcome["result"] = cli(*jog_args(path, profile, "maestro", "1.0", "--speed", "0.2"))
+            outcome["result"] = cli_process(*jog_args(path, profile, "maestro", "1.0", "--speed", "0.2"))
         except BaseException as exc:  # noqa: BLE001 - handed to the test below
             outcome["error"] = exc
 

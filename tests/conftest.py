@@ -132,27 +132,31 @@ class Ran:
     stderr: str = field(default="")
 
 
-@pytest.fixture
-def run_in_process(monkeypatch, capsys, fake_clock):
-    """``spidercal.cli.main(args)`` with run_cli's signature and result: the environment, the
-    folder and stdin as given (put back afterwards), stdout and stderr captured."""
+def run_main(*args: str, cwd: Path | None = None, env: dict | None = None, input: str | None = None) -> Ran:
+    """``spidercal.cli.main(args)`` in this process, with run_cli's signature and result: the
+    environment, the folder and stdin as given, stdout and stderr captured; everything it
+    changed (the environment, the folder, stdin, signal handlers, warnings) put back after.
+    The clock is whatever ``spidercal.clock.DEFAULT`` is: the ``cli`` fixture's passes at once."""
+    import contextlib
+
     from spidercal import cli as cli_module
 
-    def run(*args: str, cwd: Path | None = None, env: dict | None = None, input: str | None = None) -> Ran:
-        with monkeypatch.context() as m:
-            m.delenv("SPIDERCAL_DEBUG", raising=False)
-            m.setenv("COLUMNS", "160")
-            for key, value in (env or {}).items():
-                m.setenv(key, value)
-            if not os.environ.get("SPIDERCAL_STATE") and "XDG_STATE_HOME" not in (env or {}):
-                m.setenv("XDG_STATE_HOME", tempfile.mkdtemp(prefix="spidercal-state-"))
-            if cwd is not None:
-                m.chdir(cwd)
-            m.setattr(sys, "stdin", io.StringIO(input or ""))
-            m.setattr(cli_module, "_signalled", [])
-            m.setattr(warnings, "showwarning", warnings.showwarning)  # main() sets its own
-            handlers = {n: signal.getsignal(n) for n in (signal.SIGTERM, signal.SIGHUP)}
-            capsys.readouterr()  # what the test printed before is not the command's
+    saved_env, saved_cwd, saved_stdin = dict(os.environ), os.getcwd(), sys.stdin
+    saved_show, saved_signalled = warnings.showwarning, cli_module._signalled
+    main_thread = threading.current_thread() is threading.main_thread()
+    handlers = {n: signal.getsignal(n) for n in (signal.SIGTERM, signal.SIGHUP)} if main_thread else {}
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        os.environ.pop("SPIDERCAL_DEBUG", None)
+        os.environ["COLUMNS"] = "160"
+        os.environ.update(env or {})
+        if not os.environ.get("SPIDERCAL_STATE") and "XDG_STATE_HOME" not in (env or {}):
+            os.environ["XDG_STATE_HOME"] = tempfile.mkdtemp(prefix="spidercal-state-")
+        if cwd is not None:
+            os.chdir(cwd)
+        sys.stdin = io.StringIO(input or "")
+        cli_module._signalled = []
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:
                 code = cli_module.main(list(args))
             except SystemExit as exc:  # as the process would end
@@ -160,14 +164,21 @@ def run_in_process(monkeypatch, capsys, fake_clock):
             except Exception:  # noqa: BLE001 - what escapes main (--debug): Python's traceback, exit 1
                 traceback.print_exc()
                 code = 1
-            finally:
-                if threading.current_thread() is threading.main_thread():
-                    for number, handler in handlers.items():
-                        signal.signal(number, handler)
-            out, err = capsys.readouterr()
-        return Ran(list(args), int(code), out, err)
+    finally:
+        os.environ.clear()
+        os.environ.update(saved_env)
+        os.chdir(saved_cwd)
+        sys.stdin = saved_stdin
+        warnings.showwarning, cli_module._signalled = saved_show, saved_signalled
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+    return Ran(list(args), int(code), out.getvalue(), err.getvalue())
 
-    return run
+
+@pytest.fixture
+def run_in_process(fake_clock):
+    """:func:`run_main` on this test's :class:`FakeClock`."""
+    return run_main
 
 
 @pytest.fixture

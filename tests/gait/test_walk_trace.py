@@ -31,7 +31,7 @@ def walked(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp("walk")
     dx, dz, phi = COMMANDS[request.param]
     trace = folder / "trace.jsonl"
-    r = conftest.run_cli(
+    r = conftest.run_main(  # in this process (a --fast walk: no clock to fake)
         "walk", "--dx", dx, "--dz", dz, "--phi", phi, "--fast", "--trace", str(trace), "--state", str(folder / "state.json")
     )
     assert r.returncode == 0, r.stdout + r.stderr
@@ -157,10 +157,10 @@ def test_impossible_walks_exit_1_and_bad_values_exit_2(cli, write_profile, refer
         assert r.returncode == 2 and message in r.stderr, (args, r.stderr)
 
 
-def test_the_same_walk_streams_to_a_maestro(cli, tmp_path):
+def test_the_same_walk_streams_to_a_maestro(cli, tmp_path, fake_clock):
     from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
 
-    emulator = MaestroEmulator(channels=12, min_us=500, max_us=2500)
+    emulator = MaestroEmulator(channels=12, min_us=500, max_us=2500, clock=fake_clock.now)  # the CLI's clock
     path, stop = start_pty_thread(emulator)
     try:
         trace = tmp_path / "trace.jsonl"

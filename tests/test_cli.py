@@ -1,6 +1,7 @@
 """The commands as a user runs them: exit codes, one-line errors, output worth reading."""
 
 import json
+import math
 import re
 
 import pytest
@@ -144,7 +145,7 @@ def test_validate_github_annotations(cli, write_profile, reference_text):
     assert r.returncode == 1 and r.stdout.count("::error ") == 2
 
 
-def test_fk_and_ik_json_round_trip(cli):
+def test_fk_and_ik_json_round_trip(cli, reference_path):
     r = cli("fk", "RF", "0.25pi", "-0.16pi", "0.5pi", "--json")
     assert r.returncode == 0, r.stderr
     fk = json.loads(r.stdout)
@@ -155,13 +156,41 @@ def test_fk_and_ik_json_round_trip(cli):
     ik = json.loads(r.stdout)
     assert ik["leg"] == "RF"
     assert max(abs(a - b) for a, b in zip(ik["theta"], fk["theta"])) < 1e-9
+    # and the foot fk printed is where SPEC eq. (2.1), written out in the test, puts it
+    import yaml
+
+    from .test_bringup_cli import foot_tip
+
+    doc = yaml.safe_load(reference_path.read_text(encoding="utf-8"))
+    assert foot_tip(doc["legs"]["RF"], fk["theta"]) == pytest.approx(fk["foot"], abs=1e-9)
+    assert fk["theta"] == pytest.approx([0.25 * math.pi, -0.16 * math.pi, 0.5 * math.pi], abs=1e-12)
 
 
-def test_ik_text_shows_the_calibration_chain(cli):
+def test_ik_text_shows_the_calibration_chain(cli, reference_path):
+    import yaml
+
+    from .test_bringup_cli import OFFSETS, facts, foot_tip
+
     r = cli("ik", "LB", "-13", "-6", "-15")
     assert r.returncode == 0, r.stderr
-    for word in ("θ", "q", "σ", "µs", "LB.1", "LB.3"):
-        assert word in r.stdout
+    first, header, *rows = r.stdout.splitlines()
+    m = re.fullmatch(r"LB θ = \(([-+]\d+\.\d{6}), ([-+]\d+\.\d{6}), ([-+]\d+\.\d{6})\) rad", first.strip())
+    assert m, first
+    theta = [float(v) for v in m.groups()]
+    # the printed θ puts the foot where it was asked: SPEC eq. (2.1), written out in the test
+    doc = yaml.safe_load(reference_path.read_text(encoding="utf-8"))
+    assert foot_tip(doc["legs"]["LB"], theta) == pytest.approx([-13, -6, -15], abs=1e-4)
+    assert header.split() == ["servo", "θ", "q", "σ", "µs", "limits", "(q)"]
+    assert [row.split()[0] for row in rows] == ["LB.1", "LB.2", "LB.3"]
+    for j, row in enumerate(rows, start=1):
+        f = facts(reference_path, "LB", j)
+        name, th, q, sigma, us, lo, _, hi = row.split()
+        want_q = theta[j - 1] - OFFSETS["LB"][j - 1]  # θ = offset + q (SPEC §1.4)
+        lower, upper = f.limits()
+        # printed to 4 decimals (µs to 1), from θ printed to 6
+        assert (float(th), float(q), float(sigma)) == pytest.approx((theta[j - 1], want_q, f.sigma(want_q)), abs=6e-5), row
+        assert float(us) == pytest.approx(f.us(want_q), abs=0.05 + f.us_per_rad * 1e-6), row
+        assert (float(lo), float(hi)) == pytest.approx((lower, upper), abs=5e-5), row
 
 
 @pytest.mark.parametrize(

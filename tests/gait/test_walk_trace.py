@@ -204,3 +204,43 @@ def test_walk_plot_needs_png_or_svg(cli, tmp_path):
     r = cli("walk", "--dz", "8", "--fast", "--plot", str(tmp_path / "walk.gif"), "--state", str(tmp_path / "s.json"))
     assert r.returncode == 2 and "write a .png or an .svg" in r.stderr
     assert not (tmp_path / "s.json").exists()  # refused before anything moved
+
+
+def _hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull, counter-clockwise (Andrew's monotone chain), written out here."""
+    pts = sorted(map(tuple, points))
+
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and (out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _polygon_margin(corners: np.ndarray, point: np.ndarray) -> float:
+    """Signed distance (cm, positive inside) of ``point`` to the nearest edge line of a
+    counter-clockwise convex polygon."""
+    edges = np.roll(corners, -1, axis=0) - corners
+    rel = point - corners
+    return float(np.min((edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]) / np.linalg.norm(edges, axis=1)))
+
+
+def test_every_ticks_margin_is_its_support_polygons(walked):
+    """The margin each frame reports, worked out here from that frame's own footholds: the
+    hull of the planted feet (three or four) and the CoM's signed distance to its edges."""
+    lines, _ = walked
+    four = three = 0
+    for f in lines[1:-1]:
+        feet = np.array([_world(f["body"], f["feet"][leg]) for leg in f["stance"]])
+        hull = _hull(feet)
+        assert len(hull) == len(feet), f["phase"]  # every planted foot a corner: nothing tucked inside
+        want = _polygon_margin(hull, np.array(f["com"]))
+        assert f["margin"] == pytest.approx(want, abs=1e-6), (f["phase"], f["stance"])
+        four += len(feet) == 4
+        three += len(feet) == 3
+    assert four and three  # both kinds of tick were checked

@@ -105,11 +105,14 @@ def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code, 
     env = {"SPIDERCAL_STATE": str(state)}
     r = cli("stand", "--profile", str(robot), env=env)  # in this process: its power-up pauses pass at once
     assert r.returncode == 0, r.stderr
-    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), env=env)  # a real process, a real signal
+    # a real process, a real signal; its trace is written once the walk is planned, just before it streams
+    trace = tmp_path / "walk.jsonl"
+    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), "--trace", str(trace), env=env)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not state.exists():
-        time.sleep(0.05)
-    time.sleep(3.0)  # planned (1-3 s), and streaming
+    while time.monotonic() < deadline and not trace.exists() and walk.poll() is None:
+        time.sleep(0.02)
+    assert trace.exists(), walk.communicate(timeout=30)
+    time.sleep(0.5)  # streaming (a 30 cm walk takes several seconds)
     walk.send_signal(sig)
     out, err = walk.communicate(timeout=30)
     assert walk.returncode == code, (out, err)

@@ -226,9 +226,9 @@ def record_changes(profile: Profile, leg: str, joint: int, what: str, us: float 
         return out
     q = round(sigma_to_q(sigma, jt.direction, a), 4) + 0.0
     if what == "negative-limit" and not q < 0:
-        raise Refused(f"{name}: q {q:+.4f} rad is not below the joint's zero, where a negative limit must be; nothing recorded")
+        raise Refused(f"{name}: q {q:+.4f} rad is not below the joint's zero, and a negative limit must lie below it; nothing recorded")
     if what == "positive-limit" and not q > 0:
-        raise Refused(f"{name}: q {q:+.4f} rad is not above the joint's zero, where a positive limit must be; nothing recorded")
+        raise Refused(f"{name}: q {q:+.4f} rad is not above the joint's zero, and a positive limit must lie above it; nothing recorded")
     key = "negative_limit" if what == "negative-limit" else "positive_limit"
     return [RecordChange(f"{base}.{key}", q)]
 

@@ -244,7 +244,7 @@ def test_the_view_starts_where_the_servo_is_and_shows_its_limits(cli, live, robo
     view = live()
     view.wait_for("q +0.3000 rad", f"{rf2_us(0.3):.1f} µs", absent=("LIMIT",))
     view.press("k", "step 0.1 rad")
-    view.press("[", "RF.2: q +0.3000 rad is not below the joint's zero, where a negative limit must be; nothing recorded", "unsaved none")
+    view.press("[", "RF.2: q +0.3000 rad is not below the joint's zero, and a negative limit must lie below it; nothing recorded", "unsaved none")
     view.press("]", "recorded RF.2 positive_limit: 0.34pi+0.02 → 0.3 (unsaved: s saves)", "positive +0.3000 rad", "AT POSITIVE LIMIT",
                "unsaved 1 record(s): RF.2 positive_limit: 0.34pi+0.02 → 0.3")
     # while the view is open a servo may go past a recorded limit: that is how one is found

@@ -129,8 +129,16 @@ def bench_latency(quick: bool) -> list[dict]:
         once()  # warm the file cache
         seconds = median_time(once, repeat)
         base = seconds if base is None else base
-        rows.append({"command": name, "median_ms": seconds * 1000, "over_python_ms": (seconds - base) * 1000})
+        row = {"command": name, "median_ms": seconds * 1000, "over_python_ms": (seconds - base) * 1000}
+        if name in START_UP_TARGETS_MS:  # issue 11: start-up over bare Python
+            row["target_over_python_ms"] = START_UP_TARGETS_MS[name]
+            row["met"] = row["over_python_ms"] <= START_UP_TARGETS_MS[name]
+        rows.append(row)
     return rows
+
+
+#: what a command may take over bare Python to start, answer and exit
+START_UP_TARGETS_MS = {"spidercal --help": 100.0, "spidercal validate": 300.0}
 
 
 # --- 4. streaming into the Maestro emulator ----------------------------------------------
@@ -260,20 +268,24 @@ def bench_sim(quick: bool = False) -> list[dict]:
     return rows
 
 
+BENCHES = {"ik": bench_ik, "planning": bench_planning, "latency": bench_latency, "streaming": bench_streaming,
+           "gait": bench_gait, "sim": bench_sim}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
     parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     parser.add_argument("--json", default="benchmarks/results.json", help="where to write the table")
+    parser.add_argument("--only", choices=sorted(BENCHES), action="append",
+                        help="run only these (repeatable); the others keep their figures from the JSON file")
     args = parser.parse_args()
-    results = {
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
-        "ik": bench_ik(args.quick),
-        "planning": bench_planning(args.quick),
-        "latency": bench_latency(args.quick),
-        "streaming": bench_streaming(args.quick),
-        "gait": bench_gait(args.quick),
-        "sim": bench_sim(args.quick),
-    }
+    results = {}
+    if args.only and Path(args.json).exists():
+        results = json.loads(Path(args.json).read_text())
+    results["machine"] = {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()}
+    for name, bench in BENCHES.items():
+        if not args.only or name in args.only:
+            results[name] = bench(args.quick)
     print("IK (closed form, vectorised, RF leg, random reachable targets)")
     for row in results["ik"]:
         if "n" in row:
@@ -290,7 +302,9 @@ def main() -> int:
         print(f"planning ({gait}): {pl['walk']}: {g['ticks']} ticks in {g['seconds'] * 1000:.0f} ms = {g['ticks_per_s']:,.0f} ticks/s")
     print("command latency (median)")
     for row in results["latency"]:
-        print(f"  {row['command']:<32} {row['median_ms']:7.1f} ms  (+{row['over_python_ms']:.1f} ms over python)")
+        target = (f"; target +{row['target_over_python_ms']:.0f} ms: {'met' if row['met'] else 'MISSED'}"
+                  if "target_over_python_ms" in row else "")
+        print(f"  {row['command']:<32} {row['median_ms']:7.1f} ms  (+{row['over_python_ms']:.1f} ms over python{target})")
     st = results["streaming"]
     print(f"streaming into the Maestro emulator over a pty: {st['frames']} frames in {st['seconds']:.1f} s "
           f"({st['achieved_hz']:.1f} Hz); lateness p50 {st['lateness_ms']['p50']:.2f} ms, p99 {st['lateness_ms']['p99']:.2f} ms, "

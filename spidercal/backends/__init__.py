@@ -11,10 +11,10 @@ profile describes (needs MuJoCo: the ``sim`` extra).
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import Any, Iterable
 
-from ..errors import BadInput
-from .base import Backend
+from ..errors import BadInput, DeviceError
+from .base import Backend, default_from_options, options_taken
 
 BACKENDS: dict[str, tuple[str, str]] = {
     "dry-run": ("spidercal.backends.dryrun", "DryRunBackend"),
@@ -26,27 +26,50 @@ BACKENDS: dict[str, tuple[str, str]] = {
 ENTRY_POINT_GROUP = "spidercal.backends"
 
 
-def backend_names() -> list[str]:
-    names = list(BACKENDS)
+def _plugins() -> list:
+    """The entry points of the ``spidercal.backends`` group; none when the installed
+    packages' metadata cannot be read (a broken third party must not break the built-ins)."""
     try:
         from importlib.metadata import entry_points
 
-        names += [ep.name for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in BACKENDS]
-    except Exception:  # noqa: BLE001 - broken third-party metadata must not break the built-ins
-        pass
+        return list(entry_points(group=ENTRY_POINT_GROUP))
+    except Exception:  # noqa: BLE001 - whatever broken metadata raises
+        return []
+
+
+def backend_names() -> list[str]:
+    """Every backend's name: the built-ins, then the plugins' (read from metadata, not imported)."""
+    names = list(BACKENDS)
+    names += [ep.name for ep in _plugins() if ep.name not in names]
     return names
 
 
 def backend_class(name: str) -> type[Backend]:
+    """The class registered as ``name``. Raises :class:`BadInput` (exit 2) for a name nobody
+    registered, :class:`DeviceError` (exit 3) for a plugin that cannot be loaded — one line
+    naming the plugin and what went wrong, as for a built-in whose software is missing."""
     if name in BACKENDS:
         module, cls = BACKENDS[name]
         return getattr(importlib.import_module(module), cls)
-    from importlib.metadata import entry_points
-
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
+    for ep in _plugins():
         if ep.name == name:
-            return ep.load()
+            return _load_plugin(ep)
     raise BadInput(f"--backend: unknown backend {name!r} (known: {', '.join(backend_names())})")
+
+
+def _load_plugin(ep) -> type[Backend]:
+    dist = getattr(getattr(ep, "dist", None), "name", None)
+    where = f"the plugin {ep.value}" + (f" (package {dist})" if dist else "")
+    fix = f"reinstall or uninstall {dist}" if dist else f"fix or remove the {ENTRY_POINT_GROUP} entry point {ep.name}"
+    try:
+        cls = ep.load()
+    except Exception as exc:  # noqa: BLE001 - a third party's import may raise anything
+        lines = str(exc).strip().splitlines()
+        text = lines[0] if lines else type(exc).__name__
+        raise DeviceError(f"--backend {ep.name}: {where} cannot be loaded: {text}; {fix}") from None
+    if not isinstance(cls, type):
+        raise DeviceError(f"--backend {ep.name}: {where} is not a backend class; {fix}")
+    return cls
 
 
 def open_backend(name: str, **options: Any) -> Backend:
@@ -59,19 +82,23 @@ def open_backend(name: str, **options: Any) -> Backend:
 
 
 def backend_for(name: str, profile, port: str | None = None, baud: int | None = None,
-                device_number: int | None = None, state: str | None = None) -> Backend:
-    """The backend a command asked for, set up from the profile's controller section."""
-    c = profile.controller
-    if name == "dry-run":
-        return open_backend(name, channels=c.channel_count, state=state)
-    if name == "maestro":
-        if not port:
-            raise BadInput("--port is needed with --backend maestro (spidercal ports lists the ports)")
-        return open_backend(name, port=port, channels=c.channel_count, baud=baud or c.baudrate, device_number=device_number)
-    if name == "sim":
-        return open_backend(name, channels=c.channel_count, profile=profile)
-    if name == "ssc32":
-        if not port:
-            raise BadInput("--port is needed with --backend ssc32 (spidercal ports lists the ports)")
-        return open_backend(name, port=port, channels=32, baud=baud or (c.baudrate if c.type == "ssc32" else 9600))
-    return open_backend(name, port=port, channels=c.channel_count)
+                device_number: int | None = None, state: str | None = None, *,
+                from_environment: Iterable[str] = ()) -> Backend:
+    """The backend a command asked for, not yet connected, built by its class's
+    ``from_options`` from the options (None = not given) and the profile's controller section.
+
+    An option the backend does not take is :class:`BadInput` (exit 2) — unless it is named in
+    ``from_environment`` (its value came from SPIDERCAL_PORT, say, a default for the backends
+    that take it): then it is left out.
+    """
+    cls = backend_class(name)
+    options = {"port": port, "baud": baud, "device_number": device_number, "state": state}
+    takes = options_taken(cls)
+    for key in from_environment:
+        if key in options and key not in takes:
+            options[key] = None
+    build = getattr(cls, "from_options", None)
+    if build is None or getattr(build, "__func__", None) is Backend.from_options.__func__:
+        # a third party's class without its own: the default, with the name it is registered as
+        return default_from_options(cls, name, profile, **options)
+    return build(profile, **options)

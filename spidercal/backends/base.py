@@ -6,18 +6,140 @@ which every command goes through before a backend sees a number.
 
 Lifecycle::
 
-    backend = open_backend("maestro", port="/dev/ttyACM0", channels=12)
+    backend = MaestroBackend.from_options(profile, port="/dev/ttyACM0")  # the command's options
     ident = backend.connect()        # identifies the controller or raises DeviceError
     backend.set_speed(2, 250.0)      # µs per second, 0 = unlimited
     backend.set_targets({2: 1500.0}) # one frame: µs per channel; 0 = pulses off
     backend.positions([2])           # {2: 1500.0}, None where pulses are off
     backend.close()
+
+The lifecycle is kept here, once, for every backend (a third party's too): the methods
+named in :attr:`Backend.guarded` raise :class:`~spidercal.errors.DeviceError` before
+:meth:`~Backend.connect` and after :meth:`~Backend.close` ("maestro: not connected
+(connect() first)"), whatever the subclass's own code does; within ``connect()`` they
+work (a Maestro asks Get Errors to identify itself). A closed backend may connect again.
+
+**Options.** :meth:`Backend.from_options` builds a backend from a command's options
+(``--port``, ``--baud``, ``--device-number``, ``--state``; None = not given) and the
+profile's controller section. A backend lists the options it takes in :attr:`Backend.takes`;
+one it does not take, given, is :class:`~spidercal.errors.BadInput` (exit 2) saying so.
 """
 
 from __future__ import annotations
 
 import abc
-from typing import Iterable
+import functools
+import inspect
+from typing import Any, Iterable
+
+from ..errors import BadInput, DeviceError
+
+#: the options a command may hand a backend: keyword → the command-line option
+OPTION_FLAGS = {"port": "--port", "baud": "--baud", "device_number": "--device-number", "state": "--state"}
+#: what each option is, for the message that refuses it
+OPTION_MEANS = {
+    "port": "the serial port of a maestro or ssc32 controller",
+    "baud": "the baud rate of a maestro or ssc32 controller",
+    "device_number": "a Maestro's Pololu-protocol device number",
+    "state": "the dry-run backend's state file",
+}
+
+
+def options_taken(cls) -> frozenset[str]:
+    """The options (keys of :data:`OPTION_FLAGS`) a backend class takes: its ``takes``, or
+    for a third-party class without one, those its constructor has parameters for."""
+    takes = getattr(cls, "takes", None)
+    if takes is not None:
+        return frozenset(takes)
+    try:
+        params = inspect.signature(cls).parameters.values()
+    except (TypeError, ValueError):  # no signature to read: let the constructor decide
+        return frozenset(OPTION_FLAGS)
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return frozenset(OPTION_FLAGS)
+    return frozenset(OPTION_FLAGS).intersection(p.name for p in params)
+
+
+def refuse_options(cls, name: str, options: dict[str, Any]) -> None:
+    """:class:`BadInput` (exit 2) for the first option given (not None) that ``cls`` does not take."""
+    takes = options_taken(cls)
+    for key, value in options.items():
+        if value is not None and key not in takes:
+            flag = OPTION_FLAGS[key]
+            raise BadInput(f"{flag}: --backend {name} does not take it ({flag} is {OPTION_MEANS[key]})")
+
+
+def construct(cls, name: str, **kwargs: Any):
+    """``cls(**kwargs)``; a value it refuses (ValueError, TypeError) is :class:`BadInput` naming the backend."""
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise BadInput(f"--backend {name}: {exc}") from None
+
+
+def default_from_options(cls, name: str, profile, **options: Any):
+    """How a backend without its own ``from_options`` (a third party's) is built: the
+    profile's channel count (when its constructor takes ``channels``) and the options given."""
+    refuse_options(cls, name, options)
+    kwargs = {k: v for k, v in options.items() if v is not None}
+    try:
+        params = inspect.signature(cls).parameters
+        wants_channels = "channels" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    except (TypeError, ValueError):
+        wants_channels = True
+    if wants_channels:
+        kwargs["channels"] = profile.controller.channel_count
+    return construct(cls, name, **kwargs)
+
+
+def _needs_connection(method):
+    """``method``, refusing to run unless the backend is connected (or connecting)."""
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        if not (self.connected or self._connecting):
+            label = self.name or type(self).__name__
+            state = "closed (connect() again first)" if self._closed else "not connected (connect() first)"
+            raise DeviceError(f"{label}: {state}")
+        return method(self, *args, **kwargs)
+
+    guarded.__spidercal_lifecycle__ = True
+    return guarded
+
+
+def _connects(method):
+    """``connect``: its own calls may use the backend; connected once it returns."""
+
+    @functools.wraps(method)
+    def connect(self, *args, **kwargs):
+        outer = self._connecting
+        self._connecting = True
+        try:
+            text = method(self, *args, **kwargs)
+        finally:
+            self._connecting = outer
+        if not outer:
+            self.connected, self._closed = True, False
+        return text
+
+    connect.__spidercal_lifecycle__ = True
+    return connect
+
+
+def _closes(method):
+    """``close``: afterwards the backend is closed (if it was connected) and refuses commands."""
+
+    @functools.wraps(method)
+    def close(self, *args, **kwargs):
+        was = self.connected or self._closed
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self.connected = False
+            self._closed = was
+
+    close.__spidercal_lifecycle__ = True
+    return close
 
 
 class Backend(abc.ABC):
@@ -31,9 +153,42 @@ class Backend(abc.ABC):
     #: why a pulse may stop short of its target, and what to do, for messages
     range_hint: str = "the controller clamps pulses to its own range; controller.min_us/max_us in the profile must lie within it"
 
+    #: the methods that need a connection (see the module's docstring); a subclass may add its own
+    guarded: tuple[str, ...] = ("set_targets", "set_speed", "set_acceleration", "positions", "moving",
+                                "errors", "check", "relax", "home")
+    #: the options (:data:`OPTION_FLAGS`) :meth:`from_options` takes; None: read the constructor's
+    takes: tuple[str, ...] | None = None
+
+    connected: bool = False
+    _connecting: bool = False  # inside connect(): its own calls may use the backend
+    _closed: bool = False  # close() came after a connection
+
     def __init__(self, channels: int):
         self.channels = channels
         self.connected = False
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._install_lifecycle()
+
+    @classmethod
+    def _install_lifecycle(cls) -> None:
+        """Wrap the methods this class itself defines in the lifecycle guard (once each)."""
+        wrappers = {"connect": _connects, "close": _closes, **{name: _needs_connection for name in cls.guarded}}
+        for name, wrap in wrappers.items():
+            method = cls.__dict__.get(name)
+            if callable(method) and not getattr(method, "__spidercal_lifecycle__", False):
+                setattr(cls, name, wrap(method))
+
+    @classmethod
+    def from_options(cls, profile, port: str | None = None, baud: int | None = None,
+                     device_number: int | None = None, state: str | None = None) -> "Backend":
+        """A backend, not yet connected, for a command's options (None = not given) and the
+        profile's controller section. Raises :class:`BadInput` (exit 2) for an option this
+        backend does not take, or a value it refuses. This default serves a third party's
+        backend: the options its constructor has parameters for, and ``channels``."""
+        return default_from_options(cls, cls.name or cls.__name__, profile, port=port, baud=baud,
+                                    device_number=device_number, state=state)
 
     # --- lifecycle -------------------------------------------------------
     @abc.abstractmethod
@@ -98,3 +253,6 @@ class Backend(abc.ABC):
     def home(self) -> None:
         """The controller's own "go home" where it has one; else pulses off on every channel."""
         self.relax(range(self.channels))
+
+
+Backend._install_lifecycle()

@@ -36,7 +36,7 @@ from typing import Iterable
 
 from ..errors import DeviceError
 from ..fileio import atomic_write, locked
-from .base import Backend
+from .base import Backend, construct, refuse_options
 
 #: a servo's own pace when no speed is set: 60° in 0.16 s at 1000 µs per 90°
 FREE_SPEED_US = (1000.0 / 90.0) * 60.0 / 0.16
@@ -64,6 +64,7 @@ class Frame:
 
 class DryRunBackend(Backend):
     name = "dry-run"
+    takes = ("state",)
 
     def __init__(self, channels: int = 32, state: str | Path | None = None, clock=time.time, persist: bool = True):
         super().__init__(channels)
@@ -75,6 +76,12 @@ class DryRunBackend(Backend):
         self.touched: set[int] = set()  # channels this command drove (its own in a merged save)
         self._loaded_digest: str | None = None
         self._now = clock()
+
+    @classmethod
+    def from_options(cls, profile, port=None, baud=None, device_number=None, state=None) -> "DryRunBackend":
+        """As many simulated channels as the profile's controller has; ``--state`` the state file."""
+        refuse_options(cls, cls.name, dict(port=port, baud=baud, device_number=device_number, state=state))
+        return construct(cls, cls.name, channels=profile.controller.channel_count, state=state)
 
     # --- lifecycle -------------------------------------------------------
     def connect(self) -> str:

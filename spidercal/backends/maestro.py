@@ -20,7 +20,8 @@ import math
 from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
-from .serialport import READ_TIMEOUT, EchoError, SerialBackend, read_exactly, write_all
+from .base import construct, refuse_options
+from .serialport import READ_TIMEOUT, EchoError, SerialBackend, read_exactly, require_port, write_all
 
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
@@ -102,6 +103,7 @@ def pololu(command: bytes, device_number: int) -> bytes:
 
 class MaestroBackend(SerialBackend):
     name = "maestro"
+    takes = ("port", "baud", "device_number")
     readback_tolerance_us = 0.5  # quarter-µs targets and positions
     range_hint = ("a Maestro clamps every target to its channel's Min and Max (factory 992–2000 µs): "
                   "widen them in Maestro Control Center, Channel Settings")
@@ -113,6 +115,15 @@ class MaestroBackend(SerialBackend):
             raise ValueError(f"--device-number must be 0–127, got {device_number}")
         super().__init__(port, channels, baud)
         self.device_number = device_number
+
+    @classmethod
+    def from_options(cls, profile, port=None, baud=None, device_number=None, state=None) -> "MaestroBackend":
+        """``--port`` (needed), ``--baud`` (default: the profile's controller.baud),
+        ``--device-number`` (the Pololu protocol); the profile's channel count."""
+        refuse_options(cls, cls.name, dict(port=port, baud=baud, device_number=device_number, state=state))
+        c = profile.controller
+        return construct(cls, cls.name, port=require_port(cls.name, port), channels=c.channel_count,
+                         baud=baud or c.baudrate, device_number=device_number)
 
     @property
     def protocol(self) -> str:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import errno
 
-from ..errors import DeviceError, DeviceTimeout
+from ..errors import BadInput, DeviceError, DeviceTimeout
 from .base import Backend
 
 READ_TIMEOUT = 0.2  # s: every reply of both controllers is a few bytes
@@ -109,6 +109,13 @@ def write_all(port, data: bytes, what: str) -> None:
     except _port_errors() as exc:
         reason = getattr(exc, "strerror", None) or exc
         raise DeviceError(f"{port.name}: lost the controller while sending {what}: {reason}") from None
+
+
+def require_port(backend: str, port: str | None) -> str:
+    """``port``, or :class:`BadInput` (exit 2) saying that ``--backend backend`` needs one."""
+    if not port:
+        raise BadInput(f"--port is needed with --backend {backend} (spidercal ports lists the ports)")
+    return port
 
 
 class SerialBackend(Backend):

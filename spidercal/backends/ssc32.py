@@ -12,7 +12,8 @@ from __future__ import annotations
 from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
-from .serialport import EchoError, SerialBackend, echo_message, is_echo, read_exactly, write_all
+from .base import construct, refuse_options
+from .serialport import EchoError, SerialBackend, echo_message, is_echo, read_exactly, require_port, write_all
 
 MIN_US, MAX_US = 500, 2500
 MAX_TIME_MS = 65535  # the longest T a group move can carry
@@ -40,6 +41,7 @@ def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None
 
 class Ssc32Backend(SerialBackend):
     name = "ssc32"
+    takes = ("port", "baud")
     readback_tolerance_us = 6.0  # QP answers the pulse in 10 µs steps
     range_hint = "an SSC-32 gives 500–2500 µs only: controller.min_us/max_us in the profile must lie within it"
 
@@ -49,6 +51,15 @@ class Ssc32Backend(SerialBackend):
         super().__init__(port, channels, baud)
         self.speeds: dict[int, float] = {}
         self.version = ""
+
+    @classmethod
+    def from_options(cls, profile, port=None, baud=None, device_number=None, state=None) -> "Ssc32Backend":
+        """``--port`` (needed), ``--baud`` (default: the profile's controller.baud when the
+        profile's controller is an SSC-32, else the board's factory 9600); all 32 channels."""
+        refuse_options(cls, cls.name, dict(port=port, baud=baud, device_number=device_number, state=state))
+        c = profile.controller
+        return construct(cls, cls.name, port=require_port(cls.name, port), channels=32,
+                         baud=baud or (c.baudrate if c.type == "ssc32" else 9600))
 
     def connect(self) -> str:
         self.open()

@@ -114,7 +114,7 @@ def require_writable(profile) -> None:
 @app.command("ports")
 def ports() -> None:
     """List serial ports, marking known servo controllers (Pololu Maestro: USB vendor 0x1FFB)."""
-    from ..ports import list_ports
+    from ..backends.ports import list_ports
 
     out = console()
     found = list_ports()

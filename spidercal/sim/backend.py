@@ -228,6 +228,16 @@ class SimBackend(Backend):
         self._per_rad = cal.us_per_rad.ravel()
         self._unwired: dict[int, float] = {}  # channels with nothing attached: the pulse they output
 
+    takes = ()  # no port, no baud rate, no state: each connect starts afresh
+
+    @classmethod
+    def from_options(cls, profile, port=None, baud=None, device_number=None, state=None) -> "SimBackend":
+        """The robot the profile describes, simulated; it takes none of the options."""
+        from ..backends.base import construct, refuse_options
+
+        refuse_options(cls, cls.name, dict(port=port, baud=baud, device_number=device_number, state=state))
+        return construct(cls, cls.name, channels=profile.controller.channel_count, profile=profile)
+
     # --- lifecycle -------------------------------------------------------
     def connect(self) -> str:
         mujoco = import_mujoco()

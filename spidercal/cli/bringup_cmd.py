@@ -12,47 +12,9 @@ import typer
 
 from . import app
 from .common import angle, console, no_negative_zero, profile_option
+from .rigopts import RigOptions, open_rig, with_rig_options
 
-BACKEND_HELP = "dry-run (simulated servos, the default), maestro, ssc32 or sim (the robot in a physics simulator; needs MuJoCo)."
 _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
-
-
-def backend_option():
-    return typer.Option("dry-run", "--backend", "-b", help=BACKEND_HELP + " Or set SPIDERCAL_BACKEND.", metavar="BACKEND",
-                        envvar="SPIDERCAL_BACKEND", show_envvar=False)
-
-
-def port_option():
-    return typer.Option(None, "--port", help="Serial port or URL: /dev/ttyACM0, COM3, socket://host:port, a pty. "
-                        "Or set SPIDERCAL_PORT.", envvar="SPIDERCAL_PORT", show_envvar=False)
-
-
-def baud_option():
-    return typer.Option(None, "--baud", help="Baud rate. Default: the profile's controller.baud.")
-
-
-def device_option():
-    return typer.Option(None, "--device-number", help="Maestro: use the Pololu protocol with this device number.")
-
-
-def state_option():
-    return typer.Option(None, "--state", help="dry-run: the state file (default ~/.local/state/spidercal/dry-run.json).")
-
-
-def open_rig(profile, backend: str, port, baud, device_number, state, realtime: bool = True):
-    """A Rig on the backend asked for. Between commands it remembers the pulses each
-    controller was last sent (``targets.json`` beside the dry-run state), so that a
-    reading that disagrees with them is caught; the simulator starts afresh each time."""
-    from ..backends import backend_for
-    from ..backends.dryrun import default_state_path
-    from ..rig import Rig
-
-    device = backend_for(backend, profile, port, baud, device_number, state)
-    memory = None
-    if backend != "sim":
-        memory = (Path(state).parent if state else default_state_path().parent) / "targets.json"
-    where = getattr(device, "url", None) or str(getattr(device, "state_path", ""))
-    return Rig(profile, device, realtime=realtime, memory=memory, memory_key=f"{backend}:{where}")
 
 
 def print_notes(rig) -> None:
@@ -210,6 +172,7 @@ def emulate(
 
 
 @app.command("jog", context_settings=_NUMBERS)
+@with_rig_options
 def jog(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2 (rf2, rb.femur work too)."),
     to: Optional[str] = typer.Option(None, "--to", help="Move to this joint angle q (rad, or 10deg) and exit."),
@@ -217,11 +180,7 @@ def jog(
     us: Optional[float] = typer.Option(None, "--us", help="Move to this pulse width (µs) and exit."),
     speed: float = typer.Option(1.0, "--speed", help="Slew limit, rad/s (never above servo.max_speed)."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Jog one servo. With --to, --by or --us: move, read the pulse back, and exit (exit 3
     with both values when the controller holds another, e.g. clamped). Without: a live view
@@ -239,9 +198,9 @@ def jog(
     if not given:
         from .jog_view import run_jog_view
 
-        run_jog_view(p, (leg, joint), open_rig(p, backend, port, baud, device_number, state), speed)
+        run_jog_view(p, (leg, joint), open_rig(p, rig_options), speed)
         return
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     out = console()
     with rig:
         current = rig.commanded[(leg, joint)]
@@ -280,17 +239,14 @@ class Record(str, Enum):
 
 
 @app.command("record", context_settings=_NUMBERS)
+@with_rig_options
 def record(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2."),
     what: Record = typer.Argument(..., help="zero, negative-limit, positive-limit or direction."),
     at: Optional[str] = typer.Option(None, "--at", help="Record at this joint angle q (rad, current calibration) instead of where the servo is."),
     at_us: Optional[float] = typer.Option(None, "--at-us", help="Record at this pulse width (µs) instead of where the servo is."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Record a servo's zero (sets assembly_offset), a limit, or flip its direction,
     at its current position (read back from the controller: a position the servo did not
@@ -315,7 +271,7 @@ def record(
         from ..validation import require_structure
 
         require_structure(p)
-        source = f"via {backend}"
+        source = f"via {rig_options.backend}"
         if what is Record.direction:
             us = None
         elif at is not None:
@@ -327,7 +283,7 @@ def record(
         elif at_us is not None:
             us, source = at_us, f"--at-us {at_us:g}"
         else:
-            rig = open_rig(p, backend, port, baud, device_number, state)
+            rig = open_rig(p, rig_options)
             with rig:
                 # record only where the servo got to: the pulse read back must be the one it was
                 # last sent (a controller clamps to its own range; a reset turns pulses off)
@@ -337,7 +293,7 @@ def record(
                     raise Refused(f"{missed[0]}; nothing recorded")
                 if (leg, joint) in rig.unknown:
                     raise Refused(f"{rig.doubts[(leg, joint)]}: the reading is not trusted; nothing recorded (jog it to the position again)")
-            source = f"at {us:.2f} µs via {backend}" if us is not None else source
+            source = f"at {us:.2f} µs via {rig_options.backend}" if us is not None else source
         from ..calibration import describe_changes, record_changes
 
         changes = record_changes(p, leg, joint, what.value, us)
@@ -364,14 +320,14 @@ def report_after_change(profile, out) -> None:
         out.print("fix these (record the limits again, or edit them) before moving the robot", style="red")
 
 
-def _pose_command(pose: str, profile, speed, backend, port, baud, device_number, state) -> None:
+def _pose_command(pose: str, profile, speed, rig_options: RigOptions) -> None:
     from ..gait.run import stance_q
     from ..kinematics import JOINTS, LEGS
 
     p = load_for_motion(profile)
     q = stance_q(p) if pose == "stand" else [[0.0] * 3 for _ in LEGS]
     target = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     with rig:
         print_notes(rig)
         frames = rig.move(target, speed_limit=speed)
@@ -380,42 +336,33 @@ def _pose_command(pose: str, profile, speed, backend, port, baud, device_number,
 
 
 @app.command("stand")
+@with_rig_options
 def stand(
     speed: float = typer.Option(1.0, "--speed", help="rad/s, never above servo.max_speed."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Stand: every foot at its sector centre on the ground (the neutral stance)."""
-    _pose_command("stand", profile, speed, backend, port, baud, device_number, state)
+    _pose_command("stand", profile, speed, rig_options)
 
 
 @app.command("home")
+@with_rig_options
 def home(
     speed: float = typer.Option(1.0, "--speed", help="rad/s, never above servo.max_speed."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Home: every joint at q = 0, its zero (the pose to check a calibration by eye)."""
-    _pose_command("home", profile, speed, backend, port, baud, device_number, state)
+    _pose_command("home", profile, speed, rig_options)
 
 
 @app.command("relax")
+@with_rig_options
 def relax(
     servos: Optional[List[str]] = typer.Argument(None, metavar="[SERVO]...", help="Servos to relax (default: all)."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Pulses off: the servos go limp (the robot will sink if it is standing)."""
     from ..profile import load, parse_servo
@@ -424,7 +371,7 @@ def relax(
     p = load(profile)
     require_structure(p)
     chosen = [parse_servo(s) for s in servos] if servos else None
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     with rig:
         rig.relax(chosen)
     console().print(f"relaxed {'all servos' if chosen is None else ', '.join(f'{l}.{j}' for l, j in chosen)} on {rig.identity}")

@@ -8,8 +8,9 @@ from typing import List, Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, require_writable, state_option
+from .bringup_cmd import require_writable
 from .common import angle, console, no_negative_zero, profile_option
+from .rigopts import RigOptions, open_rig, with_rig_options
 
 WIGGLE = 0.05  # rad either side of the zero
 NUDGE = 0.10  # rad, for the direction test
@@ -60,16 +61,13 @@ class Asker:
 
 
 @app.command("calibrate", help=CALIBRATE_HELP)
+@with_rig_options
 def calibrate(
     servos: Optional[List[str]] = typer.Option(None, "--servo", help="Only these servos (repeatable). Default: all twelve."),
     restart: bool = typer.Option(False, "--restart", help="Drop the progress of an earlier, unfinished pass."),
     speed: float = typer.Option(1.0, "--speed", help="Slew limit while jogging, rad/s."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     from ..calibration import POSITIVE_MEANS, ZERO_MEANS, CalibrationSession, describe_changes, progress_path, record_changes, servo_order
     from ..errors import Refused
@@ -93,7 +91,7 @@ def calibrate(
         out.print(f"resuming: {len(session.done)} servo(s) done ({', '.join(session.done) or 'none'}), {len(session.changes)} change(s) pending")
     session.apply(p)
     order = servo_order([parse_servo(s) for s in servos] if servos else None)
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
 
     def base(leg, j):
         return f"legs.{leg}.joints[{j - 1}]"

@@ -10,8 +10,9 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, load_for_motion, open_rig, port_option, print_notes, state_option
+from .bringup_cmd import load_for_motion, print_notes
 from .common import angle, console, length, profile_option
+from .rigopts import RigOptions, open_rig, with_rig_options
 
 WALK_HELP = """\
 Walk: a relative move (--dx right, --dz forward, in cm) and turn (--phi, degrees,
@@ -46,6 +47,7 @@ _NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"
 
 
 @app.command("walk", help=WALK_HELP, context_settings=_NUMBERS)
+@with_rig_options
 def walk(
     dx: str = typer.Option("0", "--dx", help="Move to the right, cm (or 0.2m, 50mm)."),
     dz: str = typer.Option("0", "--dz", help="Move forward, cm."),
@@ -65,11 +67,7 @@ def walk(
     plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run and sim: no real-time pacing."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     from ..errors import BadInput
     from ..gait.run import stance_q, write_trace
@@ -90,7 +88,7 @@ def walk(
             raise BadInput(f"{name}: {value:g} cm is more than one command should ask (at most 10000 cm)")
     if abs(turn) > 2 * math.pi + 1e-9:
         raise BadInput(f"--phi: {math.degrees(turn):+.1f}° is more than one full turn; split it into commands of at most ±360°")
-    if fast and backend not in ("dry-run", "sim"):
+    if fast and rig_options.backend not in ("dry-run", "sim"):
         raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
@@ -125,7 +123,7 @@ def walk(
         else:
             out.print("nothing to walk")
         return
-    rig = open_rig(p, backend, port, baud, device_number, state, realtime=not fast)
+    rig = open_rig(p, rig_options, realtime=not fast)
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     report = None
@@ -149,7 +147,7 @@ def walk(
     end = w.final_pose
     if as_json:
         doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
-               "result": {"backend": backend, "identity": rig.identity, "duration": w.duration,
+               "result": {"backend": rig_options.backend, "identity": rig.identity, "duration": w.duration,
                           "sim": None if report is None else report.as_dict()}}
         typer.echo(json.dumps(doc, indent=1))
         return

@@ -52,9 +52,9 @@ def _root(
 
 
 # the commands register on `app`, in the order --help lists them
-from . import validate_cmd, walk_cmd, profile_cmd, kinematics_cmd, bringup_cmd, calibrate_cmd, sim_cmd  # noqa: E402, I001
+from . import validate_cmd, walk_cmd, profile_cmd, kinematics_cmd, bringup_cmd, emulate_cmd, calibrate_cmd, sim_cmd  # noqa: E402, I001
 
-del bringup_cmd, calibrate_cmd, kinematics_cmd, profile_cmd, sim_cmd, validate_cmd, walk_cmd
+del bringup_cmd, calibrate_cmd, emulate_cmd, kinematics_cmd, profile_cmd, sim_cmd, validate_cmd, walk_cmd
 
 
 def _error_line(message: str) -> None:

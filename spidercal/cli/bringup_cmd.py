@@ -1,9 +1,8 @@
-"""Bring-up commands: ports, emulate, jog, record, stand, home, relax."""
+"""Bring-up commands: ports, jog, record, stand, home, relax (emulate: :mod:`.emulate_cmd`)."""
 
 from __future__ import annotations
 
 import math
-import sys
 from enum import Enum
 from pathlib import Path
 from typing import List, Optional
@@ -86,89 +85,6 @@ def ports() -> None:
     for p in found:
         mark = f"  <- {p.controller}" if p.controller else ""
         out.print(f"{p.device}  {p.description}  {p.vid_pid}{mark}")
-
-
-class Emulated(str, Enum):
-    maestro = "maestro"
-    ssc32 = "ssc32"
-
-
-@app.command("emulate")
-def emulate(
-    kind: Emulated = typer.Argument(..., help="maestro or ssc32."),
-    channels: int = typer.Option(12, "--channels", help="Maestro: 12, 18 or 24 (Mini Maestro), or 6 (Micro)."),
-    device_number: int = typer.Option(12, "--device-number", help="Maestro: its Pololu-protocol device number."),
-    min_us: float = typer.Option(992.0, "--min-us", help="Maestro: channel minimum, µs (factory 992)."),
-    max_us: float = typer.Option(2000.0, "--max-us", help="Maestro: channel maximum, µs (factory 2000)."),
-    serial_mode: str = typer.Option("usb-dual-port", "--serial-mode", help="Maestro: usb-dual-port, usb-chained, or the factory uart-detect-baud (which ignores the USB command port)."),
-    crc: bool = typer.Option(False, "--crc", help="Maestro: every command must end with its CRC-7 byte."),
-    serial_timeout: float = typer.Option(0.0, "--serial-timeout", help="Maestro: seconds without a command before a timeout error (0: none)."),
-    lie_position: Optional[List[str]] = typer.Option(None, "--lie-position", metavar="CH:US[:N]", help="Fault: Maestro Get Position on channel CH answers US µs, N times (default 1; 0 = always)."),
-    freeze_after: Optional[float] = typer.Option(None, "--freeze-after", metavar="S", help="Fault: Maestro stops reading S seconds after the first byte (a hung controller)."),
-    echo: bool = typer.Option(False, "--echo", help="Fault: the port sends back every byte it receives, before any answer."),
-    drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help="Fault: the line loses every N-th byte it carries to the controller."),
-    log: Optional[Path] = typer.Option(None, "--log", help="Write every decoded command to this file."),
-) -> None:
-    """A virtual servo controller on a pseudo-terminal: prints its device path and
-    serves until Ctrl-C. Rehearse bring-up with it: --backend maestro --port PATH.
-    The Maestro behaves as a real one does (speed 0 jumps, acceleration ramps, any error
-    sends the servos home, serial modes, CRC, serial timeout); the fault options make it
-    lie, hang or echo, to see what spidercal does then."""
-    import threading
-    import time as _time
-
-    from ..backends import emulators
-    from ..errors import BadInput
-
-    lies = {}
-    for text in lie_position or []:
-        parts = text.split(":")
-        try:
-            if len(parts) not in (2, 3):
-                raise ValueError
-            lies[int(parts[0])] = (float(parts[1]), int(parts[2]) if len(parts) == 3 else 1)
-        except ValueError:
-            raise BadInput(f"--lie-position: {text!r} is not CH:US or CH:US:N (e.g. 0:2150)") from None
-    if kind is Emulated.ssc32 and (lies or freeze_after is not None or crc or serial_timeout or serial_mode != "usb-dual-port"):
-        raise BadInput("--lie-position, --freeze-after, --crc, --serial-timeout and --serial-mode are Maestro options")
-    log_file = open(log, "a", encoding="utf-8") if log else None
-
-    def write_log(text: str) -> None:
-        if log_file:
-            log_file.write(f"{_time.strftime('%H:%M:%S')} {text}\n")
-            log_file.flush()
-
-    try:
-        if kind is Emulated.maestro:
-            if channels not in (6, 12, 18, 24):
-                raise BadInput(f"--channels: a Maestro has 6, 12, 18 or 24 channels, not {channels}")
-            try:
-                emu = emulators.MaestroEmulator(channels=channels, device_number=device_number, log=write_log, min_us=min_us, max_us=max_us,
-                                                serial_mode=serial_mode, crc=crc, serial_timeout=serial_timeout,
-                                                lie_position=lies, freeze_after=freeze_after)
-            except ValueError as exc:
-                raise BadInput(f"emulate maestro: {exc}") from None
-        else:
-            emu = emulators.Ssc32Emulator(log=write_log)
-        if drop_every is not None:
-            if drop_every < 2:
-                raise BadInput(f"--drop-every: must be 2 or more, got {drop_every}")
-            emu = emulators.Lossy(emu, drop_every)
-        if echo:
-            emu = emulators.Echo(emu)
-        stop = threading.Event()
-        out = console()
-
-        def ready(path: str) -> None:
-            name = "Pololu Maestro" if kind is Emulated.maestro else "SSC-32"
-            out.print(f"{path}", soft_wrap=True)
-            out.print(f"emulating a {name} on {path}; connect with: --backend {kind.value} --port {path}  (Ctrl-C stops)", style="dim", soft_wrap=True)
-            sys.stdout.flush()
-
-        emulators.serve_pty(emu, ready, stop)
-    finally:
-        if log_file:
-            log_file.close()
 
 
 @app.command("jog", context_settings=_NUMBERS)

@@ -13,7 +13,7 @@ import sys
 import typer
 
 from .. import __version__
-from ..errors import ExitStatus, ProfileError, SpidercalError
+from ..errors import ExitStatus, Interrupted, ProfileError, SpidercalError
 
 HELP = """\
 Bring up, calibrate and walk a four-legged, twelve-servo spider robot.
@@ -30,7 +30,7 @@ app = typer.Typer(
     name="spidercal",
     help=HELP,
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -53,6 +53,10 @@ def _root(
 
 # the commands register on `app`, in the order --help lists them
 from . import validate_cmd, walk_cmd, profile_cmd, kinematics_cmd, bringup_cmd, emulate_cmd, calibrate_cmd, sim_cmd  # noqa: E402, I001
+
+from .helptext import install as _install_help  # noqa: E402
+
+_install_help(app)
 
 del bringup_cmd, calibrate_cmd, emulate_cmd, kinematics_cmd, profile_cmd, sim_cmd, validate_cmd, walk_cmd
 
@@ -82,16 +86,22 @@ def _on_signal(signum, frame) -> None:
 
 
 def _interrupted(exc: BaseException | None = None) -> int:
-    """The line and the exit code of an interrupt: Ctrl-C 130, SIGTERM 143, SIGHUP 129."""
+    """The line and the exit code of an interrupt: Ctrl-C 130, SIGTERM 143, SIGHUP 129.
+
+    An :class:`~spidercal.errors.Interrupted` says where the command stopped; a bare one only
+    that it did."""
     import signal
 
+    from ..errors import Interrupted
+
+    told = str(exc) if isinstance(exc, Interrupted) else ""
     if not _signalled:
-        sys.stderr.write("spidercal: interrupted\n")
+        sys.stderr.write(f"spidercal: {told or 'interrupted'}\n")
         return ExitStatus.INTERRUPTED
     signum = _signalled[-1]
     name = signal.Signals(signum).name
-    sys.stderr.write(f"spidercal: stopped by {name} (any servos that were moving hold where they are, powered; "
-                     "`spidercal relax` turns them off)\n")
+    sys.stderr.write(f"spidercal: stopped by {name}" + (f": {told}\n" if told else
+                     " (any servos that were moving hold where they are, powered; `spidercal relax` turns them off)\n"))
     return 128 + signum
 
 
@@ -149,12 +159,18 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             raise
         return _interrupted(exc)
+    except Interrupted as exc:
+        if debug:
+            raise
+        return _interrupted(exc)
     except ProfileError as exc:
         if debug:
             raise
         for problem in exc.problems:
             sys.stderr.write(f"{problem}\n")
-        sys.stderr.write(f"spidercal: error: {len(exc.problems)} problem(s) reading the profile\n")
+        from ..units import count
+
+        sys.stderr.write(f"spidercal: error: {count(len(exc.problems), 'problem')} reading the profile\n")
         return exc.exit_code
     except SpidercalError as exc:
         if debug:

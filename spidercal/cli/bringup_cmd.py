@@ -11,9 +11,8 @@ import typer
 
 from . import app
 from .common import angle, console, no_negative_zero, profile_option
+from .common import NUMBERS
 from .rigopts import RigOptions, open_rig, with_rig_options
-
-_NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
 
 
 def print_notes(rig) -> None:
@@ -87,7 +86,7 @@ def ports() -> None:
         out.print(f"{p.device}  {p.description}  {p.vid_pid}{mark}")
 
 
-@app.command("jog", context_settings=_NUMBERS)
+@app.command("jog", **NUMBERS)
 @with_rig_options
 def jog(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2 (rf2, rb.femur work too)."),
@@ -154,7 +153,7 @@ class Record(str, Enum):
     direction = "direction"
 
 
-@app.command("record", context_settings=_NUMBERS)
+@app.command("record", **NUMBERS)
 @with_rig_options
 def record(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2."),

@@ -47,7 +47,17 @@ SSC32_HAS = {"--channels": "an SSC-32 has 32 channels", "--min-us": "an SSC-32 g
              "--max-us": "an SSC-32 gives 500–2500 µs"}
 
 
-@emulate_app.command("maestro")
+MAESTRO_EXAMPLES = """Examples:
+spidercal emulate maestro                   # prints /dev/pts/N; Ctrl-C stops it
+spidercal emulate maestro --channels 18 --device-number 12
+spidercal emulate maestro --lie-position 0:2150 --log maestro.log"""
+
+SSC32_EXAMPLES = """Examples:
+spidercal emulate ssc32                     # prints /dev/pts/N; Ctrl-C stops it
+spidercal emulate ssc32 --drop-every 50 --log ssc32.log"""
+
+
+@emulate_app.command("maestro", epilog=MAESTRO_EXAMPLES)
 def maestro(
     channels: int = typer.Option(12, "--channels", help="12, 18 or 24 (Mini Maestro), or 6 (Micro)."),
     device_number: int = typer.Option(12, "--device-number", help="Its Pololu-protocol device number."),
@@ -62,10 +72,10 @@ def maestro(
     drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help=DROP_HELP),
     log: Optional[Path] = typer.Option(None, "--log", help=LOG_HELP),
 ) -> None:
-    """A virtual Pololu Maestro: it behaves as a real one does (speed 0 jumps, acceleration
-    ramps, any error sends the servos home, serial modes, CRC, serial timeout); the fault
-    options make it lie, hang or echo, to see what spidercal does then. Connect with
-    --backend maestro --port PATH."""
+    """A virtual Pololu Maestro on a pseudo-terminal. It behaves as a real one does (speed 0
+    jumps, acceleration ramps, any error sends the servos home, serial modes, CRC, serial
+    timeout); the fault options make it lie, hang or echo, to see what spidercal does then.
+    Connect with --backend maestro --port PATH."""
     from ..backends import emulators
     from ..errors import BadInput
 
@@ -120,16 +130,16 @@ def refuses_maestro_options(command):
     return run
 
 
-@emulate_app.command("ssc32")
+@emulate_app.command("ssc32", epilog=SSC32_EXAMPLES)
 @refuses_maestro_options
 def ssc32(
     echo: bool = typer.Option(False, "--echo", help=ECHO_HELP),
     drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help=DROP_HELP),
     log: Optional[Path] = typer.Option(None, "--log", help=LOG_HELP),
 ) -> None:
-    """A virtual Lynxmotion SSC-32 (32 channels, 500–2500 µs, group moves, Q and QP,
-    VER); --echo and --drop-every make the line misbehave. Connect with --backend ssc32
-    --port PATH."""
+    """A virtual Lynxmotion SSC-32 on a pseudo-terminal. 32 channels, 500–2500 µs, group
+    moves, Q and QP, VER; --echo and --drop-every make the line misbehave. Connect with
+    --backend ssc32 --port PATH."""
     from ..backends import emulators
 
     _serve("ssc32", "SSC-32", lambda write_log: emulators.Ssc32Emulator(log=write_log), echo, drop_every, log)

@@ -12,7 +12,8 @@ from typing import List, Optional
 import typer
 
 from . import app
-from .common import console
+from ..units import count
+from .common import console, profile_option
 
 
 class Format(str, Enum):
@@ -39,6 +40,7 @@ def validate(
     paths: Optional[List[Path]] = typer.Argument(None, metavar="[PATH]...", help="Profile files or folders."),
     fmt: Format = typer.Option(Format.text, "--format", "-f", help="text (a report), json (see README), github (workflow annotations)."),
     strict: bool = typer.Option(False, "--strict", help="Treat warnings as failures."),
+    profile: Optional[str] = profile_option(),
 ) -> int:
     from ..errors import BadInput
     from ..profile import resolve_profile
@@ -46,7 +48,10 @@ def validate(
 
     files: list[Path] = []
     skipped: list[Path] = []
-    for path in paths or [resolve_profile(None)]:
+    given = list(paths or []) + ([resolve_profile(profile)] if profile is not None else [])
+    for path in given or [resolve_profile(None)]:
+        if not path.exists() and path.suffix == "" and len(path.parts) == 1:
+            path = resolve_profile(str(path))  # a profile's name: myspider (myspider.yaml), or a bundled one
         if path.is_dir():
             found, other = _profiles_in(path)
             if not found:
@@ -185,7 +190,7 @@ def github_lines(reports, strict: bool) -> list[str]:
             message = f"{f.path}: {f.message}" if f.path else f.message
             lines.append(f"::{level} {props}::{_escape_data(message)}")
         status = r.status(strict)
-        lines.append(f"{r.file}: {status} ({len(r.errors)} errors, {len(r.warnings)} warnings)")
+        lines.append(f"{r.file}: {status} ({count(len(r.errors), 'error')}, {count(len(r.warnings), 'warning')})")
     return lines
 
 
@@ -216,9 +221,9 @@ def render_header(report, strict: bool = False):
     head.append(status.upper(), style=_STYLE[status])
     counts = []
     if report.errors:
-        counts.append(f"{len(report.errors)} error{'s' * (len(report.errors) != 1)}")
+        counts.append(count(len(report.errors), "error"))
     if report.warnings:
-        counts.append(f"{len(report.warnings)} warning{'s' * (len(report.warnings) != 1)}")
+        counts.append(count(len(report.warnings), "warning"))
     if counts:
         head.append(f" ({', '.join(counts)})")
     return head

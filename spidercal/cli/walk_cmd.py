@@ -12,6 +12,8 @@ import typer
 from . import app
 from .bringup_cmd import load_for_motion, print_notes
 from .common import angle, console, length, profile_option
+from ..units import count
+from .common import NUMBERS
 from .rigopts import RigOptions, open_rig, with_rig_options
 
 WALK_HELP = """\
@@ -43,10 +45,7 @@ planted feet slid, where the robot really ended.
 (forward) and y (left), the heading from the whole quaternion (REP-103).
 """
 
-_NUMBERS = {"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]}
-
-
-@app.command("walk", help=WALK_HELP, context_settings=_NUMBERS)
+@app.command("walk", help=WALK_HELP, **NUMBERS)
 @with_rig_options
 def walk(
     dx: str = typer.Option("0", "--dx", help="Move to the right, cm (or 0.2m, 50mm)."),
@@ -69,7 +68,7 @@ def walk(
     profile: Optional[str] = profile_option(),
     rig_options: RigOptions = RigOptions(),
 ) -> None:
-    from ..errors import BadInput
+    from ..errors import BadInput, Interrupted
     from ..gait.run import stance_q, write_trace
     from ..gait.walk import plan_walk
 
@@ -107,6 +106,7 @@ def walk(
         return
     if not as_json:
         out.print(_plan_line(w, p), soft_wrap=True)
+        out.file.flush()  # the plan shows before the walk, through a pipe (| tee) too
     if plan_only:
         _print_footfalls(out, w)
         return
@@ -127,23 +127,33 @@ def walk(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     report = None
-    with rig:
-        from ..kinematics import JOINTS, LEGS
+    sent = [-1]  # the last tick sent, for a Ctrl-C's message
+    try:
+        with rig:
+            from ..kinematics import JOINTS, LEGS
 
-        q0 = stance_q(p)
-        print_notes(rig)
-        rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
-        print_notes(rig)
-        with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
-            task = bar.add_task("walking", total=len(ticks.t))
+            q0 = stance_q(p)
+            print_notes(rig)
+            stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+            off = [s for s in stance if rig.commanded.get(s) is None]
+            if off and not as_json:
+                # the servos that are off come on one at a time: say so, rather than seconds of silence
+                out.print(f"powering up {count(len(off), 'servo')} one at a time, then standing", soft_wrap=True)
+            rig.move(stance, speed_limit=1.0)
+            print_notes(rig)
+            with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                          TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
+                task = bar.add_task("walking", total=len(ticks.t))
 
-            def advance(k: int) -> None:
-                bar.update(task, completed=k + 1, description=ticks.phase[k])
+                def advance(k: int) -> None:
+                    sent[0] = k
+                    bar.update(task, completed=k + 1, description=ticks.phase[k])
 
-            rig.stream(ticks.q, progress=advance)
-        if hasattr(rig.backend, "report"):
-            report = rig.backend.report(expected=w.final_pose)
+                rig.stream(ticks.q, progress=advance)
+            if hasattr(rig.backend, "report"):
+                report = rig.backend.report(expected=w.final_pose)
+    except KeyboardInterrupt:
+        raise Interrupted(_stopped_where(w, sent[0])) from None
     end = w.final_pose
     if as_json:
         doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
@@ -152,7 +162,7 @@ def walk(
         typer.echo(json.dumps(doc, indent=1))
         return
     out.print(
-        f"walked {w.distance:.1f} cm and {math.degrees(turn):+.1f}° in {w.duration:.1f} s "
+        f"walked {w.distance:.2f} cm and {math.degrees(turn):+.1f}° in {w.duration:.2f} s "
         f"({w.speed:.2f} cm/s, {math.degrees(w.turn_rate):.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "
         f"yaw {math.degrees(end[2]):+.1f}° on {rig.identity}" + (f"; trace in {trace}" if trace else "")
         + (f"; plot in {plot}" if plot else ""),
@@ -163,12 +173,24 @@ def walk(
             out.print(f"sim: {line}", soft_wrap=True)
 
 
+def _stopped_where(w, k: int) -> str:
+    """Where a walk stopped, for the Ctrl-C line: the tick, its time and phase, and what to do."""
+    ticks = w.ticks
+    if k < 0:
+        where = "walk stopped before its first step (while standing up)"
+    else:
+        where = (f"walk stopped at {float(ticks.t[k]):.2f} s of {w.duration:.2f} s (tick {k + 1} of {len(ticks.t)}, "
+                 f"{ticks.phase[k]})")
+    return (where + "; the servos hold where they are, powered, and the robot may stand on three legs: "
+            "`spidercal stand` puts it on four, `spidercal relax` turns them off")
+
+
 def _plan_line(w, p) -> str:
     s = w.summary()
-    parts = [f"plan: {w.gait} gait, {w.steps} step(s), swing order {' '.join(w.order)}"]
+    parts = [f"plan: {w.gait} gait, {count(w.steps, 'step')}, swing order {' '.join(w.order)}"]
     if w.swing is not None:
         parts.append(f"swing {w.swing:.2f} s, cycle {w.cycle:.2f} s")
-    parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.1f} s "
+    parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.2f} s "
                  f"({w.speed:.2f} cm/s, {s['turn_rate_deg']:.1f}°/s)")
     need = float(p.gait.stability_margin)
     m, zm = s["min_margin"], s["min_zmp_margin"]

@@ -99,7 +99,7 @@ def maestro(
         except ValueError as exc:
             raise BadInput(f"emulate maestro: {exc}") from None
 
-    _serve("maestro", "Pololu Maestro", build, echo, drop_every, log)
+    _serve("maestro", "a Pololu Maestro", build, echo, drop_every, log)
 
 
 def refuses_maestro_options(command):
@@ -142,7 +142,7 @@ def ssc32(
     --backend ssc32 --port PATH."""
     from ..backends import emulators
 
-    _serve("ssc32", "SSC-32", lambda write_log: emulators.Ssc32Emulator(log=write_log), echo, drop_every, log)
+    _serve("ssc32", "an SSC-32", lambda write_log: emulators.Ssc32Emulator(log=write_log), echo, drop_every, log)
 
 
 def _serve(kind: str, name: str, build, echo: bool, drop_every: Optional[int], log: Optional[Path]) -> None:
@@ -178,7 +178,7 @@ def _serve(kind: str, name: str, build, echo: bool, drop_every: Optional[int], l
 
         def ready(path: str) -> None:
             out.print(f"{path}", soft_wrap=True)
-            out.print(f"emulating a {name} on {path}; connect with: --backend {kind} --port {path}  (Ctrl-C stops)",
+            out.print(f"emulating {name} on {path}; connect with: --backend {kind} --port {path}  (Ctrl-C stops)",
                       style="dim", soft_wrap=True)
             sys.stdout.flush()
 

@@ -41,7 +41,7 @@ OPTION_MEANS = {
     "port": "the serial port of a maestro or ssc32 controller",
     "baud": "the baud rate of a maestro or ssc32 controller",
     "device_number": "a Maestro's Pololu-protocol device number",
-    "state": "the dry-run backend's state file",
+    "state": "the dry-run backend's state file, beside which the targets sent to a controller are kept",
 }
 
 

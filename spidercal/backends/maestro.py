@@ -103,7 +103,8 @@ def pololu(command: bytes, device_number: int) -> bytes:
 
 class MaestroBackend(SerialBackend):
     name = "maestro"
-    takes = ("port", "baud", "device_number")
+    #: --state too: the rig keeps the targets it sent in that file's folder (targets.json)
+    takes = ("port", "baud", "device_number", "state")
     readback_tolerance_us = 0.5  # quarter-µs targets and positions
     range_hint = ("a Maestro clamps every target to its channel's Min and Max (factory 992–2000 µs): "
                   "widen them in Maestro Control Center, Channel Settings")

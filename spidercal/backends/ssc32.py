@@ -41,7 +41,8 @@ def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None
 
 class Ssc32Backend(SerialBackend):
     name = "ssc32"
-    takes = ("port", "baud")
+    #: --state too: the rig keeps the targets it sent in that file's folder (targets.json)
+    takes = ("port", "baud", "state")
     readback_tolerance_us = 6.0  # QP answers the pulse in 10 µs steps
     range_hint = "an SSC-32 gives 500–2500 µs only: controller.min_us/max_us in the profile must lie within it"
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from enum import Enum
-from pathlib import Path
 from typing import List, Optional
 
 import typer
@@ -14,28 +13,11 @@ from .common import angle, console, no_negative_zero, profile_option
 from .common import NUMBERS
 from .rigopts import RigOptions, open_rig, with_rig_options
 
-
 def print_notes(rig) -> None:
     """What the controller's readings said that was not believed, on stderr."""
     for note in rig.notes:
         console(stderr=True).print(f"spidercal: note: {note}", soft_wrap=True, highlight=False)
     rig.notes.clear()
-
-
-def load_for_motion(profile_name):
-    """A profile that passes validation (errors refuse; warnings allowed)."""
-    from ..errors import Problem, ProfileInvalid
-    from ..profile import load
-    from ..validation import validate_profile
-
-    p = load(profile_name)
-    report = validate_profile(p)
-    if report.errors:
-        raise ProfileInvalid(
-            [Problem(report.file, f.line, f.path, f.message) for f in report.errors],
-            hint=f"nothing moved; run `spidercal validate {report.file}`",
-        )
-    return p
 
 
 def profile_lock(path):
@@ -57,18 +39,6 @@ def profile_lock(path):
             raise NotWritable(f"{path}: cannot write here ({exc.strerror}); nothing was recorded") from None
 
     return guard()
-
-
-def require_writable(profile) -> None:
-    from ..errors import Refused
-    from ..profile import bundled_dir
-
-    source = Path(profile.source).resolve()
-    if bundled_dir().resolve() in source.parents:
-        raise Refused(
-            f"{profile.name} is a bundled profile and is never written; make your own first: "
-            f"spidercal profile new myspider --from {profile.name}, then --profile myspider.yaml"
-        )
 
 
 @app.command("ports")
@@ -99,7 +69,29 @@ def jog(
 ) -> None:
     """Jog one servo. With --to, --by or --us: move, read the pulse back, and exit (exit 3
     with both values when the controller holds another, e.g. clamped). Without: a live view
-    of the servo with keys to nudge it and record zero, limits and direction."""
+    of the servo with keys to nudge it and record zero, limits and direction.
+
+    \b
+    Keys in the live view:
+      ←/→  h/l        nudge by the step
+      ↑/↓  k/j        step ×10 / ÷10 (0.001, 0.01, 0.1 rad)
+      0               go to the joint's zero (q = 0)
+      c               go to the servo's pulse centre (σ = 0)
+      = VALUE enter   go to a typed target: 0.3 (rad), 12deg, 0.2rad, 0.1pi, 1500us (esc cancels)
+      z               record the zero here
+      [  ]            record the negative / positive limit here
+      d               flip the direction
+      u               undo the last record
+      Tab  Shift-Tab  next / previous servo
+      space           relax the servo (pulses off)
+      s               save the records (atomic, the old file kept as .bak)
+      S NAME enter    save as a new profile NAME.yaml (the original stays as it is)
+      ?               all keys on screen
+      q               quit (asks first when records are unsaved)
+    Nudges and typed targets may pass a recorded limit (that is how one is found) but
+    never the servo's nominal travel or the controller's pulse range, nor the slew limit.
+    Ctrl-C stops at once: the servos hold where they are (exit 130)."""
+    from ..calibration import load_for_motion
     from ..errors import BadInput, Refused
     from ..profile import parse_servo
 
@@ -168,6 +160,7 @@ def record(
     reach is refused). A new zero moves explicit limits with it and a flipped direction
     mirrors them, so that they stay where they are on the robot. Saved in place (your
     comments stay), atomically, with a backup and a history entry."""
+    from ..calibration import require_writable
     from ..errors import BadInput, Refused
     from ..profile import load, parse_servo, read_profile, save_profile
     from ..profile.save import backup_path
@@ -236,6 +229,7 @@ def report_after_change(profile, out) -> None:
 
 
 def _pose_command(pose: str, profile, speed, rig_options: RigOptions) -> None:
+    from ..calibration import load_for_motion
     from ..gait.run import stance_q
     from ..kinematics import JOINTS, LEGS
 

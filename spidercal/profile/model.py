@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BadInput
-from ..kinematics import JOINTS, LEGS, LegGeometry
+from ..kinematics import JOINTS, LEGS, CalibrationChain, LegGeometry, q_to_theta
 
 
 class Expr(float):
@@ -192,8 +192,11 @@ class HistoryEntry:
 
 
 @dataclass
-class Calibration:
-    """All twelve joints as ``(4, 3)`` arrays: leg (``LEGS`` order) × joint (1, 2, 3)."""
+class Calibration(CalibrationChain):
+    """All twelve joints as ``(4, 3)`` arrays: leg (``LEGS`` order) × joint (1, 2, 3).
+
+    The chain's conversions (:class:`~spidercal.kinematics.CalibrationChain`) work on
+    all twelve at once: ``cal.us(q)`` for q of shape ``(..., 4, 3)``."""
 
     channel: np.ndarray
     offset: np.ndarray
@@ -256,7 +259,7 @@ class Profile:
         """Joint 1's limits as kinematic angles θ1, for choosing the IK branch."""
         lo, hi = self.limits(leg, 1)
         offset = float(self.joint(leg, 1).offset)
-        return offset + lo, offset + hi
+        return q_to_theta(lo, offset), q_to_theta(hi, offset)
 
     def calibration(self) -> Calibration:
         """The calibration chain's parameters as ``(4, 3)`` arrays (needs all 12 joints)."""

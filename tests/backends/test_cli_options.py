@@ -10,7 +10,7 @@ import pytest
 from spidercal.cli import app, main
 from spidercal.cli.rigopts import BACKEND_HELP, RigOptions, with_rig_options
 
-RIG_COMMANDS = ["jog", "record", "stand", "home", "relax", "walk", "calibrate"]
+RIG_COMMANDS = ["jog", "record", "stand", "home", "relax", "walk", "calibrate", "status"]
 
 
 @pytest.fixture(autouse=True)

@@ -173,9 +173,8 @@ REFUSED = [
     ("dry-run", {"port": "/dev/ttyACM0"}, "--port"),
     ("dry-run", {"baud": 115200}, "--baud"),
     ("dry-run", {"device_number": 12}, "--device-number"),
-    ("maestro", {"port": "/dev/ttyACM0", "state": "s.json"}, "--state"),
     ("ssc32", {"port": "/dev/ttyUSB0", "device_number": 12}, "--device-number"),
-    ("ssc32", {"port": "/dev/ttyUSB0", "state": "s.json"}, "--state"),
+    ("ssc32", {"port": "/dev/ttyUSB0", "baud": 9600, "device_number": 1}, "--device-number"),
     ("sim", {"port": "/dev/ttyACM0"}, "--port"),
     ("sim", {"baud": 9600}, "--baud"),
     ("sim", {"device_number": 3}, "--device-number"),
@@ -195,6 +194,16 @@ def test_an_option_a_backend_does_not_take_is_refused(reference, name, options, 
 def test_a_serial_backend_needs_a_port(reference, name):
     with pytest.raises(BadInput, match=rf"^--port is needed with --backend {name} \(spidercal ports lists the ports\)$"):
         backend_for(name, reference)
+
+
+def test_a_serial_backend_takes_state_for_where_its_targets_are_remembered(reference, tmp_path, capsys, cli_env):
+    # open_rig keeps the pulses a controller was sent in targets.json beside --state
+    from spidercal.cli import main
+
+    assert backend_for("maestro", reference, port="x", state=str(tmp_path / "s.json")).url == "x"
+    assert backend_for("ssc32", reference, port="x", state=str(tmp_path / "s.json")).url == "x"
+    assert main(["stand", "--backend", "ssc32", "--port", "/dev/spidercal-no-such-port", "--state", str(tmp_path / "s.json")]) == 3
+    assert "no such port" in capsys.readouterr().err  # not refused: it got as far as the port
 
 
 def test_from_options_takes_the_profile_and_the_options(reference, tmp_path):

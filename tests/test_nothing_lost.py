@@ -100,15 +100,19 @@ def test_a_dry_run_state_that_cannot_be_written_is_a_warning_not_a_failure(robot
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
-def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code):
+def test_sigterm_and_sighup_stop_a_walk_like_ctrl_c(robot, tmp_path, sig, code, cli):
     state = tmp_path / "dry-run.json"
     env = {"SPIDERCAL_STATE": str(state)}
-    stand = spidercal("stand", "--profile", str(robot), env=env)
-    assert stand.wait(60) == 0
-    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), env=env)
-    plan = walk.stdout.readline()  # printed (and flushed) once planned, before anything moves
-    assert plan.startswith("plan: "), plan
-    time.sleep(1.5)  # standing (already), then streaming: the walk takes about 3 s
+    r = cli("stand", "--profile", str(robot), env=env)  # in this process: its power-up pauses pass at once
+    assert r.returncode == 0, r.stderr
+    # a real process, a real signal; its trace is written once the walk is planned, just before it streams
+    trace = tmp_path / "walk.jsonl"
+    walk = spidercal("walk", "--dz", "30", "--profile", str(robot), "--trace", str(trace), env=env)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not trace.exists() and walk.poll() is None:
+        time.sleep(0.02)
+    assert trace.exists(), walk.communicate(timeout=30)
+    time.sleep(0.5)  # streaming (a 30 cm walk takes several seconds)
     walk.send_signal(sig)
     out, err = walk.communicate(timeout=30)
     assert walk.returncode == code, (out, err)

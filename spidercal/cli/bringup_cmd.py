@@ -1,11 +1,9 @@
-"""Bring-up commands: ports, emulate, jog, record, stand, home, relax."""
+"""Bring-up commands: ports, jog, record, stand, home, relax (emulate: :mod:`.emulate_cmd`)."""
 
 from __future__ import annotations
 
 import math
-import sys
 from enum import Enum
-from pathlib import Path
 from typing import List, Optional
 
 import typer
@@ -13,47 +11,7 @@ import typer
 from . import app
 from .common import angle, console, no_negative_zero, profile_option
 from .common import NUMBERS
-
-BACKEND_HELP = "dry-run (simulated servos, the default), maestro, ssc32 or sim (the robot in a physics simulator; needs MuJoCo)."
-
-
-def backend_option():
-    return typer.Option("dry-run", "--backend", "-b", help=BACKEND_HELP + " Or set SPIDERCAL_BACKEND.", metavar="BACKEND",
-                        envvar="SPIDERCAL_BACKEND", show_envvar=False)
-
-
-def port_option():
-    return typer.Option(None, "--port", help="Serial port or URL: /dev/ttyACM0, COM3, socket://host:port, a pty. "
-                        "Or set SPIDERCAL_PORT.", envvar="SPIDERCAL_PORT", show_envvar=False)
-
-
-def baud_option():
-    return typer.Option(None, "--baud", help="Baud rate. Default: the profile's controller.baud.")
-
-
-def device_option():
-    return typer.Option(None, "--device-number", help="Maestro: use the Pololu protocol with this device number.")
-
-
-def state_option():
-    return typer.Option(None, "--state", help="dry-run: the state file (default ~/.local/state/spidercal/dry-run.json).")
-
-
-def open_rig(profile, backend: str, port, baud, device_number, state, realtime: bool = True):
-    """A Rig on the backend asked for. Between commands it remembers the pulses each
-    controller was last sent (``targets.json`` beside the dry-run state), so that a
-    reading that disagrees with them is caught; the simulator starts afresh each time."""
-    from ..backends import backend_for
-    from ..backends.dryrun import default_state_path
-    from ..rig import Rig
-
-    device = backend_for(backend, profile, port, baud, device_number, state)
-    memory = None
-    if backend != "sim":
-        memory = (Path(state).parent if state else default_state_path().parent) / "targets.json"
-    where = getattr(device, "url", None) or str(getattr(device, "state_path", ""))
-    return Rig(profile, device, realtime=realtime, memory=memory, memory_key=f"{backend}:{where}")
-
+from .rigopts import RigOptions, open_rig, with_rig_options
 
 def print_notes(rig) -> None:
     """What the controller's readings said that was not believed, on stderr."""
@@ -86,7 +44,7 @@ def profile_lock(path):
 @app.command("ports")
 def ports() -> None:
     """List serial ports, marking known servo controllers (Pololu Maestro: USB vendor 0x1FFB)."""
-    from ..ports import list_ports
+    from ..backends.ports import list_ports
 
     out = console()
     found = list_ports()
@@ -98,90 +56,8 @@ def ports() -> None:
         out.print(f"{p.device}  {p.description}  {p.vid_pid}{mark}")
 
 
-class Emulated(str, Enum):
-    maestro = "maestro"
-    ssc32 = "ssc32"
-
-
-@app.command("emulate")
-def emulate(
-    kind: Emulated = typer.Argument(..., help="maestro or ssc32."),
-    channels: int = typer.Option(12, "--channels", help="Maestro: 12, 18 or 24 (Mini Maestro), or 6 (Micro)."),
-    device_number: int = typer.Option(12, "--device-number", help="Maestro: its Pololu-protocol device number."),
-    min_us: float = typer.Option(992.0, "--min-us", help="Maestro: channel minimum, µs (factory 992)."),
-    max_us: float = typer.Option(2000.0, "--max-us", help="Maestro: channel maximum, µs (factory 2000)."),
-    serial_mode: str = typer.Option("usb-dual-port", "--serial-mode", help="Maestro: usb-dual-port, usb-chained, or the factory uart-detect-baud (which ignores the USB command port)."),
-    crc: bool = typer.Option(False, "--crc", help="Maestro: every command must end with its CRC-7 byte."),
-    serial_timeout: float = typer.Option(0.0, "--serial-timeout", help="Maestro: seconds without a command before a timeout error (0: none)."),
-    lie_position: Optional[List[str]] = typer.Option(None, "--lie-position", metavar="CH:US[:N]", help="Fault: Maestro Get Position on channel CH answers US µs, N times (default 1; 0 = always)."),
-    freeze_after: Optional[float] = typer.Option(None, "--freeze-after", metavar="S", help="Fault: Maestro stops reading S seconds after the first byte (a hung controller)."),
-    echo: bool = typer.Option(False, "--echo", help="Fault: the port sends back every byte it receives, before any answer."),
-    drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help="Fault: the line loses every N-th byte it carries to the controller."),
-    log: Optional[Path] = typer.Option(None, "--log", help="Write every decoded command to this file."),
-) -> None:
-    """A virtual servo controller on a pseudo-terminal: prints its device path and
-    serves until Ctrl-C. Rehearse bring-up with it: --backend maestro --port PATH.
-    The Maestro behaves as a real one does (speed 0 jumps, acceleration ramps, any error
-    sends the servos home, serial modes, CRC, serial timeout); the fault options make it
-    lie, hang or echo, to see what spidercal does then."""
-    import threading
-    import time as _time
-
-    from ..backends import emulators
-    from ..errors import BadInput
-
-    lies = {}
-    for text in lie_position or []:
-        parts = text.split(":")
-        try:
-            if len(parts) not in (2, 3):
-                raise ValueError
-            lies[int(parts[0])] = (float(parts[1]), int(parts[2]) if len(parts) == 3 else 1)
-        except ValueError:
-            raise BadInput(f"--lie-position: {text!r} is not CH:US or CH:US:N (e.g. 0:2150)") from None
-    if kind is Emulated.ssc32 and (lies or freeze_after is not None or crc or serial_timeout or serial_mode != "usb-dual-port"):
-        raise BadInput("--lie-position, --freeze-after, --crc, --serial-timeout and --serial-mode are Maestro options")
-    log_file = open(log, "a", encoding="utf-8") if log else None
-
-    def write_log(text: str) -> None:
-        if log_file:
-            log_file.write(f"{_time.strftime('%H:%M:%S')} {text}\n")
-            log_file.flush()
-
-    try:
-        if kind is Emulated.maestro:
-            if channels not in (6, 12, 18, 24):
-                raise BadInput(f"--channels: a Maestro has 6, 12, 18 or 24 channels, not {channels}")
-            try:
-                emu = emulators.MaestroEmulator(channels=channels, device_number=device_number, log=write_log, min_us=min_us, max_us=max_us,
-                                                serial_mode=serial_mode, crc=crc, serial_timeout=serial_timeout,
-                                                lie_position=lies, freeze_after=freeze_after)
-            except ValueError as exc:
-                raise BadInput(f"emulate maestro: {exc}") from None
-        else:
-            emu = emulators.Ssc32Emulator(log=write_log)
-        if drop_every is not None:
-            if drop_every < 2:
-                raise BadInput(f"--drop-every: must be 2 or more, got {drop_every}")
-            emu = emulators.Lossy(emu, drop_every)
-        if echo:
-            emu = emulators.Echo(emu)
-        stop = threading.Event()
-        out = console()
-
-        def ready(path: str) -> None:
-            name = "Pololu Maestro" if kind is Emulated.maestro else "SSC-32"
-            out.print(f"{path}", soft_wrap=True)
-            out.print(f"emulating a {name} on {path}; connect with: --backend {kind.value} --port {path}  (Ctrl-C stops)", style="dim", soft_wrap=True)
-            sys.stdout.flush()
-
-        emulators.serve_pty(emu, ready, stop)
-    finally:
-        if log_file:
-            log_file.close()
-
-
 @app.command("jog", **NUMBERS)
+@with_rig_options
 def jog(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2 (rf2, rb.femur work too)."),
     to: Optional[str] = typer.Option(None, "--to", help="Move to this joint angle q (rad, or 10deg) and exit."),
@@ -189,11 +65,7 @@ def jog(
     us: Optional[float] = typer.Option(None, "--us", help="Move to this pulse width (µs) and exit."),
     speed: float = typer.Option(1.0, "--speed", help="Slew limit, rad/s (never above servo.max_speed)."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Jog one servo. With --to, --by or --us: move, read the pulse back, and exit (exit 3
     with both values when the controller holds another, e.g. clamped). Without: a live view
@@ -233,9 +105,9 @@ def jog(
     if not given:
         from .jog_view import run_jog_view
 
-        run_jog_view(p, (leg, joint), open_rig(p, backend, port, baud, device_number, state), speed)
+        run_jog_view(p, (leg, joint), open_rig(p, rig_options), speed)
         return
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     out = console()
     with rig:
         current = rig.commanded[(leg, joint)]
@@ -274,17 +146,14 @@ class Record(str, Enum):
 
 
 @app.command("record", **NUMBERS)
+@with_rig_options
 def record(
     servo: str = typer.Argument(..., help="The servo: LEG.JOINT, e.g. RF.2."),
     what: Record = typer.Argument(..., help="zero, negative-limit, positive-limit or direction."),
     at: Optional[str] = typer.Option(None, "--at", help="Record at this joint angle q (rad, current calibration) instead of where the servo is."),
     at_us: Optional[float] = typer.Option(None, "--at-us", help="Record at this pulse width (µs) instead of where the servo is."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Record a servo's zero (sets assembly_offset), a limit, or flip its direction,
     at its current position (read back from the controller: a position the servo did not
@@ -310,7 +179,7 @@ def record(
         from ..validation import require_structure
 
         require_structure(p)
-        source = f"via {backend}"
+        source = f"via {rig_options.backend}"
         if what is Record.direction:
             us = None
         elif at is not None:
@@ -322,7 +191,7 @@ def record(
         elif at_us is not None:
             us, source = at_us, f"--at-us {at_us:g}"
         else:
-            rig = open_rig(p, backend, port, baud, device_number, state)
+            rig = open_rig(p, rig_options)
             with rig:
                 # record only where the servo got to: the pulse read back must be the one it was
                 # last sent (a controller clamps to its own range; a reset turns pulses off)
@@ -332,7 +201,7 @@ def record(
                     raise Refused(f"{missed[0]}; nothing recorded")
                 if (leg, joint) in rig.unknown:
                     raise Refused(f"{rig.doubts[(leg, joint)]}: the reading is not trusted; nothing recorded (jog it to the position again)")
-            source = f"at {us:.2f} µs via {backend}" if us is not None else source
+            source = f"at {us:.2f} µs via {rig_options.backend}" if us is not None else source
         from ..calibration import describe_changes, record_changes
 
         changes = record_changes(p, leg, joint, what.value, us)
@@ -359,7 +228,7 @@ def report_after_change(profile, out) -> None:
         out.print("fix these (record the limits again, or edit them) before moving the robot", style="red")
 
 
-def _pose_command(pose: str, profile, speed, backend, port, baud, device_number, state) -> None:
+def _pose_command(pose: str, profile, speed, rig_options: RigOptions) -> None:
     from ..calibration import load_for_motion
     from ..gait.run import stance_q
     from ..kinematics import JOINTS, LEGS
@@ -367,7 +236,7 @@ def _pose_command(pose: str, profile, speed, backend, port, baud, device_number,
     p = load_for_motion(profile)
     q = stance_q(p) if pose == "stand" else [[0.0] * 3 for _ in LEGS]
     target = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     with rig:
         print_notes(rig)
         frames = rig.move(target, speed_limit=speed)
@@ -376,42 +245,33 @@ def _pose_command(pose: str, profile, speed, backend, port, baud, device_number,
 
 
 @app.command("stand")
+@with_rig_options
 def stand(
     speed: float = typer.Option(1.0, "--speed", help="rad/s, never above servo.max_speed."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Stand: every foot at its sector centre on the ground (the neutral stance)."""
-    _pose_command("stand", profile, speed, backend, port, baud, device_number, state)
+    _pose_command("stand", profile, speed, rig_options)
 
 
 @app.command("home")
+@with_rig_options
 def home(
     speed: float = typer.Option(1.0, "--speed", help="rad/s, never above servo.max_speed."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Home: every joint at q = 0, its zero (the pose to check a calibration by eye)."""
-    _pose_command("home", profile, speed, backend, port, baud, device_number, state)
+    _pose_command("home", profile, speed, rig_options)
 
 
 @app.command("relax")
+@with_rig_options
 def relax(
     servos: Optional[List[str]] = typer.Argument(None, metavar="[SERVO]...", help="Servos to relax (default: all)."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     """Pulses off: the servos go limp (the robot will sink if it is standing)."""
     from ..profile import load, parse_servo
@@ -420,7 +280,7 @@ def relax(
     p = load(profile)
     require_structure(p)
     chosen = [parse_servo(s) for s in servos] if servos else None
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     with rig:
         rig.relax(chosen)
     console().print(f"relaxed {'all servos' if chosen is None else ', '.join(f'{l}.{j}' for l, j in chosen)} on {rig.identity}")

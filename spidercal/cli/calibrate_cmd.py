@@ -8,8 +8,8 @@ from typing import List, Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, state_option
 from .common import angle, console, profile_option
+from .rigopts import RigOptions, open_rig, with_rig_options
 
 CALIBRATE_HELP = """\
 Calibrate servo by servo: channel check (each servo wiggles: did the right joint
@@ -58,16 +58,13 @@ class Asker:
 
 
 @app.command("calibrate", help=CALIBRATE_HELP)
+@with_rig_options
 def calibrate(
     servos: Optional[List[str]] = typer.Option(None, "--servo", help="Only these servos (repeatable). Default: all twelve."),
     restart: bool = typer.Option(False, "--restart", help="Drop the progress of an earlier, unfinished pass."),
     speed: float = typer.Option(1.0, "--speed", help="Slew limit while jogging, rad/s."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     from ..calibration import CalibrationPass, PassCallbacks, require_writable, servo_order
     from ..profile import load, parse_servo
@@ -98,7 +95,7 @@ def calibrate(
     )
     calibration = CalibrationPass(p, callbacks, restart=restart, speed=speed)
     order = servo_order([parse_servo(s) for s in servos] if servos else None)
-    rig = open_rig(p, backend, port, baud, device_number, state)
+    rig = open_rig(p, rig_options)
     result = calibration.run(rig, order)  # Ctrl-C: Interrupted, saying where and that the progress is kept
     if result.outcome == "ended":  # a script's answers ran out: its input was short, not an interrupt
         from ..errors import BadInput

@@ -9,8 +9,8 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, state_option
 from .common import console, no_negative_zero, profile_option
+from .rigopts import RigOptions, open_rig, with_rig_options
 
 WATCH_PERIOD = 0.25  # s between readings in --watch (4 Hz)
 
@@ -18,16 +18,13 @@ STATE_STYLE = {"at target": "green", "moving": "cyan", "not there": "bold red", 
 
 
 @app.command("status")
+@with_rig_options
 def status(
     watch: bool = typer.Option(False, "--watch", "-w", help="Keep reading and redrawing (4 times a second) until q or Ctrl-C."),
     as_json: bool = typer.Option(False, "--json", help="Print the status as JSON (once)."),
     deg: bool = typer.Option(False, "--deg", help="Show joint angles in degrees instead of radians."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> int:
     """All twelve servos: channel, the target last sent (spidercal remembers it between
     commands), the pulse read back and its joint angle q, the limits, and whether each is
@@ -44,7 +41,7 @@ def status(
         raise BadInput("--watch: needs a terminal to draw on; without --watch, status prints once")
     p = load(profile)
     require_structure(p)
-    reader = StatusReader(p, lambda: open_rig(p, backend, port, baud, device_number, state))
+    reader = StatusReader(p, lambda: open_rig(p, rig_options))
     if watch:
         return _watch(reader, deg)
     try:

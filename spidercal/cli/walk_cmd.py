@@ -10,10 +10,11 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import backend_option, baud_option, device_option, open_rig, port_option, print_notes, state_option
+from .bringup_cmd import print_notes
 from .common import angle, console, length, profile_option
 from ..units import count
 from .common import NUMBERS
+from .rigopts import RigOptions, open_rig, with_rig_options
 
 WALK_HELP = """\
 Walk: a relative move (--dx right, --dz forward, in cm) and turn (--phi, degrees,
@@ -51,6 +52,7 @@ needs ffmpeg). Both are written before the robot moves.
 """
 
 @app.command("walk", help=WALK_HELP, **NUMBERS)
+@with_rig_options
 def walk(
     dx: str = typer.Option("0", "--dx", help="Move to the right, cm (or 0.2m, 50mm)."),
     dz: str = typer.Option("0", "--dz", help="Move forward, cm."),
@@ -72,11 +74,7 @@ def walk(
                                            ".gif, or an .mp4 with ffmpeg (needs matplotlib)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run and sim: no real-time pacing."),
     profile: Optional[str] = profile_option(),
-    backend: str = backend_option(),
-    port: Optional[str] = port_option(),
-    baud: Optional[int] = baud_option(),
-    device_number: Optional[int] = device_option(),
-    state: Optional[str] = state_option(),
+    rig_options: RigOptions = RigOptions(),
 ) -> None:
     from ..errors import BadInput, Interrupted
     from ..gait.run import stance_q, write_trace
@@ -97,7 +95,7 @@ def walk(
             raise BadInput(f"{name}: {value:g} cm is more than one command should ask (at most 10000 cm)")
     if abs(turn) > 2 * math.pi + 1e-9:
         raise BadInput(f"--phi: {math.degrees(turn):+.1f}° is more than one full turn; split it into commands of at most ±360°")
-    if fast and backend not in ("dry-run", "sim"):
+    if fast and rig_options.backend not in ("dry-run", "sim"):
         raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
@@ -143,7 +141,7 @@ def walk(
         else:
             out.print("nothing to walk" + (f"; {animate} not written: nothing moves" if animate is not None else ""))
         return
-    rig = open_rig(p, backend, port, baud, device_number, state, realtime=not fast)
+    rig = open_rig(p, rig_options, realtime=not fast)
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     report = None
@@ -177,7 +175,7 @@ def walk(
     end = w.final_pose
     if as_json:
         doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
-               "result": {"backend": backend, "identity": rig.identity, "duration": w.duration,
+               "result": {"backend": rig_options.backend, "identity": rig.identity, "duration": w.duration,
                           "sim": None if report is None else report.as_dict()}}
         typer.echo(json.dumps(doc, indent=1))
         return

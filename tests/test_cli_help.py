@@ -58,6 +58,10 @@ def test_the_command_list_is_whole(capsys):
     assert "..." not in listing
     for name in ("validate", "jog", "walk", "calibrate", "profile"):
         assert re.search(rf"^  {name} +\S", listing, re.M), name
+    # in the order a person meets them (typer alone would put the groups last)
+    names = re.findall(r"^  (\S+) ", listing, re.M)
+    assert names.index("validate") < names.index("profile") < names.index("ports") < names.index("emulate") \
+        < names.index("jog") < names.index("calibrate") < names.index("walk")
 
 
 @pytest.mark.parametrize("argv, wrong, right", [

@@ -462,18 +462,18 @@ class MaestroEmulator(_Clocked):
                 lie[1] -= 1
                 if lie[1] == 0:
                     del self.lies[data[0]]
-                self._note(f"get position ch {data[0]} -> {position / 4:.2f} µs (a lie: it is at {true / 4:.2f} µs)")
+                self._note(f"get position ch {data[0]} → {position / 4:.2f} µs (a lie: it is at {true / 4:.2f} µs)")
             else:
-                self._note(f"get position ch {data[0]} -> {position / 4:.2f} µs")
+                self._note(f"get position ch {data[0]} → {position / 4:.2f} µs")
             reply += bytes((position & 0xFF, position >> 8 & 0xFF))
         elif command == 0x93:
             moving = any(c.moving for c in self.channels_state)
             reply.append(1 if moving else 0)
-            self._note(f"get moving state -> {int(moving)}")
+            self._note(f"get moving state → {int(moving)}")
         elif command == 0xA1:
             errors, self.errors = self.errors, 0
             reply += bytes((errors & 0xFF, errors >> 8 & 0xFF))
-            self._note(f"get errors -> 0x{errors:04X}")
+            self._note(f"get errors → 0x{errors:04X}")
         elif command == 0xA2:
             for channel in self.channels_state:
                 channel.set_target(0)
@@ -532,11 +532,11 @@ class Ssc32Emulator(_Clocked):
         if not line:
             return b""
         if line == "VER":
-            self._note(f"version -> {self.version}")
+            self._note(f"version → {self.version}")
             return self.version.encode("ascii") + b"\r"
         if line == "Q":
             moving = any(c.moving for c in self.channels_state)
-            self._note(f"query movement -> {'moving' if moving else 'done'}")
+            self._note(f"query movement → {'moving' if moving else 'done'}")
             return b"+" if moving else b"."
         if _QUERY_PULSE.fullmatch(line):
             return self._query_pulses([int(ch) for ch in re.findall(r"\d+", line)])
@@ -562,7 +562,7 @@ class Ssc32Emulator(_Clocked):
                 continue
             us = self.channels_state[ch].position / 4
             out.append(math.floor(us / 10 + 0.5))
-            self._note(f"query pulse width ch {ch} -> {us:.0f} µs")
+            self._note(f"query pulse width ch {ch} → {us:.0f} µs")
         return bytes(out)
 
     def _group_move(self, servos: list[tuple[int, int, int | None]], time_ms: int | None) -> None:

@@ -74,6 +74,17 @@ def read_exactly(port, count: int, what: str, sent: bytes = b"") -> bytes:
     return data
 
 
+def shown(reply: bytes) -> str:
+    """Bytes a controller sent, for a message: ``nothing``, ``"?"``, or ``"V2.0\\r" (56 32 2e …)``
+    — never Python's ``b''``."""
+    if not reply:
+        return "nothing"
+    text = reply.decode("ascii", "backslashreplace").replace("\r", "\\r").replace("\n", "\\n")
+    if all(32 <= b < 127 or b in (10, 13) for b in reply):
+        return f'"{text}"'
+    return f"bytes {reply.hex(' ')}"
+
+
 def is_echo(reply: bytes, sent: bytes) -> bool:
     n = min(len(reply), len(sent))
     return n > 0 and reply[:n] == sent[:n]

@@ -13,7 +13,7 @@ from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
 from .base import construct, refuse_options
-from .serialport import EchoError, SerialBackend, echo_message, is_echo, read_exactly, require_port, write_all
+from .serialport import EchoError, SerialBackend, echo_message, is_echo, read_exactly, require_port, shown, write_all
 
 MIN_US, MAX_US = 500, 2500
 MAX_TIME_MS = 65535  # the longest T a group move can carry
@@ -77,7 +77,7 @@ class Ssc32Backend(SerialBackend):
             raise EchoError(echo_message(self.url, "VER", reply))
         if not reply.endswith(b"\r") or not text or not text.isprintable():
             self._drop_port()
-            raise DeviceTimeout(f"{self.url}: no SSC-32 answered VER ({self.baud} baud): got {reply!r}")
+            raise DeviceTimeout(f"{self.url}: no SSC-32 answered VER ({self.baud} baud): got {shown(reply)}")
         self.version = text
         self.connected = True
         return f"Lynxmotion SSC-32 on {self.url}: {text}, {self.baud} baud"
@@ -114,7 +114,7 @@ class Ssc32Backend(SerialBackend):
         write_all(self.port, b"Q\r", "Q")
         reply = read_exactly(self.port, 1, "Q", b"Q\r")
         if reply not in (b".", b"+"):
-            raise DeviceError(f"{self.url}: garbled answer to Q: {reply!r}")
+            raise DeviceError(f"{self.url}: garbled answer to Q: {shown(reply)} (expected . or +)")
         return reply == b"+"
 
     def check(self) -> None:

@@ -179,8 +179,21 @@ class Command(TyperCommand):
         return short_help(self)
 
 
+#: the top-level command list in the order a person meets them: check a profile, bring
+#: the robot up and calibrate it, walk it (typer would list the groups last)
+ORDER = ("validate", "profile", "reach", "fk", "ik", "ports", "emulate", "status", "jog", "record", "calibrate",
+         "stand", "home", "relax", "walk", "sim")
+
+
 class Group(TyperGroup):
     """A group of commands (``profile``, ``sim``) with the same help layout."""
+
+    def list_commands(self, ctx):
+        names = list(super().list_commands(ctx))
+        if ctx.parent is not None:  # a group's own commands stay in their order
+            return names
+        rank = {name: k for k, name in enumerate(ORDER)}
+        return sorted(names, key=lambda n: (rank.get(n, len(ORDER)), names.index(n)))
 
     def collect_usage_pieces(self, ctx):
         return [self.options_metavar or "[OPTIONS]", "COMMAND [ARGS]..."]

@@ -272,7 +272,7 @@ def test_every_decoded_command_is_logged(clock):
     maestro = MaestroEmulator(clock=clock, log=lines.append)
     maestro.feed(set_target(2, 1500) + get_position(2) + bytes.fromhex("84 02 90"))
     assert lines[0] == "set target ch 2 = 1500.00 µs"
-    assert lines[1] == "get position ch 2 -> 1500.00 µs"
+    assert lines[1] == "get position ch 2 → 1500.00 µs"
     assert lines[2].startswith("protocol error: data byte expected, got 0x90")
     assert lines[3] == "error: every servo sent home (off: limp)"
     assert len(lines) == 4  # the Get Position just begun is not finished yet

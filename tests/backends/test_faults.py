@@ -161,7 +161,7 @@ def test_cli_maestro_garbled_answer(cli, pty_servers, profile):
 def test_ssc32_garbled_answer_to_ver(pty_servers, closing):
     path, _ = pty_servers(Garbage())
     backend = closing(Ssc32Backend(path))
-    with pytest.raises(DeviceError, match=r"no SSC-32 answered VER .*\\xff\\xff\\xff"):
+    with pytest.raises(DeviceError, match=r"no SSC-32 answered VER .*: got bytes ff ff ff$"):
         backend.connect()
     assert backend.port is None
 
@@ -373,7 +373,7 @@ def test_ssc32_where_nothing_answers_ver(silent_pty, closing):
     with pytest.raises(DeviceTimeout) as info:
         backend.connect()
     assert time.monotonic() - started < 3.0
-    assert str(info.value) == f"{silent_pty}: no SSC-32 answered VER (9600 baud): got b''"
+    assert str(info.value) == f"{silent_pty}: no SSC-32 answered VER (9600 baud): got nothing"
     assert isinstance(info.value, DeviceError)
     assert backend.connected is False and backend.port is None
 

@@ -147,7 +147,7 @@ START_UP_TARGETS_MS = {"spidercal --help": 100.0, "spidercal validate": 300.0}
 def bench_streaming(quick: bool) -> dict:
     from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
     from spidercal.backends.maestro import MaestroBackend
-    from spidercal.gait.run import stance_q
+    from spidercal.gait.ticks import stance_q
     from spidercal.gait.walk import plan_walk
     from spidercal.kinematics import JOINTS, LEGS
     from spidercal.profile import load
@@ -235,7 +235,7 @@ def bench_sim(quick: bool = False) -> list[dict]:
         from spidercal.sim import SimBackend
     except ImportError:  # pragma: no cover - mujoco is in the test extra
         return [{"sim": "not installed: pip install '.[sim]'"}]
-    from spidercal.gait.run import stance_q
+    from spidercal.gait.ticks import stance_q
     from spidercal.gait.walk import plan_walk
     from spidercal.kinematics import JOINTS, LEGS
     from spidercal.profile import load

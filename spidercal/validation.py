@@ -357,7 +357,7 @@ class _Checker:
 
     # --- stance ----------------------------------------------------------
     def stance(self) -> None:
-        from .gait.run import stance_q
+        from .gait.ticks import stance_q
         from .mass import robot_com, total_mass
         from .reach import sectors
 
@@ -382,7 +382,7 @@ class _Checker:
             if p.has_masses:
                 up = np.array([[secs[leg].centre[0], secs[leg].ground_y + (p.gait.step_height if leg == lifted else 0.0),
                                 secs[leg].centre[1]] for leg in LEGS])[None]
-                from .gait.run import _joint_angles
+                from .gait.ticks import _joint_angles
 
                 th = _joint_angles(p, up, lambda k: "the neutral stance")[0]
                 c = robot_com(p, th)

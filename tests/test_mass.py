@@ -100,7 +100,7 @@ def test_bad_masses_are_caught(reference_text, old, new, words):
 
 
 def test_validate_shows_the_whole_robot_com(reference_text):
-    from spidercal.gait.run import stance_q
+    from spidercal.gait.ticks import stance_q
 
     p = parse_profile(reference_text, "robot.yaml")
     report = check(reference_text)

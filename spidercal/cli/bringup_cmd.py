@@ -230,7 +230,7 @@ def report_after_change(profile, out) -> None:
 
 def _pose_command(pose: str, profile, speed, rig_options: RigOptions) -> None:
     from ..calibration import load_for_motion
-    from ..gait.run import stance_q
+    from ..gait.ticks import stance_q
     from ..kinematics import JOINTS, LEGS
 
     p = load_for_motion(profile)

@@ -77,7 +77,8 @@ def walk(
     rig_options: RigOptions = RigOptions(),
 ) -> None:
     from ..errors import BadInput, Interrupted
-    from ..gait.run import stance_q, write_trace
+    from ..gait.ticks import stance_q
+    from ..gait.trace import write_trace
     from ..gait.walk import plan_walk
 
     if pose is not None:

@@ -318,7 +318,7 @@ class _Designer:
         self.ss = SectorSet(self.secs)
         self.cal = profile.calibration()
         self.centre = np.array([self.secs[leg].centre for leg in LEGS])
-        from .run import stance_q
+        from .ticks import stance_q
 
         self.q_stance = stance_q(profile)
         com = robot_com(profile, self.cal.theta(self.q_stance))

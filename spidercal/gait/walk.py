@@ -5,7 +5,7 @@ Two gaits plan a walk command:
 - ``crawl`` (the default, :mod:`.crawl`): the continuous crawl — the body keeps
   moving, the zero-moment point stays ``stability_margin`` inside the planted
   feet on every tick;
-- ``static`` (:mod:`.plan`, :mod:`.run`): the first generation — the body shifts
+- ``static`` (:mod:`.static`, :mod:`.ticks`): the first generation — the body shifts
   with all four feet down before every lift and stands still while a leg swings.
 
 :func:`plan_walk` returns a :class:`Walk`; the CLI, the trace, the plot and the
@@ -26,7 +26,7 @@ from ..kinematics import LEGS
 from ..mass import robot_com
 from ..profile.model import Profile
 from . import support, zmp
-from .run import Ticks
+from .ticks import Ticks
 
 GAITS = ("crawl", "static")
 
@@ -128,7 +128,7 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
 
 def _thesis_order(profile: Profile, dx: float, dz: float) -> list[str]:
     from ..reach import sectors
-    from .planner import step_order
+    from .steps import step_order
 
     if math.hypot(dx, dz) == 0:
         return ["RF", "LB", "LF", "RB"]
@@ -215,8 +215,8 @@ def _empty(profile: Profile, gait: str, command, order) -> Walk:
 
 def _static(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool = True) -> Walk:
     """The first generation, with the same per-tick CoM and ZMP figures as the crawl."""
-    from .plan import plan_walk as plan_static
-    from .run import build_ticks
+    from .static import plan_walk as plan_static
+    from .ticks import build_ticks
 
     plan = plan_static(profile, dx, dz, phi)
     legs = _parse_order(profile, dx, dz, order)
@@ -248,7 +248,7 @@ def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray, sag: bool = Tru
     """The static gait's loads; with ``sag`` its servos aimed past the plan by their sag, and the
     commanded ticks checked again."""
     from .loads import walk_loads
-    from .run import check_ticks, stance_q
+    from .ticks import check_ticks, stance_q
 
     planted = np.array([[leg in st for leg in LEGS] for st in ticks.stance])
     # the walk starts at rest at the neutral stance: one tick of it before the first

@@ -32,7 +32,7 @@ from .model import (
     Profile,
     ServoSpec,
 )
-from .yamltree import Path as KeyPath
+from .yamltree import KeyPath
 from .yamltree import REJECTED, format_path, load_tree
 
 FORMAT_VERSION = 1

@@ -161,10 +161,11 @@ ProfileLoader.add_implicit_resolver(
     re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
     list("-+.0123456789"))
 
-Path = tuple[Any, ...]
+#: a key path in the YAML tree: ("legs", "RF", "joints", 1, "offset")
+KeyPath = tuple[Any, ...]
 
 
-def format_path(path: Path) -> str:
+def format_path(path: KeyPath) -> str:
     """``("legs", "RF", "joints", 1, "offset")`` → ``legs.RF.joints[1].offset``."""
     text = ""
     for part in path:
@@ -185,7 +186,7 @@ class Rejected:
 REJECTED = Rejected()
 
 
-def load_tree(text: str, filename: str, spans: dict | None = None) -> tuple[Any, dict[Path, int], list[Problem]]:
+def load_tree(text: str, filename: str, spans: dict | None = None) -> tuple[Any, dict[KeyPath, int], list[Problem]]:
     """Parse ``text``; return ``(data, lines, problems)``.
 
     A collection with a tag that is not allowed (``!!python/object``, ``!!set``)
@@ -210,7 +211,7 @@ def load_tree(text: str, filename: str, spans: dict | None = None) -> tuple[Any,
         return None, {}, [_yaml_problem(exc, filename, text)]
     except RecursionError:  # bounded above; a last line of defence
         return None, {}, [Problem(filename, 1, "", f"nested too deeply (more than {MAX_DEPTH} levels)")]
-    lines: dict[Path, int] = {}
+    lines: dict[KeyPath, int] = {}
     problems: list[Problem] = []
     if node is None:
         loader.dispose()
@@ -252,7 +253,7 @@ _PLAIN_TAGS = {
 }
 
 
-def _walk(loader, node, path: Path, lines, problems, filename, spans=None, key_node=None):
+def _walk(loader, node, path: KeyPath, lines, problems, filename, spans=None, key_node=None):
     lines.setdefault(path, node.start_mark.line + 1)
     if spans is not None:
         key = key_node if key_node is not None else node

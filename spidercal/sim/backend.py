@@ -36,7 +36,7 @@ robot, unchanged; only the pulses cross over:
   Default: the robot is exactly what the profile says.
 
 ``connect()`` builds the model, puts the robot in its neutral stance
-(:func:`~spidercal.gait.run.stance_q`) with its feet on the floor and every
+(:func:`~spidercal.gait.ticks.stance_q`) with its feet on the floor and every
 servo holding, and lets it settle (``settle`` s). Each connect starts afresh:
 nothing persists between commands.
 

@@ -170,7 +170,7 @@ def mjcf(profile: Profile, robot: Profile | None = None, *, foot_radius: float =
     come from it; ``profile`` names the model. ``foot_radius`` in cm,
     ``friction`` the sliding friction coefficient of feet and floor, ``timestep``
     in s. The ``stance`` keyframe holds the robot's neutral stance
-    (:func:`spidercal.gait.run.stance_q`), trunk at :func:`initial_height`.
+    (:func:`spidercal.gait.ticks.stance_q`), trunk at :func:`initial_height`.
 
     Needs the whole robot (four legs of three joints); raises ``ValueError`` for
     a non-positive foot radius, friction or time step.
@@ -268,7 +268,7 @@ def mjcf(profile: Profile, robot: Profile | None = None, *, foot_radius: float =
 
 def stance_theta(profile: Profile) -> np.ndarray:
     """θ (4, 3) of the neutral stance (rad, legs in ``LEGS`` order): q of
-    :func:`~spidercal.gait.run.stance_q` plus each joint's offset."""
-    from ..gait.run import stance_q
+    :func:`~spidercal.gait.ticks.stance_q` plus each joint's offset."""
+    from ..gait.ticks import stance_q
 
     return profile.calibration().theta(np.asarray(stance_q(profile), dtype=float))

@@ -217,7 +217,7 @@ def test_a_walk_moves_a_servo_it_does_not_believe_by_the_controller_not_by_a_ram
 def test_the_rig_never_streams_a_walk_from_a_reading_it_does_not_believe(reference):
     from spidercal.backends.dryrun import DryRunBackend
     from spidercal.errors import Refused
-    from spidercal.gait.run import stance_q
+    from spidercal.gait.ticks import stance_q
     from spidercal.rig import Rig
 
     import numpy as np

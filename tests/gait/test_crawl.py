@@ -11,7 +11,7 @@ import pytest
 
 from spidercal.errors import BadInput
 from spidercal.gait import crawl, support, zmp
-from spidercal.gait.run import stance_q
+from spidercal.gait.ticks import stance_q
 from spidercal.gait.walk import plan_walk
 from spidercal.kinematics import LEGS, forward
 from spidercal.profile import load

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from spidercal.gait.run import stance_q
+from spidercal.gait.ticks import stance_q
 from spidercal.gait.walk import plan_walk
 from spidercal.kinematics import JOINTS, LEGS
 from spidercal.profile import load

@@ -11,7 +11,7 @@ import pytest
 
 from spidercal.backends import backend_class, backend_for
 from spidercal.errors import DeviceError
-from spidercal.gait.run import stance_q
+from spidercal.gait.ticks import stance_q
 from spidercal.kinematics import JOINTS, LEGS
 from spidercal.safety import SafetyGate
 from spidercal.sim import SimBackend

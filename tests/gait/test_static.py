@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from spidercal.errors import BadInput, Refused
-from spidercal.gait.plan import plan_walk
+from spidercal.gait.static import plan_walk
 from spidercal.gait.stability import support_margin
 from spidercal.kinematics import LEGS
 from spidercal.profile import load
@@ -14,7 +14,7 @@ from spidercal.reach import sectors
 
 PROFILE = load()
 SECTORS = sectors(PROFILE)
-from spidercal.gait.plan import stance_com  # noqa: E402
+from spidercal.gait.static import stance_com  # noqa: E402
 
 COM = stance_com(PROFILE)  # the whole robot's, with the bundled robot's masses
 NEED = float(PROFILE.gait.stability_margin)

@@ -1,6 +1,6 @@
-"""From a plan to control ticks: trajectories, IK, the calibration chain, checks, a trace.
+"""From a plan to control ticks: trajectories, IK, the calibration chain, checks (the trace: :mod:`.trace`).
 
-Every phase of a :class:`~.plan.Plan` becomes a smooth motion sampled at
+Every phase of a :class:`~.static.Plan` becomes a smooth motion sampled at
 ``gait.rate_hz``:
 
 - a **shift** moves the body (all feet down) from its start pose to its end pose;
@@ -18,9 +18,7 @@ reachable, every q within its limits, every joint's change per tick within
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,7 +26,7 @@ import numpy as np
 from ..errors import Refused
 from ..kinematics import JOINTS, LEGS, inverse
 from ..profile.model import Profile
-from .plan import Phase, Plan
+from .static import Phase, Plan
 from .stability import support_margin
 
 SAMPLES_PER_PHASE = 64  # for finding each phase's fastest joint
@@ -135,7 +133,7 @@ def _joint_angles(profile: Profile, feet: np.ndarray, label) -> np.ndarray:
 
 def _margin(profile: Profile, body: np.ndarray, feet_world: dict[str, np.ndarray], stance: list[str], com=None) -> float:
     if com is None:
-        from .plan import stance_com
+        from .static import stance_com
 
         com = stance_com(profile)
     c, s = math.cos(body[2]), math.sin(body[2])
@@ -160,7 +158,7 @@ def build_ticks(profile: Profile, plan: Plan) -> Ticks:
     bodies, feet_all, labels, stances, margins, times, durations = [], [], [], [], [], [], []
     t_now = 0.0
     fine = np.linspace(0.0, 1.0, SAMPLES_PER_PHASE + 1)
-    from .plan import stance_com
+    from .static import stance_com
 
     com_body = stance_com(profile)
     for phase in plan.phases:
@@ -222,56 +220,6 @@ def check_ticks(profile: Profile, ticks: Ticks, start_q: np.ndarray | None = Non
         if fast.any():
             t, i, j = np.argwhere(fast)[0]
             raise Refused(f"{ticks.phase[t]}: {names[i][j]} would turn {step[t, i, j]:.2f} rad/s, above its {cal.max_speed[i, j]:g}; nothing moved")
-
-
-def write_trace(path, profile: Profile, walk) -> None:
-    """SPEC §3.3: a header, one frame per tick, a summary; JSON Lines.
-
-    Beyond SPEC §3.3's keys, a frame carries ``zmp_margin`` (cm: the zero-moment
-    point over the planted feet), ``com`` / ``zmp`` (world x, z, cm) and, when the
-    servos are aimed past their load's sag, ``sag`` (rad per joint: ``theta`` is where
-    the leg is, ``q`` and ``us`` what is sent, ``theta = offset + q + sag``); the header
-    names the ``gait``; the summary adds ``min_zmp_margin`` and ``duration``.
-    """
-    from ..fileio import atomic_write
-
-    dx, dz, phi = walk.command
-    ticks = walk.ticks
-    H = float(profile.body.height)
-
-    def per_leg(a) -> dict:
-        return {leg: [float(v) for v in a[i]] for i, leg in enumerate(LEGS)}
-
-    rows = [json.dumps({"type": "header", "profile": profile.name, "rate_hz": float(profile.gait.rate_hz),
-                        "command": {"dx": dx, "dz": dz, "phi": phi}, "gait": walk.gait})]
-    for k in range(len(ticks.t)):
-        x, z, yaw = (float(v) for v in ticks.body[k])
-        frame = {
-            "type": "frame", "t": float(ticks.t[k]), "phase": ticks.phase[k],
-            "body": {"x": x, "z": z, "yaw": yaw, "height": H},
-            "stance": list(ticks.stance[k]),
-            "feet": per_leg(ticks.feet[k]), "theta": per_leg(ticks.theta[k]),
-            "q": per_leg(ticks.q[k]), "us": per_leg(ticks.us[k]),
-            "margin": float(ticks.margin[k]),
-        }
-        if ticks.sag is not None:
-            frame["sag"] = per_leg(ticks.sag[k])
-        if ticks.zmp_margin is not None:
-            frame["zmp_margin"] = float(ticks.zmp_margin[k])
-            frame["com"] = [float(v) for v in ticks.com[k]]
-            frame["zmp"] = [float(v) for v in ticks.zmp[k]]
-        rows.append(json.dumps(frame))
-    end = walk.final_pose
-    rows.append(json.dumps({"type": "summary", "steps": walk.steps,
-                            "body": {"x": end[0], "z": end[1], "yaw": end[2]},
-                            "min_margin": ticks.min_margin, "min_zmp_margin": ticks.min_zmp_margin,
-                            "duration": ticks.duration}))
-    try:
-        atomic_write(Path(path), ("\n".join(rows) + "\n").encode("utf-8"))
-    except OSError as exc:
-        from ..errors import BadInput
-
-        raise BadInput(f"--trace: cannot write {path}: {exc.strerror or exc}") from None
 
 
 def stance_q(profile: Profile) -> np.ndarray:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spidercal.gait.planner import (
+from spidercal.gait.steps import (
     _rotate,
     boundary_crossings,
     critical_angle,

@@ -34,7 +34,7 @@ from ..errors import BadInput, Refused
 from ..kinematics import LEGS
 from ..profile.model import Profile
 from ..reach import Sector, sectors
-from .planner import max_rotation, step_limits, step_order
+from .steps import max_rotation, step_limits, step_order
 from .stability import shift_for_margin, support_margin
 
 MAX_STEPS = 10_000
@@ -105,7 +105,7 @@ def stance_com(profile: Profile) -> np.ndarray:
     """The robot's CoM (x, z) in the body frame in the neutral stance: body.com without masses,
     the whole robot's with them (the legs' share where they stand)."""
     from ..mass import robot_com
-    from .run import stance_q
+    from .ticks import stance_q
 
     com = robot_com(profile, profile.calibration().theta(stance_q(profile)))
     return np.array([float(com[0]), float(com[2])])

@@ -13,11 +13,13 @@ import tempfile
 from pathlib import Path
 
 
-def atomic_write(target: Path, data: bytes, like: Path | None = None) -> None:
-    """Replace ``target`` with ``data`` atomically; keep ``like``'s mode if it exists."""
-    target = Path(target)
-    folder = target.parent if str(target.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+def write_temp(beside: Path, data: bytes, like: Path | None = None) -> str:
+    """``data`` in a new temporary file beside ``beside`` (named as :func:`stale_temps` finds
+    them), fsync'ed, with ``like``'s mode (a new file's usual mode when there is none); its
+    name. Nothing is left behind when it fails."""
+    beside = Path(beside)
+    folder = beside.parent if str(beside.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{beside.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -27,6 +29,21 @@ def atomic_write(target: Path, data: bytes, like: Path | None = None) -> None:
             os.chmod(tmp, like.stat().st_mode & 0o7777)
         else:  # a new file: the mode any other program would give it, not mkstemp's 0600
             os.chmod(tmp, 0o666 & ~_umask())
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return tmp
+
+
+def atomic_write(target: Path, data: bytes, like: Path | None = None) -> None:
+    """Replace ``target`` with ``data`` atomically; keep ``like``'s mode if it exists."""
+    target = Path(target)
+    folder = target.parent if str(target.parent) else Path(".")
+    tmp = write_temp(target, data, like)
+    try:
         os.replace(tmp, target)
     except BaseException:
         try:
@@ -34,7 +51,7 @@ def atomic_write(target: Path, data: bytes, like: Path | None = None) -> None:
         except FileNotFoundError:
             pass
         raise
-    _fsync_dir(folder)
+    fsync_dir(folder)
 
 
 def _umask() -> int:
@@ -43,7 +60,7 @@ def _umask() -> int:
     return mask
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)
     except OSError:  # pragma: no cover - e.g. not permitted on some filesystems

@@ -23,13 +23,12 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-import tempfile
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import BadInput, NotWritable, ProfileError, Refused
-from ..fileio import LockTimeout, _fsync_dir, atomic_write, locked, stale_temps
+from ..fileio import LockTimeout, atomic_write, fsync_dir, locked, stale_temps, write_temp
 from .diff import Difference, diff_profiles
 from .load import parse_profile
 from .model import HistoryEntry, Profile
@@ -146,13 +145,13 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
                     stale.unlink()
             keep = None
             if raw is not None:
-                keep = _write_temp(bak, raw, like=path)
+                keep = write_temp(bak, raw, like=path)
             try:
                 atomic_write(path, text.encode("utf-8"), like=path if path.exists() else bak)
                 if keep is not None:
                     os.replace(keep, bak)
                     keep = None
-                    _fsync_dir(bak.parent if str(bak.parent) else Path("."))
+                    fsync_dir(bak.parent if str(bak.parent) else Path("."))
             finally:
                 if keep is not None:
                     with contextlib.suppress(OSError):
@@ -162,22 +161,3 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
     except OSError as exc:
         raise NotWritable(f"{path}: cannot write here ({exc.strerror or exc}); nothing restored, the files are as they were") from None
     return path
-
-
-def _write_temp(beside: Path, data: bytes, like: Path) -> str:
-    """``data`` in a temporary file beside ``beside`` (named as :func:`stale_temps` finds
-    them), fsync'ed, with ``like``'s mode; its name."""
-    folder = beside.parent if str(beside.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{beside.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if like.exists():
-            os.chmod(tmp, like.stat().st_mode & 0o7777)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return tmp

@@ -29,8 +29,6 @@ from .profile.model import Profile
 
 Servo = tuple[str, int]  # ("RF", 2)
 
-#: default jog slew limit, rad/s (issue: "jog motion slew-limited, default 1 rad/s")
-JOG_SLEW = 1.0
 #: the first move after connecting, rad/s: nobody knows yet how the robot stands
 FIRST_MOVE_SPEED = 0.5
 

@@ -45,11 +45,6 @@ def deg(radians: float) -> float:
     return math.degrees(radians)
 
 
-def rad(degrees: float) -> float:
-    """Degrees → radians."""
-    return math.radians(degrees)
-
-
 def no_negative_zero(value: float) -> float:
     """For display: rounding noise around 0 shows as 0.0000, never -0.0000."""
     return 0.0 if abs(value) < 5e-5 else value

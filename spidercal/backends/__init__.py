@@ -11,7 +11,7 @@ profile describes (needs MuJoCo: the ``sim`` extra).
 from __future__ import annotations
 
 import importlib
-from typing import Any, Iterable
+from typing import Iterable
 
 from ..errors import BadInput, DeviceError
 from .base import Backend, default_from_options, options_taken
@@ -70,15 +70,6 @@ def _load_plugin(ep) -> type[Backend]:
     if not isinstance(cls, type):
         raise DeviceError(f"--backend {ep.name}: {where} is not a backend class; {fix}")
     return cls
-
-
-def open_backend(name: str, **options: Any) -> Backend:
-    """A backend by name, not yet connected; ``options`` go to its constructor."""
-    cls = backend_class(name)
-    try:
-        return cls(**options)
-    except (TypeError, ValueError) as exc:
-        raise BadInput(f"--backend {name}: {exc}") from None
 
 
 def backend_for(name: str, profile, port: str | None = None, baud: int | None = None,

@@ -48,7 +48,6 @@ _DEBUG = bool(__import__("os").environ.get("SPIDERCAL_CRAWL_DEBUG"))
 KNOT = 0.12  # s between B-spline knots
 SAMPLE_POINTS = (0.25, 0.75)  # where, inside each knot interval, polygon and sector rows are written
 CONVERGED = 0.05  # cm: footholds that move less than this between rounds are settled
-SWING_EROSION = 0.3  # cm a swinging foot keeps inside joint 1's range and the outer arc (between samples)
 PRUNE = 7.0  # cm: rows with more room than this at the estimate cannot bind this round
 TRUST = 3.0  # cm a foothold may move in one round
 TRUST_FIRST = 8.0  # cm: the first round may move a foothold far from its first guess
@@ -286,12 +285,6 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
         vals = np.concatenate([w * normal[:, 0:1], w * normal[:, 1:2]], axis=1)
         const = np.einsum("nk,nkd,nd->n", w * (ci < 0), pinned[ks], normal)
         return cols, vals, const
-
-    def swing_cols(prev_k, next_k, frac, normal, points):
-        """normal·((1 − s)·F_prev + s·F_next): columns, values and the fixed part."""
-        cp, vp, kp = foot_cols(prev_k, normal * (1.0 - frac)[:, None], points)
-        cn, vn, kn = foot_cols(next_k, normal * frac[:, None], points)
-        return np.concatenate([cp, cn], axis=1), np.concatenate([vp, vn], axis=1), kp + kn
 
     def foot_cols(stance_k, normal, points):
         v = st_var[stance_k]

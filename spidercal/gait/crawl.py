@@ -68,8 +68,6 @@ CYCLES = [
     ("RF", "LF", "RB", "LB"),
     ("RF", "RB", "LF", "LB"),
 ]
-#: the order of the first generation (and the thesis's rule), for --order thesis
-THESIS = "thesis"
 
 
 # --- the command as a path ----------------------------------------------------------

@@ -44,6 +44,7 @@ import numpy as np
 from .timelaw import blended as swing_law
 
 _DEBUG = bool(__import__("os").environ.get("SPIDERCAL_CRAWL_DEBUG"))
+_log = __import__("logging").getLogger("spidercal.gait")  # the library logs, it never prints
 
 KNOT = 0.12  # s between B-spline knots
 SAMPLE_POINTS = (0.25, 0.75)  # where, inside each knot interval, polygon and sector rows are written
@@ -427,7 +428,7 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
         moved = float(np.max(np.abs(new_points - points))) if free_st else 0.0
         points = new_points
         if _DEBUG:
-            print(f"    round {rnd}: {A[3][0]} rows, footholds moved up to {moved:.3f} cm")
+            _log.debug(f"    round {rnd}: {A[3][0]} rows, footholds moved up to {moved:.3f} cm")
         if moved < CONVERGED:
             break
     stances = [Stance(st.leg, st.start, st.end, points[k].copy(), st.fixed) for k, st in enumerate(prob.stances)]

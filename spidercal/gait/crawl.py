@@ -34,6 +34,7 @@ moves, naming what failed.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -50,7 +51,8 @@ from .loads import Loads, walk_loads
 from .timelaw import cruise, quintic, raised_cosine_progress
 
 LEG_INDEX = {leg: i for i, leg in enumerate(LEGS)}
-_DEBUG = bool(os.environ.get("SPIDERCAL_CRAWL_DEBUG"))
+_DEBUG = bool(os.environ.get("SPIDERCAL_CRAWL_DEBUG"))  # the planner's rounds, logged at DEBUG
+_log = logging.getLogger("spidercal.gait")
 MIN_DUTY = 0.75  # one leg in the air at a time
 MAX_TURN = 2 * math.pi  # one command turns at most a full circle
 HOLD = 0.1  # s standing still at the start and at the end (the CoM moves first)
@@ -1087,7 +1089,7 @@ def _search(d: _Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | No
                 return plan, []
             previous = (sol, plan)
         if _DEBUG:
-            print(f"attempt {attempt}: {tm.order} swing {tm.swing:.2f} gaps {np.round(tm.gaps, 2)} N {tm.cycles} "
+            _log.debug(f"attempt {attempt}: {tm.order} swing {tm.swing:.2f} gaps {np.round(tm.gaps, 2)} N {tm.cycles} "
                   f"lp {sol.status} rounds {sol.rounds} shortfall {sol.shortfall:.3f}: "
                   + "; ".join(f"{f.kind}×{len(f.ticks)}: {f.message}" for f in failures))
         tm, margin, erosion = _repair(d, tm, plan, failures, margin, erosion)

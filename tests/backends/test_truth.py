@@ -277,7 +277,9 @@ def test_a_maestro_error_mid_walk_stops_it_and_says_the_servos_went_limp(fake_cl
     line = lines(emulator)
     assert run(tmp_path, robot, line, "stand").returncode == 0
 
-    def error_after_20_frames(text: str, seen=[0]) -> None:
+    seen = [0]
+
+    def error_after_20_frames(text: str) -> None:
         if text.startswith("set multiple targets"):
             seen[0] += 1
             if seen[0] == 20:

@@ -113,11 +113,14 @@ def bench_planning(quick: bool) -> dict:
 
 def bench_latency(quick: bool) -> list[dict]:
     env = dict(os.environ, SPIDERCAL_STATE=str(Path("/tmp") / f"spidercal-bench-{os.getpid()}.json"))
+    # the command a person types: the installed entry point (python -m spidercal where there is none)
+    script = Path(sys.executable).with_name("spidercal")
+    spidercal = [str(script)] if script.exists() else [sys.executable, "-m", "spidercal"]
     commands = {
         "python -c pass": [sys.executable, "-c", "pass"],
-        "spidercal --help": [sys.executable, "-m", "spidercal", "--help"],
-        "spidercal validate": [sys.executable, "-m", "spidercal", "validate"],
-        "spidercal walk --fast (dz 10)": [sys.executable, "-m", "spidercal", "walk", "--dz", "10", "--fast"],
+        "spidercal --help": [*spidercal, "--help"],
+        "spidercal validate": [*spidercal, "validate"],
+        "spidercal walk --fast (dz 10)": [*spidercal, "walk", "--dz", "10", "--fast"],
     }
     repeat = 5 if quick else 15
     rows = []

@@ -16,12 +16,12 @@ def _commands():
     paths = []
 
     def walk(group, prefix):
-        for name, cmd in sorted(group.commands.items()):
-            if getattr(cmd, "commands", None):
-                paths.append(prefix + [name])
+        ctx = group.make_context("spidercal", ["--help"], resilient_parsing=True)
+        for name in group.list_commands(ctx):
+            cmd = group.get_command(ctx, name)
+            paths.append(prefix + [name])
+            if hasattr(cmd, "list_commands"):
                 walk(cmd, prefix + [name])
-            else:
-                paths.append(prefix + [name])
 
     walk(root, [])
     return paths
@@ -32,7 +32,28 @@ COMMANDS = _commands()
 
 def test_the_walk_over_the_tree_finds_the_commands():
     names = {" ".join(p) for p in COMMANDS}
-    assert {"walk", "jog", "validate", "profile show", "profile new", "sim export"} <= names
+    assert {"walk", "jog", "validate", "profile show", "profile new", "sim export", "emulate ssc32"} <= names
+
+
+def test_every_command_is_listed_with_its_own_line_and_builds():
+    # the command list comes from helptext.SHORT without importing the commands: it must
+    # name exactly the commands there are, and each must build when asked for
+    from spidercal.cli import COMMANDS as MODULES, load_command
+    from spidercal.cli.helptext import SHORT
+
+    assert set(MODULES) == set(SHORT)
+    for name in MODULES:
+        assert load_command(name) is not None, name
+
+
+def test_help_imports_no_command_module():
+    import subprocess
+    import sys
+
+    code = ("import sys; from spidercal.cli import main; main(['--help']); "
+            "print(sorted(m for m in sys.modules if m.startswith('spidercal.cli.') and m.endswith('_cmd')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr
 
 
 @pytest.mark.parametrize("path", COMMANDS, ids=[" ".join(p) for p in COMMANDS])

@@ -14,6 +14,8 @@ import typer
 
 from .. import __version__
 from ..errors import ExitStatus, Interrupted, ProfileError, SpidercalError
+from .helptext import ORDER, SHORT, Group, short_help
+from .helptext import install as install_help
 
 HELP = """\
 Bring up, calibrate and walk a four-legged, twelve-servo spider robot.
@@ -26,15 +28,68 @@ Exit codes: 0 ok, 1 refused or invalid (nothing moved), 2 bad input,
 3 device or communication error, 130 interrupted.
 """
 
+#: the module that holds each command; it is imported when the command runs or shows its
+#: help, not at every start (spidercal --help lists them from helptext.SHORT)
+COMMANDS = {
+    "validate": "validate_cmd", "profile": "profile_cmd", "reach": "kinematics_cmd", "fk": "kinematics_cmd",
+    "ik": "kinematics_cmd", "ports": "bringup_cmd", "emulate": "emulate_cmd", "status": "status_cmd",
+    "jog": "bringup_cmd", "record": "bringup_cmd", "calibrate": "calibrate_cmd", "stand": "bringup_cmd",
+    "home": "bringup_cmd", "relax": "bringup_cmd", "walk": "walk_cmd", "sim": "sim_cmd",
+}
+
+
+class Root(Group):
+    """The top-level command: its commands are built the first time they are asked for."""
+
+    def list_commands(self, ctx):
+        names = set(COMMANDS) | set(self.commands)
+        return [n for n in ORDER if n in names] + sorted(names - set(ORDER))
+
+    def get_command(self, ctx, name):
+        if name not in self.commands and name in COMMANDS:
+            built = load_command(name)
+            if built is not None:
+                self.commands[name] = built
+        return self.commands.get(name)
+
+    def format_commands(self, ctx, formatter) -> None:
+        rows = [(name, SHORT[name] if name in SHORT else short_help(self.get_command(ctx, name)))
+                for name in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
 app = typer.Typer(
     name="spidercal",
     help=HELP,
+    cls=Root,
     no_args_is_help=True,
     add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+def load_command(name: str):
+    """Import the module of command ``name`` (it registers on :data:`app`) and build its
+    click command, with spidercal's help layout."""
+    import importlib
+
+    import typer.main
+
+    importlib.import_module(f"{__name__}.{COMMANDS[name]}")
+    install_help(app)
+    for info in app.registered_commands:
+        if (info.name or info.callback.__name__) == name:
+            return typer.main.get_command_from_info(info, pretty_exceptions_short=app.pretty_exceptions_short,
+                                                    rich_markup_mode=app.rich_markup_mode)
+    for info in app.registered_groups:
+        if info.name == name:
+            return typer.main.get_group_from_info(info, pretty_exceptions_short=app.pretty_exceptions_short,
+                                                  suggest_commands=getattr(app, "suggest_commands", True),
+                                                  rich_markup_mode=app.rich_markup_mode)
+    return None
 
 
 def _version(value: bool) -> None:
@@ -51,14 +106,7 @@ def _root(
     """Bring up, calibrate and walk a four-legged, twelve-servo spider robot."""
 
 
-# the commands register on `app`, in the order --help lists them
-from . import validate_cmd, walk_cmd, profile_cmd, kinematics_cmd, bringup_cmd, emulate_cmd, calibrate_cmd, status_cmd, sim_cmd  # noqa: E402, I001
-
-from .helptext import install as _install_help  # noqa: E402
-
-_install_help(app)
-
-del bringup_cmd, calibrate_cmd, emulate_cmd, kinematics_cmd, profile_cmd, sim_cmd, status_cmd, validate_cmd, walk_cmd
+install_help(app)
 
 
 def _error_line(message: str) -> None:

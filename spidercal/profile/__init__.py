@@ -13,7 +13,17 @@ from pathlib import Path
 from ..errors import BadInput
 from .load import FORMAT_VERSION, parse_profile, read_profile
 from .model import Expr, HistoryEntry, Joint, Leg, Profile, ServoSpec, parse_leg, parse_servo, servo_name
-from .save import backup_path, dump_profile, save_profile
+
+# saving is imported when first used: `spidercal validate` reads, and never writes
+_SAVING = ("backup_path", "dump_profile", "save_profile")
+
+
+def __getattr__(name: str):
+    if name in _SAVING:
+        from . import save
+
+        return getattr(save, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 DEFAULT_PROFILE = "komaromi-2022"
 

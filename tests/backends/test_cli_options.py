@@ -25,7 +25,7 @@ def click_command(*path: str):
 
     command = typer.main.get_command(app)
     for name in path:
-        command = command.commands[name]
+        command = command.get_command(command.make_context("spidercal", ["--help"], resilient_parsing=True), name)
     return command
 
 

@@ -582,7 +582,9 @@ ONE_FRAME_US = 0.5 * 636.62 / 50  # the first move after connecting: 0.5 rad/s, 
 def test_stand_home_and_relax_leave_every_servo_where_expected(bench):
     r = bench.run("stand")
     assert r.returncode == 0, r.stderr
-    assert flat(r.stdout).startswith("stand: all twelve servos in place")
+    # the servos come on one at a time, and it says so before the pause instead of going quiet
+    assert r.stdout.splitlines()[0] == "powering up 12 servos one at a time (3.0 s)"
+    assert r.stdout.splitlines()[1].startswith("stand: all twelve servos in place")
     ch = bench.channels()
     assert sorted(map(int, ch)) == list(range(12))
     assert all(v["position"] == v["target"] for v in ch.values())  # powered up straight at the pose
@@ -590,7 +592,7 @@ def test_stand_home_and_relax_leave_every_servo_where_expected(bench):
 
     r = bench.run("home")
     assert r.returncode == 0, r.stderr
-    assert flat(r.stdout).startswith("home: all twelve servos in place")
+    assert flat(r.stdout).startswith("home: all twelve servos in place")  # all on already: nothing to say
     ch = bench.channels()
     for channel, us in home_pulses(bench.profile).items():
         assert ch[str(channel)]["target"] == pytest.approx(us, abs=1e-6), channel

@@ -360,7 +360,8 @@ def test_ctrl_c_stops_at_once_and_leaves_the_servo_held(live, robot, state):
     out = flat(view.after_exit())
     assert "1 unsaved record(s) dropped, not written: RF.2 assembly_offset: 0.02 → 0.01" in out
     # regression (at c07bec7 typer's silent Exit(130) swallowed main()'s line)
-    assert out.endswith("spidercal: interrupted")
+    assert out.endswith("spidercal: interrupted (any servos that were moving hold where they are, powered; "
+                        "`spidercal relax` turns them off)")
     assert "Traceback" not in out
     assert robot.read_bytes() == before
     ch = channel(state, 1)

@@ -143,13 +143,13 @@ def _interrupted(exc: BaseException | None = None) -> int:
     from ..errors import Interrupted
 
     told = str(exc) if isinstance(exc, Interrupted) else ""
+    held = " (any servos that were moving hold where they are, powered; `spidercal relax` turns them off)"
     if not _signalled:
-        sys.stderr.write(f"spidercal: {told or 'interrupted'}\n")
+        sys.stderr.write(f"spidercal: {told or 'interrupted' + held}\n")
         return ExitStatus.INTERRUPTED
     signum = _signalled[-1]
     name = signal.Signals(signum).name
-    sys.stderr.write(f"spidercal: stopped by {name}" + (f": {told}\n" if told else
-                     " (any servos that were moving hold where they are, powered; `spidercal relax` turns them off)\n"))
+    sys.stderr.write(f"spidercal: stopped by {name}" + (f": {told}\n" if told else f"{held}\n"))
     return 128 + signum
 
 

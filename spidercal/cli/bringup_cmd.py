@@ -13,6 +13,19 @@ from .common import angle, console, no_negative_zero, profile_option
 from .common import NUMBERS
 from .rigopts import RigOptions, open_rig, with_rig_options
 
+
+def say_power_up(rig, servos, out, then: str = "") -> None:
+    """Servos that are off come on one at a time: say so, rather than seconds of silence."""
+    from ..rig import POWER_UP_PAUSE
+    from ..units import count
+
+    off = [s for s in servos if rig.commanded.get(s) is None]
+    if off:
+        pause = f" ({POWER_UP_PAUSE * len(off):.1f} s)" if rig.realtime else ""
+        out.print(f"powering up {count(len(off), 'servo')} one at a time{pause}{then}", soft_wrap=True)
+        out.file.flush()
+
+
 def print_notes(rig) -> None:
     """What the controller's readings said that was not believed, on stderr."""
     for note in rig.notes:
@@ -237,11 +250,13 @@ def _pose_command(pose: str, profile, speed, rig_options: RigOptions) -> None:
     q = stance_q(p) if pose == "stand" else [[0.0] * 3 for _ in LEGS]
     target = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
     rig = open_rig(p, rig_options)
+    out = console()
     with rig:
         print_notes(rig)
+        say_power_up(rig, target, out)
         frames = rig.move(target, speed_limit=speed)
         print_notes(rig)
-    console().print(f"{pose}: all twelve servos in place ({frames} frames) on {rig.identity}")
+    out.print(f"{pose}: all twelve servos in place ({frames} frames) on {rig.identity}")
 
 
 @app.command("stand")

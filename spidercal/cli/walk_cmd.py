@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import print_notes
+from .bringup_cmd import print_notes, say_power_up
 from .common import angle, console, length, profile_option
 from ..units import count
 from .common import NUMBERS
@@ -154,10 +154,8 @@ def walk(
             q0 = stance_q(p)
             print_notes(rig)
             stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-            off = [s for s in stance if rig.commanded.get(s) is None]
-            if off and not as_json:
-                # the servos that are off come on one at a time: say so, rather than seconds of silence
-                out.print(f"powering up {count(len(off), 'servo')} one at a time, then standing", soft_wrap=True)
+            if not as_json:
+                say_power_up(rig, stance, out, then=", then standing")
             rig.move(stance, speed_limit=1.0)
             print_notes(rig)
             with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),

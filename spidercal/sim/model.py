@@ -72,6 +72,7 @@ import numpy as np
 
 from ..kinematics import JOINTS, LEGS, q_to_theta
 from ..profile.model import Profile
+from ..rep103 import from_ros, to_ros  # noqa: F401 (from_ros: the sim backend's, through spidercal.sim)
 
 #: masses used when the profile gives none, g
 DEFAULT_TRUNK_MASS = 500.0
@@ -93,18 +94,6 @@ IMPRATIO = 10.0
 NOSLIP_ITERATIONS = 5
 
 GRAVITY = 9.81  # m/s²
-
-
-def to_ros(p) -> np.ndarray:
-    """Body-frame point(s) ``(..., 3)`` in cm → MuJoCo/ROS coordinates in m (the reflection M)."""
-    p = np.asarray(p, dtype=float)
-    return np.stack([p[..., 2], -p[..., 0], p[..., 1]], axis=-1) / 100.0
-
-
-def from_ros(p) -> np.ndarray:
-    """MuJoCo/ROS point(s) ``(..., 3)`` in m → body-frame coordinates in cm (M⁻¹)."""
-    p = np.asarray(p, dtype=float)
-    return np.stack([-p[..., 1], p[..., 2], p[..., 0]], axis=-1) * 100.0
 
 
 def _num(v: float) -> str:

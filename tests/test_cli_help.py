@@ -255,3 +255,13 @@ def test_usage_errors_are_one_line_in_our_words(argv, line, capsys):
     captured = capsys.readouterr()
     assert captured.err.strip() == line
     assert captured.out == ""
+
+
+def test_a_command_imported_before_main_runs_still_gets_the_help_layout(capsys):
+    # a test (or a plugin) importing a command module registers it before main builds the
+    # root group: it must get the same help as a command loaded on demand
+    from spidercal.cli import walk_cmd  # noqa: F401
+
+    assert main(["walk", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "Examples:" in out and "<str>" not in out and "--dx LENGTH" in out

@@ -225,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         import click
 
         usage_error = click.ClickException
+    install_help(app)  # commands a module registered since (an import from elsewhere) get the help layout too
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args or os.environ.get("SPIDERCAL_DEBUG") not in (None, "", "0")
     try:

@@ -109,6 +109,33 @@ def test_a_servo_at_its_target_and_one_whose_pulse_is_not_what_was_sent(robot, t
     row = next(line for line in out.splitlines() if line.startswith("RF.2 "))
     assert "+17.2°" in row  # q 0.3 rad
 
+    # at 80 columns every value is there whole (the table is laid out for the terminal)
+    import io
+
+    from rich.console import Console
+
+    from spidercal.cli import main as _main  # noqa: F401 - the CLI's modules loaded
+    from spidercal.cli.status_cmd import render_status
+    from spidercal.profile import read_profile
+    from spidercal.backends import backend_for
+    from spidercal.status import read_status
+
+    p = read_profile(robot)
+    backend = backend_for("dry-run", p, state=str(state))
+    backend.connect()
+    try:
+        now = read_status(p, backend, {1: rf2_us(0.3)})
+    finally:
+        backend.close()
+    for deg in (False, True):
+        buffer = io.StringIO()
+        Console(file=buffer, width=80, color_system=None, markup=False).print(render_status(now, deg))
+        table = buffer.getvalue().split("controller errors")[1]
+        rows = [line for line in table.splitlines() if line[:2] in ("RF", "RB", "LF", "LB") and line[2:3] == "."]
+        assert len(rows) == 12 and max(len(line.rstrip()) for line in rows) <= 80
+        rf2_row = next(line for line in rows if line.startswith("RF.2 "))
+        assert "NOT THERE" in rf2_row and "1400.0" in rf2_row and "820–2180" in rf2_row, rf2_row
+
 
 def test_a_reading_past_a_limit_is_flagged(robot, tmp_path, capsys):
     state = tmp_path / "dry-run.json"

@@ -112,9 +112,10 @@ def render_status(now, deg: bool = False, watching: bool = False):
     head = Text(now.identity or now.backend)
     errors = Text("controller errors" + (" (since the view started)" if watching else "") + ": ")
     errors.append(str(now.errors), style="bold red" if now.errors.bits else "green")
-    table = Table(box=None, padding=(0, 2, 0, 0), title_justify="left")
-    for col in ("servo", "ch", "state", "target µs", f"target q {unit}", "read µs", f"read q {unit}",
-                f"limits q {unit}", "limits µs"):
+    # two-line headings and one space between columns: 75 columns wide, so that at 80 no value is cut
+    table = Table(box=None, padding=(0, 1, 0, 0), title_justify="left")
+    for col in ("servo", "ch", "state", "target\nµs", f"target\nq {unit}", "read\nµs", f"read\nq {unit}",
+                f"limits\nq {unit}", "limits\nµs"):
         table.add_column(col, justify="left" if col in ("servo", "state") else "right", no_wrap=True)
     for s in now.servos:
         lo, hi = s.limits_q

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -131,7 +132,7 @@ def test_a_servo_at_its_target_and_one_whose_pulse_is_not_what_was_sent(robot, t
         buffer = io.StringIO()
         Console(file=buffer, width=80, color_system=None, markup=False).print(render_status(now, deg))
         table = buffer.getvalue().split("controller errors")[1]
-        rows = [line for line in table.splitlines() if line[:2] in ("RF", "RB", "LF", "LB") and line[2:3] == "."]
+        rows = [line for line in table.splitlines() if re.match(r"(RF|RB|LF|LB)\.\d +\d", line)]
         assert len(rows) == 12 and max(len(line.rstrip()) for line in rows) <= 80
         rf2_row = next(line for line in rows if line.startswith("RF.2 "))
         assert "NOT THERE" in rf2_row and "1400.0" in rf2_row and "820–2180" in rf2_row, rf2_row

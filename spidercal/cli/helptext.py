@@ -182,7 +182,7 @@ class Command(TyperCommand):
 #: the top-level command list in the order a person meets them: check a profile, bring
 #: the robot up and calibrate it, walk it (typer would list the groups last)
 ORDER = ("validate", "profile", "reach", "fk", "ik", "ports", "emulate", "status", "jog", "record", "calibrate",
-         "stand", "home", "relax", "walk", "sim")
+         "stand", "home", "relax", "walk", "trace", "sim")
 
 
 class Group(TyperGroup):
@@ -227,6 +227,7 @@ SHORT = {
     "home": "Every joint at its zero (q = 0), to check a calibration by eye.",
     "relax": "Pulses off: the servos go limp.",
     "walk": "Walk a move and a turn as a crawl (--dx, --dz cm; --phi degrees).",
+    "trace": "Walk traces as MCAP, for Foxglove and ROS 2 (trace convert).",
     "fk": "Forward kinematics: joint angles to a foot position.",
     "ik": "Inverse kinematics: a foot position to joint angles.",
     "reach": "The reach sector each leg can serve, against the profile's.",
@@ -284,7 +285,14 @@ spidercal relax RF.2 RF.3""",
 spidercal walk --dx 20 --dz 10 --phi 30     # 20 cm right, 10 forward, turning 30° right
 spidercal walk --dz 50 --plan               # the plan only: nothing moves
 spidercal walk --phi 360 --plot turn.png --trace turn.jsonl
+spidercal walk --dz 20 --trace walk.mcap    # for Foxglove / ROS 2 (spidercal[ros])
 spidercal walk --dz 0.3m --backend sim --fast""",
+    "trace": """\
+spidercal walk --dz 20 --trace walk.mcap    # MCAP straight from the walk
+spidercal trace convert walk.jsonl walk.mcap""",
+    "trace convert": """\
+spidercal trace convert walk.jsonl walk.mcap    # then open walk.mcap in Foxglove
+ros2 bag play -s mcap walk.mcap                 # ROS 2: /joint_states and /tf""",
     "fk": """\
 spidercal fk RF 0.1 -0.3 0.2                # θ1 θ2 θ3 in rad
 spidercal fk LB 10deg -20deg 45deg --json""",

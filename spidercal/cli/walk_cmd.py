@@ -41,6 +41,11 @@ standing at the target. With --backend sim the walk runs in a physics
 simulator (pip install 'spidercal[sim]') and its report follows: tilt, how far
 planted feet slid, where the robot really ended.
 
+--trace writes every tick: JSON Lines (SPEC §3.3), or, when the file ends in
+.mcap, ROS 2 messages (/joint_states, /tf, /spidercal/support) in MCAP, which
+Foxglove opens and ros2 bag play plays (spidercal trace convert turns a JSON
+Lines trace into one).
+
 --plot draws the walk from above: the footholds numbered by step, the support
 triangle of the tightest lift, the centre of mass coloured by its margin, the
 reach sectors at the start and the end. --animate shows the legs moving, tick
@@ -68,7 +73,9 @@ def walk(
     sag: bool = typer.Option(True, "--sag/--no-sag", help="Aim each loaded servo past its planned angle by what it "
                              "gives under the load (torque / servo.stiffness), so the legs reach the plan "
                              "(the default); --no-sag sends the plan as it is."),
-    trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3)."),
+    trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3), or, "
+                                         "for a FILE ending in .mcap, as ROS 2 messages in MCAP for Foxglove and "
+                                         "ros2 bag play (pip install 'spidercal[ros]')."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),
     animate: Optional[Path] = typer.Option(None, "--animate", help="Animate the legs moving (top and side view) into a "
                                            ".gif, or an .mp4 with ffmpeg (needs matplotlib)."),
@@ -78,7 +85,7 @@ def walk(
 ) -> None:
     from ..errors import BadInput, Interrupted
     from ..gait.ticks import stance_q
-    from ..gait.trace import write_trace
+    from ..gait.trace import is_mcap, write_trace
     from ..gait.walk import plan_walk
 
     if pose is not None:
@@ -109,6 +116,10 @@ def walk(
     for where, option in ((trace, "--trace"), (plot, "--plot"), (animate, "--animate")):
         if where is not None:
             output_path(where, option)  # before planning: nobody waits to learn the folder is missing
+    if trace is not None and is_mcap(trace):
+        from ..gait.mcap_trace import require
+
+        require("--trace")  # the mcap packages, before planning too
     from ..calibration import load_for_motion
 
     p = load_for_motion(profile)

@@ -1,5 +1,9 @@
 """An MJCF model (MuJoCo's XML) of the robot a profile describes.
 
+The numbers (frames, masses, inertias, joints, sizes) come from
+:func:`spidercal.description.describe`, which the URDF (:mod:`spidercal.urdf`) shares;
+this module only writes them as MJCF.
+
 **Frames.** MuJoCo's world is REP-103 in metres: x forward, y left, z up, the
 floor the plane z = 0. The body frame here is x right, y up, z forward in cm
 (SPEC §1.1), so a point maps by the reflection ``M``::
@@ -70,20 +74,25 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..kinematics import JOINTS, LEGS, q_to_theta
+# the robot's numbers live in spidercal.description (shared with the URDF); the names
+# are kept here for the callers of spidercal.sim.model
+from ..description import (  # noqa: F401
+    COXA_RADIUS,
+    DEFAULT_LINK_MASS,
+    DEFAULT_TRUNK_MASS,
+    FEMUR_RADIUS,
+    TIBIA_GAP,
+    TIBIA_RADIUS,
+    JointDescription,
+    describe,
+    initial_height,
+    joint_range,
+    stance_theta,
+    trunk_box,
+)
+from ..description import rod_inertia as _rod_inertia  # noqa: F401
 from ..profile.model import Profile
 from ..rep103 import from_ros, to_ros  # noqa: F401 (from_ros: the sim backend's, through spidercal.sim)
-
-#: masses used when the profile gives none, g
-DEFAULT_TRUNK_MASS = 500.0
-DEFAULT_LINK_MASS = 3.0
-
-#: drawn radii of the links, cm
-COXA_RADIUS = 0.6
-FEMUR_RADIUS = 0.5
-TIBIA_RADIUS = 0.3
-#: the tibia's capsule ends this far short of the tip (cm): the foot alone touches
-TIBIA_GAP = 1.5
 
 #: the stiffest contact MuJoCo integrates well: time constant ≥ 2 steps, s
 CONTACT_TIMECONST = 0.004
@@ -106,48 +115,15 @@ def _vec(v) -> str:
     return " ".join(_num(x) for x in np.asarray(v, dtype=float).ravel())
 
 
-def _rod_inertia(mass_kg: float, length_m: float, radius_m: float, direction) -> np.ndarray:
-    """Inertia (3×3, kg·m²) of a solid rod along unit ``direction`` about its centre."""
-    axial = mass_kg * radius_m**2 / 2.0
-    across = mass_kg * (3.0 * radius_m**2 + length_m**2) / 12.0
-    u = np.asarray(direction, dtype=float)
-    u = u / np.linalg.norm(u)
-    return across * np.eye(3) + (axial - across) * np.outer(u, u)
-
-
 def _inertial(pos_m, mass_kg: float, inertia: np.ndarray) -> str:
     full = (inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2])
     return f'<inertial pos="{_vec(pos_m)}" mass="{_num(mass_kg)}" fullinertia="{_vec(full)}"/>'
 
 
-def trunk_box(profile: Profile) -> tuple[np.ndarray, np.ndarray]:
-    """The trunk's drawn box: centre and full size, both in the body frame (cm)."""
-    mounts = np.array([[float(v) for v in profile.legs[leg].mount] for leg in LEGS])
-    half_x = float(np.max(np.abs(mounts[:, 0])))
-    half_z = float(np.max(np.abs(mounts[:, 2])))
-    top = max(2.0 * float(np.max(mounts[:, 1])), 2.0 * float(profile.body.com[1]), 1.0)
-    return np.array([0.0, top / 2.0, 0.0]), np.array([2.0 * half_x, top, 2.0 * half_z])
-
-
-def joint_range(profile: Profile, leg: str, joint: int) -> tuple[float, float]:
-    """θ range of a joint (rad): ``offset + [negative_limit, positive_limit]``."""
-    lo, hi = profile.limits(leg, joint)
-    offset = float(profile.joint(leg, joint).offset)
-    return q_to_theta(lo, offset), q_to_theta(hi, offset)
-
-
-def _joint_xml(profile: Profile, leg: str, j: int, axis: str, indent: str) -> str:
+def _joint_xml(j: JointDescription, indent: str) -> str:
     """A hinge of eq. (2.1) with its servo's damping (the torque-speed line) and rotor inertia."""
-    servo = profile.servo_for(leg, j)
-    lo, hi = joint_range(profile, leg, j)
-    damping = float(servo.torque) / float(servo.max_speed)
-    return (f'{indent}<joint name="{leg}_{j}" type="hinge" axis="{axis}" range="{_num(lo)} {_num(hi)}" '
-            f'damping="{_num(damping)}" armature="{_num(servo.rotor_inertia)}"/>')
-
-
-def initial_height(profile: Profile, foot_radius: float) -> float:
-    """The trunk origin's height above the floor (m) at which the feet at y = −H touch it."""
-    return (float(profile.body.height) + foot_radius) / 100.0
+    return (f'{indent}<joint name="{j.name}" type="hinge" axis="{_vec(j.axis)}" range="{_num(j.lower)} {_num(j.upper)}" '
+            f'damping="{_num(j.damping)}" armature="{_num(j.armature)}"/>')
 
 
 def mjcf(profile: Profile, robot: Profile | None = None, *, foot_radius: float = 0.4,
@@ -168,19 +144,9 @@ def mjcf(profile: Profile, robot: Profile | None = None, *, foot_radius: float =
     for name, value in (("foot_radius", foot_radius), ("friction", friction), ("timestep", timestep)):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number, got {value!r}")
-    has_masses = built.has_masses
-    trunk_mass = float(built.body.mass) if has_masses else DEFAULT_TRUNK_MASS
+    robot_d = describe(built, foot_radius=foot_radius)
     timeconst = max(CONTACT_TIMECONST, 2.0 * timestep)
-    box_centre, box_size = trunk_box(built)
-    size_m = box_size / 100.0
-    trunk_inertia = trunk_mass / 1000.0 / 12.0 * np.diag([
-        size_m[1] ** 2 + size_m[2] ** 2,  # in our frame: x (across) ...
-        size_m[0] ** 2 + size_m[2] ** 2,  # ... y (up) ...
-        size_m[0] ** 2 + size_m[1] ** 2,  # ... z (forward)
-    ])
-    # the box's principal axes in ROS order: ROS x = our z, ROS y = our x, ROS z = our y
-    trunk_inertia_ros = np.diag([trunk_inertia[2, 2], trunk_inertia[0, 0], trunk_inertia[1, 1]])
-    start = [0.0, 0.0, initial_height(built, foot_radius)]
+    start = [0.0, 0.0, robot_d.stance_height]
 
     out: list[str] = []
     w = out.append
@@ -203,50 +169,32 @@ def mjcf(profile: Profile, robot: Profile | None = None, *, foot_radius: float =
       f'friction="{_num(friction)} 0 0" solref="{_num(timeconst)} 1" rgba="0.35 0.4 0.45 1"/>')
     w(f'    <body name="trunk" pos="{_vec(start)}">')
     w('      <freejoint name="trunk"/>')
-    w("      " + _inertial(to_ros(built.body.com), trunk_mass / 1000.0, trunk_inertia_ros))
-    w(f'      <geom name="trunk" type="box" pos="{_vec(to_ros(box_centre))}" size="{_vec(np.abs(to_ros(box_size / 2.0)))}" '
+    w("      " + _inertial(robot_d.trunk_com, robot_d.trunk_mass, robot_d.trunk_inertia))
+    w(f'      <geom name="trunk" type="box" pos="{_vec(robot_d.box_centre)}" size="{_vec(robot_d.box_half)}" '
       f'rgba="0.3 0.5 0.8 1"/>')
-    for leg in LEGS:
-        L = built.legs[leg]
-        d1, d2, d3, d3x = (float(v) for v in (L.d1, L.d2, L.d3, L.d3x))
-        masses = [float(v) for v in L.masses] if has_masses else [DEFAULT_LINK_MASS] * 3
-        # link directions and centres in each link's own frame (ROS, m): eq. (2.1) mapped by M
-        coxa_end = to_ros([0.0, 0.0, d1])
-        femur_end = to_ros([0.0, 0.0, d2])
-        tip = to_ros([d3x, 0.0, d3])
-        tibia_len = float(np.linalg.norm(tip))
-        tibia_end = tip * max(0.0, 1.0 - TIBIA_GAP / 100.0 / tibia_len)
-        r_coxa, r_femur, r_tibia = COXA_RADIUS / 100.0, FEMUR_RADIUS / 100.0, min(TIBIA_RADIUS, foot_radius) / 100.0
-
-        w(f'      <body name="{leg}_coxa" pos="{_vec(to_ros(L.mount))}">')
-        w(_joint_xml(built, leg, 1, "0 0 -1", "        "))
-        w("        " + _inertial(coxa_end / 2, masses[0] / 1000.0, _rod_inertia(masses[0] / 1000.0, d1 / 100.0, r_coxa, coxa_end)))
-        w(f'        <geom name="{leg}_coxa" type="capsule" fromto="0 0 0 {_vec(coxa_end)}" size="{_num(r_coxa)}"/>')
-        w(f'        <body name="{leg}_femur" pos="{_vec(coxa_end)}">')
-        w(_joint_xml(built, leg, 2, "0 1 0", "          "))
-        w("          " + _inertial(femur_end / 2, masses[1] / 1000.0, _rod_inertia(masses[1] / 1000.0, d2 / 100.0, r_femur, femur_end)))
-        w(f'          <geom name="{leg}_femur" type="capsule" fromto="0 0 0 {_vec(femur_end)}" size="{_num(r_femur)}"/>')
-        w(f'          <body name="{leg}_tibia" pos="{_vec(femur_end)}">')
-        w(_joint_xml(built, leg, 3, "0 1 0", "            "))
-        w("            " + _inertial(tip / 2, masses[2] / 1000.0, _rod_inertia(masses[2] / 1000.0, tibia_len, r_tibia, tip)))
-        w(f'            <geom name="{leg}_tibia" type="capsule" fromto="0 0 0 {_vec(tibia_end)}" size="{_num(r_tibia)}"/>')
-        w(f'            <geom name="{leg}_foot" type="sphere" pos="{_vec(tip)}" size="{_num(foot_radius / 100.0)}" '
+    for leg_d in robot_d.legs:
+        # a chain of bodies, each at identity orientation in its parent at qpos = 0
+        depth = len(leg_d.links)
+        for k, link in enumerate(leg_d.links):
+            pad = "      " + "  " * k
+            w(f'{pad}<body name="{link.name}" pos="{_vec(link.origin)}">')
+            w(_joint_xml(link.joint, pad + "  "))
+            w(pad + "  " + _inertial(link.com, link.mass, link.inertia))
+            w(f'{pad}  <geom name="{link.name}" type="capsule" fromto="0 0 0 {_vec(link.drawn_end)}" size="{_num(link.radius)}"/>')
+        pad = "      " + "  " * depth
+        w(f'{pad}<geom name="{leg_d.foot}" type="sphere" pos="{_vec(leg_d.tip)}" size="{_num(robot_d.foot_radius)}" '
           f'rgba="0.15 0.15 0.15 1"/>')
-        w(f'            <site name="{leg}_foot" pos="{_vec(tip)}"/>')
-        w("          </body>")
-        w("        </body>")
-        w("      </body>")
+        w(f'{pad}<site name="{leg_d.foot}" pos="{_vec(leg_d.tip)}"/>')
+        for k in reversed(range(depth)):
+            w("      " + "  " * k + "</body>")
     w("    </body>")
     w("  </worldbody>")
     w("  <actuator>")
-    for leg in LEGS:
-        for j in JOINTS:
-            s = built.servo_for(leg, j)
-            torque = float(s.torque)
-            w(f'    <position name="{leg}_{j}" joint="{leg}_{j}" kp="{_num(s.stiffness)}" '
-              f'forcerange="{_num(-torque)} {_num(torque)}"/>')
+    for j in robot_d.joints:
+        w(f'    <position name="{j.name}" joint="{j.name}" kp="{_num(j.stiffness)}" '
+          f'forcerange="{_num(-j.effort)} {_num(j.effort)}"/>')
     w("  </actuator>")
-    stance = stance_theta(built)
+    stance = robot_d.stance
     qpos = list(start) + [1.0, 0.0, 0.0, 0.0] + [float(v) for v in stance.ravel()]
     w("  <keyframe>")
     w(f'    <key name="stance" qpos="{_vec(qpos)}" ctrl="{_vec(stance.ravel())}"/>')
@@ -254,10 +202,3 @@ def mjcf(profile: Profile, robot: Profile | None = None, *, foot_radius: float =
     w("</mujoco>")
     return "\n".join(out) + "\n"
 
-
-def stance_theta(profile: Profile) -> np.ndarray:
-    """θ (4, 3) of the neutral stance (rad, legs in ``LEGS`` order): q of
-    :func:`~spidercal.gait.ticks.stance_q` plus each joint's offset."""
-    from ..gait.ticks import stance_q
-
-    return profile.calibration().theta(np.asarray(stance_q(profile), dtype=float))

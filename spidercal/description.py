@@ -65,6 +65,18 @@ LINKS = ("coxa", "femur", "tibia")
 AXES = {1: (0, 0, -1), 2: (0, 1, 0), 3: (0, 1, 0)}
 
 
+
+def num(v: float) -> str:
+    """A number as a model file writes it: 12 significant digits (lengths below 1 m to
+    1e-12 m, far finer than eq. (2.1) needs), ``0`` for zero."""
+    v = float(v)
+    return "0" if v == 0 else f"{v:.12g}"
+
+
+def vec(v) -> str:
+    """Numbers separated by spaces (:func:`num` each)."""
+    return " ".join(num(x) for x in np.asarray(v, dtype=float).ravel())
+
 @dataclass(frozen=True)
 class JointDescription:
     """One revolute joint: ``name`` (``RF_2``), its axis (ROS, in the child link's frame)

@@ -182,7 +182,7 @@ class Command(TyperCommand):
 #: the top-level command list in the order a person meets them: check a profile, bring
 #: the robot up and calibrate it, walk it (typer would list the groups last)
 ORDER = ("validate", "profile", "reach", "fk", "ik", "ports", "emulate", "status", "jog", "record", "calibrate",
-         "stand", "home", "relax", "walk", "sim")
+         "stand", "home", "relax", "walk", "export", "sim")
 
 
 class Group(TyperGroup):
@@ -232,6 +232,7 @@ SHORT = {
     "reach": "The reach sector each leg can serve, against the profile's.",
     "calibrate": "Calibrate servo by servo: channel, direction, zero, limits.",
     "profile": "Show, compare, create and restore profiles.",
+    "export": "The robot as a model file: URDF (ROS 2, Foxglove) or MJCF (MuJoCo).",
     "sim": "The robot in a physics simulator (MuJoCo).",
 }
 
@@ -315,11 +316,21 @@ spidercal profile diff myspider.yaml.bak myspider.yaml --json""",
     "profile restore": """\
 spidercal profile restore myspider.yaml     # shows the change, asks first
 spidercal profile restore myspider.yaml --yes""",
+    "export": """\
+spidercal export urdf -o robot.urdf
+spidercal export mjcf myspider.yaml -o robot.xml""",
+    "export urdf": """\
+spidercal export urdf -o robot.urdf                       # the bundled reference robot
+spidercal export urdf myspider.yaml -o myspider.urdf
+spidercal export urdf --profile myspider.yaml > robot.urdf   # to standard output""",
+    "export mjcf": """\
+spidercal export mjcf -o robot.xml
+spidercal export mjcf myspider.yaml --foot-radius 5mm --friction 0.8 -o robot.xml""",
     "sim": """\
-spidercal sim export robot.xml
+spidercal sim export -o robot.xml
 spidercal walk --dz 20 --backend sim""",
     "sim export": """\
-spidercal sim export robot.xml --profile myspider.yaml""",
+spidercal sim export myspider.yaml -o robot.xml""",
 }
 
 

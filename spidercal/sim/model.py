@@ -87,8 +87,10 @@ from ..description import (  # noqa: F401
     describe,
     initial_height,
     joint_range,
+    num as _num,
     stance_theta,
     trunk_box,
+    vec as _vec,
 )
 from ..description import rod_inertia as _rod_inertia  # noqa: F401
 from ..profile.model import Profile
@@ -103,16 +105,6 @@ IMPRATIO = 10.0
 NOSLIP_ITERATIONS = 5
 
 GRAVITY = 9.81  # m/s²
-
-
-def _num(v: float) -> str:
-    # 12 significant digits: lengths below 1 m to 1e-12 m, far finer than eq. (2.1) needs
-    v = float(v)
-    return "0" if v == 0 else f"{v:.12g}"
-
-
-def _vec(v) -> str:
-    return " ".join(_num(x) for x in np.asarray(v, dtype=float).ravel())
 
 
 def _inertial(pos_m, mass_kg: float, inertia: np.ndarray) -> str:

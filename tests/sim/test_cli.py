@@ -52,7 +52,7 @@ def test_export_to_standard_output_of_a_named_profile(cli, reference_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["-o", "{tmp}/no/such/folder/robot.xml"], "cannot write it"),
+    (["-o", "{tmp}/no/such/folder/robot.xml"], "does not exist"),
     (["-o", "{tmp}"], "is a folder"),
     (["--foot-radius", "0"], "--foot-radius"),
     (["--friction", "-1"], "--friction"),

@@ -65,6 +65,7 @@ def test_every_help_has_examples_and_no_python_internals(path, capsys):
     assert f"spidercal {' '.join(path)}" in examples or path[0] in examples
     usage = text.splitlines()[0]
     assert usage.startswith(f"Usage: spidercal {' '.join(path)}")
+    assert "[[" not in usage and "]]" not in usage, usage
     for internal in ("{", "<str>", "<int>", "<float>", "<list", "<Path>", "]...]", "None"):
         body = text.split("Examples:")[0]
         if internal == "{" and "--pose" in body:  # the Pose example is YAML flow style

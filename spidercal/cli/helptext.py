@@ -84,8 +84,10 @@ def value_word(param) -> str:
 def argument_word(param) -> str:
     """``SERVO``, ``[PATH]...``: the usage form of a positional argument."""
     name = param.metavar or (param.name or "arg").upper()
-    if name.startswith("[") and name.endswith("]..."):  # an older spelling: "[SERVO]..."
-        name = name[1:-4]
+    # a metavar written with its brackets ("[PROFILE]", "[SERVO]..."): the word inside
+    name = name.removesuffix("...")
+    if name.startswith("[") and name.endswith("]"):
+        name = name[1:-1]
     repeated = param.nargs != 1
     if not param.required:
         name = f"[{name}]"

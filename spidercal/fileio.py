@@ -8,6 +8,7 @@ either the old file or the new one, whole.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -30,10 +31,8 @@ def write_temp(beside: Path, data: bytes, like: Path | None = None) -> str:
         else:  # a new file: the mode any other program would give it, not mkstemp's 0600
             os.chmod(tmp, 0o666 & ~_umask())
     except BaseException:
-        try:
+        with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        except FileNotFoundError:
-            pass
         raise
     return tmp
 
@@ -46,10 +45,8 @@ def atomic_write(target: Path, data: bytes, like: Path | None = None) -> None:
     try:
         os.replace(tmp, target)
     except BaseException:
-        try:
+        with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-        except FileNotFoundError:
-            pass
         raise
     fsync_dir(folder)
 
@@ -75,7 +72,6 @@ def fsync_dir(folder: Path) -> None:
 
 # --- one writer at a time ------------------------------------------------------------------
 
-import contextlib  # noqa: E402 - the lock's helpers, kept with it
 import time  # noqa: E402
 
 LOCK_WAIT = 10.0  # s a save waits for another to finish before it refuses
@@ -134,3 +130,10 @@ def stale_temps(target: Path) -> list[Path]:
     target = Path(target)
     folder = target.parent if str(target.parent) else Path(".")
     return sorted(folder.glob(f".{target.name}.*.tmp")) + sorted(folder.glob(f".{target.name}.bak.*.tmp"))
+
+
+def remove_stale_temps(target: Path) -> None:
+    """Delete what :func:`stale_temps` finds (under the lock, before a save)."""
+    for stale in stale_temps(target):
+        with contextlib.suppress(OSError):
+            stale.unlink()

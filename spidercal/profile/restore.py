@@ -28,7 +28,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import BadInput, NotWritable, ProfileError, Refused
-from ..fileio import LockTimeout, atomic_write, fsync_dir, locked, stale_temps, write_temp
+from ..fileio import LockTimeout, atomic_write, fsync_dir, locked, remove_stale_temps, write_temp
 from .diff import Difference, diff_profiles
 from .load import parse_profile
 from .model import HistoryEntry, Profile
@@ -140,9 +140,7 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
                 text = dump_profile(new)
                 if parse_profile(text, str(path)) != new:  # pragma: no cover - a writer bug, never the user's
                     raise RuntimeError("internal error: the restored profile does not read back the same")
-            for stale in stale_temps(path):  # left by a save that was killed
-                with contextlib.suppress(OSError):
-                    stale.unlink()
+            remove_stale_temps(path)  # left by a save that was killed
             keep = None
             if raw is not None:
                 keep = write_temp(bak, raw, like=path)

@@ -19,7 +19,6 @@ If the file changed on disk since it was loaded, nothing is written.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import math
 import os
@@ -29,7 +28,7 @@ from typing import Any
 import yaml
 
 from ..errors import NotWritable, ProfileError, Refused
-from ..fileio import LockTimeout, atomic_write, locked, stale_temps
+from ..fileio import LockTimeout, atomic_write, locked, remove_stale_temps
 from ..kinematics import LEGS
 from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
 from .yamltree import plain_load
@@ -337,9 +336,7 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
                 # expressions stay as they were written
                 text = _in_place(raw, str(target), profile) or canonical
             data = text.encode("utf-8")
-            for stale in stale_temps(target):  # left by a save that was killed
-                with contextlib.suppress(OSError):
-                    stale.unlink()
+            remove_stale_temps(target)  # left by a save that was killed
             if target.exists():
                 atomic_write(backup_path(target), target.read_bytes(), like=target)
             atomic_write(target, data, like=target)

@@ -214,6 +214,10 @@ class Rig:
                 return f"that is past its limits ({a:.0f}–{b:.0f} µs)"
         return None
 
+    def powered_off(self, servos: Iterable[Servo]) -> list[Servo]:
+        """The ones among ``servos`` that are off: a move powers them up one at a time."""
+        return [s for s in servos if self.commanded.get(s) is None]
+
     def pulse_of(self, servo: Servo) -> float | None:
         """The pulse the servo outputs now, as read (µs; None when off)."""
         ch = self.gate.joints[servo].channel
@@ -279,7 +283,7 @@ class Rig:
         if self.first_move:
             speed_limit = FIRST_MOVE_SPEED if speed_limit is None else min(speed_limit, FIRST_MOVE_SPEED)
         # servos that are off come on one at a time, straight at their target
-        off = [s for s in target if self.commanded.get(s) is None]
+        off = self.powered_off(target)
         for servo in target:
             self.gate.check_target(servo, target[servo], recording_limits)
         # a servo whose reading is past where it may be (for this move) is not ramped from it

@@ -19,7 +19,7 @@ def say_power_up(rig, servos, out, then: str = "") -> None:
     from ..rig import POWER_UP_PAUSE
     from ..units import count
 
-    off = [s for s in servos if rig.commanded.get(s) is None]
+    off = rig.powered_off(servos)
     if off:
         pause = f" ({POWER_UP_PAUSE * len(off):.1f} s)" if rig.realtime else ""
         out.print(f"powering up {count(len(off), 'servo')} one at a time{pause}{then}", soft_wrap=True)

@@ -100,24 +100,26 @@ def console(stderr: bool = False):
     )
 
 
-def quantity(text: str, dimension: str, option: str, default_unit: str) -> float:
+def quantity(text: str, dimension: str, option: str, default_unit: str, example: str | None = None) -> float:
     """Parse a command-line value with an optional unit; :class:`BadInput` (exit 2) names the option.
 
-    A plain number takes ``default_unit`` (``"cm"``, ``"rad"`` or ``"deg"``).
+    A plain number takes ``default_unit`` (``"cm"``, ``"rad"`` or ``"deg"``); ``example``
+    replaces the usual examples in the message (``e.g. 15deg or 0.3rad``).
     """
     factor = {"cm": 1.0, "rad": 1.0, "deg": math.pi / 180.0}[default_unit]
     try:
         value = parse_quantity(text, dimension, default_factor=factor)
     except ExpressionError as exc:
-        example = "15deg or 0.3rad" if dimension == ANGLE else "20cm or 0.2m"
-        raise BadInput(f"{option}: {exc} (e.g. {example}; a plain number is in {default_unit})") from None
+        if example is None:
+            example = "e.g. 15deg or 0.3rad" if dimension == ANGLE else "e.g. 20cm or 0.2m"
+        raise BadInput(f"{option}: {exc} ({example}; a plain number is in {default_unit})") from None
     if not math.isfinite(value):
         raise BadInput(f"{option}: {text!r} is not a finite number")
     return value
 
 
-def angle(text: str, option: str, default_unit: str = "rad") -> float:
-    return quantity(text, ANGLE, option, default_unit)
+def angle(text: str, option: str, default_unit: str = "rad", example: str | None = None) -> float:
+    return quantity(text, ANGLE, option, default_unit, example)
 
 
 def length(text: str, option: str) -> float:

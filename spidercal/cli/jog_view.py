@@ -67,11 +67,7 @@ def parse_target(text: str) -> tuple[str, float]:
             if not math.isfinite(us) or us <= 0:
                 raise BadInput(f"{value!r} is not a pulse width: write e.g. 1500us")
             return "us", us
-    try:
-        return "q", angle(value, "target")
-    except BadInput as exc:
-        raise BadInput(f"{exc}".replace("(e.g. 15deg or 0.3rad; a plain number is in rad)",
-                                        f"(type e.g. {TARGET_EXAMPLES}; a plain number is in rad)")) from None
+    return "q", angle(value, "target", example=f"type e.g. {TARGET_EXAMPLES}")
 
 
 def save_as_target(text: str) -> Path:

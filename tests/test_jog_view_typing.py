@@ -147,6 +147,9 @@ def test_typed_values_and_names():
     for bad in ("", "us", "-5us", "nanus", "abc", "12cm"):
         with pytest.raises(BadInput):
             parse_target(bad)
+    # an angle that is not one says what the view takes, pulses included
+    with pytest.raises(BadInput, match=r"\(type e\.g\. .*1500us.*; a plain number is in rad\)$"):
+        parse_target("12cm")
     assert save_as_target("mine") == Path("mine.yaml")
     assert save_as_target("robots/mine.yml") == Path("robots/mine.yml")
     for bad in ("", "   ", ".yaml"):

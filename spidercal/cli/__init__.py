@@ -175,7 +175,7 @@ def _usage_message(exc) -> str:
     """
     import re
 
-    from .helptext import _choices, argument_word
+    from .helptext import param_choices, argument_word
 
     ctx = getattr(exc, "ctx", None)
     command = ctx.command_path if ctx is not None else "spidercal"
@@ -193,7 +193,7 @@ def _usage_message(exc) -> str:
     text = re.sub(r"'([^']*)' is not one of ((?:'[^']*'(?:, )?)+)",
                   lambda m: f"'{m[1]}' is not one of " + ", ".join(re.findall(r"'([^']*)'", m[2])), text)
     if kind == "MissingParameter" and name:
-        choices = _choices(param)
+        choices = param_choices(param)
         text = f"{name} is missing" + (f" ({', '.join(str(c) for c in choices)})" if choices else "")
     elif kind == "BadParameter" and name:
         text = re.sub(r"^Invalid value for [^:]*: ", "", text)

@@ -60,7 +60,7 @@ def _element(annotation):
     return annotation
 
 
-def _choices(param) -> list[str] | None:
+def param_choices(param) -> list[str] | None:
     choices = getattr(getattr(param, "type", None), "choices", None) or \
         getattr(getattr(param, "type_descriptor", None), "choices", None)
     if not choices:
@@ -75,7 +75,7 @@ def value_word(param) -> str:
     for opt in param.opts:
         if opt in METAVARS:
             return METAVARS[opt]
-    choices = _choices(param)
+    choices = param_choices(param)
     if choices:
         return "|".join(str(c) for c in choices)
     return _TYPE_WORDS.get(_element(_annotation(param)), "VALUE")

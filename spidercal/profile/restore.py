@@ -32,7 +32,7 @@ from ..fileio import LockTimeout, atomic_write, fsync_dir, locked, remove_stale_
 from .diff import Difference, diff_profiles
 from .load import parse_profile
 from .model import HistoryEntry, Profile
-from .save import _in_place, backup_path, dump_profile
+from .save import backup_path, dump_profile, in_place_text
 
 
 @dataclass
@@ -135,7 +135,7 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
             new = parse_profile(bak_raw.decode("utf-8"), str(path))
             new.history.append(entry)
             # the backup's own text, its history grown in place; else the canonical layout
-            text = _in_place(bak_raw, str(path), new)
+            text = in_place_text(bak_raw, str(path), new)
             if text is None:
                 text = dump_profile(new)
                 if parse_profile(text, str(path)) != new:  # pragma: no cover - a writer bug, never the user's

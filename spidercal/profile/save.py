@@ -271,7 +271,7 @@ def dump_profile(profile: Profile) -> str:
     return w.text()
 
 
-def _in_place(raw: bytes, filename: str, profile: Profile) -> str | None:
+def in_place_text(raw: bytes, filename: str, profile: Profile) -> str | None:
     """The file's own text with ``profile``'s changes edited in, if that reads back as exactly
     ``profile``; else None (the canonical layout is written)."""
     from .inplace import edit_in_place
@@ -334,7 +334,7 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
                     )
                 # the user's file, edited where the values changed: comments, order and
                 # expressions stay as they were written
-                text = _in_place(raw, str(target), profile) or canonical
+                text = in_place_text(raw, str(target), profile) or canonical
             data = text.encode("utf-8")
             remove_stale_temps(target)  # left by a save that was killed
             if target.exists():

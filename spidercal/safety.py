@@ -180,6 +180,66 @@ class SafetyGate:
                     f"faster than the {allowed * self.rate_hz:.2f} rad/s allowed; nothing moved"
                 )
 
+    # --- frames of the whole robot: (T, 4, 3) q, legs in LEGS order ------------------------
+    def arrays(self):
+        """(lower, upper, max_speed, channel) as (4, 3) arrays: the joints' limits in q, rad/s, channels."""
+        if not hasattr(self, "_arrays"):
+            shape = (len(LEGS), len(JOINTS))
+            lo, hi, top, ch = (np.empty(shape) for _ in range(4))
+            for i, leg in enumerate(LEGS):
+                for j in JOINTS:
+                    spec = self.joints[(leg, j)]
+                    lo[i, j - 1], hi[i, j - 1], top[i, j - 1], ch[i, j - 1] = spec.lower, spec.upper, spec.max_speed, spec.channel
+            self._arrays = (lo, hi, top, ch.astype(int))
+        return self._arrays
+
+    def check_q(self, q: np.ndarray, start: np.ndarray | None = None, labels=None, speed_limit: float | None = None) -> np.ndarray:
+        """Check frames ``q`` (T, 4, 3) and return their pulses (T, 4, 3) µs: every q within its
+        limits, every pulse within the controller's range, every change per tick (from ``start``,
+        (4, 3), when given) within the joint's speed. :class:`Refused` names the first frame
+        (``labels[t]``), the servo and the rule."""
+        q = np.asarray(q, dtype=float)
+        lo, hi, top, _ = self.arrays()
+        names = [[f"{leg}.{j}" for j in JOINTS] for leg in LEGS]
+        where = (lambda t: labels[t]) if labels is not None else (lambda t: f"frame {t + 1}")
+        if not np.all(np.isfinite(q)):
+            t = int(np.argwhere(~np.isfinite(q))[0][0])
+            raise Refused(f"{where(t)}: a planned frame holds a value that is not a number; nothing moved")
+        below, above = q < lo - 1e-9, q > hi + 1e-9
+        if below.any() or above.any():
+            t, i, j = np.argwhere(below | above)[0]
+            side = "negative_limit" if below[t, i, j] else "positive_limit"
+            limit = lo[i, j] if below[t, i, j] else hi[i, j]
+            raise Refused(f"{where(t)}: {names[i][j]} q {q[t, i, j]:+.4f} rad is past its {side} {limit:+.4f} rad; nothing moved")
+        us = self.us_of(q)
+        p_lo, p_hi = self.pulse_range
+        out = (us < p_lo - 1e-6) | (us > p_hi + 1e-6)
+        if out.any():
+            t, i, j = np.argwhere(out)[0]
+            raise Refused(f"{where(t)}: {names[i][j]} needs {us[t, i, j]:.0f} µs, outside the controller's "
+                          f"{p_lo:g}–{p_hi:g} µs; nothing moved")
+        seq = q if start is None else np.concatenate([np.asarray(start, dtype=float)[None], q])
+        if len(seq) > 1:
+            allowed = top if speed_limit is None else np.minimum(top, speed_limit)
+            speed = np.abs(np.diff(seq, axis=0)) * self.rate_hz
+            fast = speed > allowed * (1 + 1e-9) + 1e-12
+            if fast.any():
+                t, i, j = np.argwhere(fast)[0]
+                raise Refused(f"{where(t if start is None else t)}: {names[i][j]} would turn {speed[t, i, j]:.2f} rad/s, "
+                              f"above its {allowed[i, j]:g}; nothing moved")
+        return us
+
+    def us_of(self, q: np.ndarray) -> np.ndarray:
+        """Pulses (…, 4, 3) of q (…, 4, 3) through every joint's calibration chain."""
+        if not hasattr(self, "_chain"):
+            from .kinematics import CalibrationChain
+
+            chain = CalibrationChain()
+            for attr in ("offset", "direction", "assembly_offset", "center_us", "us_per_rad"):
+                setattr(chain, attr, np.array([[getattr(self.joints[(leg, j)], attr) for j in JOINTS] for leg in LEGS], dtype=float))
+            self._chain = chain
+        return self._chain.us(q)
+
     def pulses(self, frame: dict[Servo, float]) -> dict[int, float]:
         """Channel → µs for a checked frame."""
         return {self.joints[s].channel: self.joints[s].us(q) for s, q in frame.items()}

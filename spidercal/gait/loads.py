@@ -68,17 +68,19 @@ def load_weights(planted: np.ndarray, t: np.ndarray, ramp: float = LOAD_RAMP) ->
 
 
 def foot_forces(profile: Profile, feet_world: np.ndarray, planted: np.ndarray, zmp: np.ndarray, com_accel: np.ndarray,
-                t: np.ndarray) -> np.ndarray:
+                t: np.ndarray | None, weights: np.ndarray | None = None) -> np.ndarray:
     """(T, 4, 3) the ground's force on each foot in the world (N; x, y up, z).
 
     Vertical: ``Σ f = M·g`` with ``Σ f·(p − zmp) = 0`` (the ZMP is the centre of the
     vertical forces), the least ``Σ f²/w`` for the fading weights of :func:`load_weights`;
     with three feet down that is the unique answer. Horizontal: ``M·a`` shared as the
     vertical load is. ``feet_world`` (T, 4, 2) and ``zmp`` (T, 2) in cm, ``com_accel`` cm/s².
+    ``weights`` (T, 4), when given, are the feet's share weights instead of :func:`load_weights`'s
+    (the drive engine knows each stance's touchdown and lift-off beyond the ticks at hand).
     """
     M = robot_mass(profile)
     W = M * G
-    w = load_weights(planted, t)  # (T, 4)
+    w = load_weights(planted, t) if weights is None else np.asarray(weights, dtype=float)  # (T, 4)
     p = np.asarray(feet_world, dtype=float) / 100.0  # m
     z = np.asarray(zmp, dtype=float) / 100.0
     A = np.stack([np.ones(p.shape[:2]), p[..., 0] - z[:, None, 0], p[..., 1] - z[:, None, 1]], axis=1)  # (T, 3, 4)
@@ -183,3 +185,16 @@ def walk_loads(profile: Profile, theta: np.ndarray, body: np.ndarray, feet_world
     if len(t) > 1:
         fade = _smooth(np.clip((t - t[0]) / SAG_FADE, 0.0, 1.0)) * _smooth(np.clip((t[-1] - t) / SAG_FADE, 0.0, 1.0))
     return Loads(forces, tau, sag(profile, tau) * fade[:, None, None], need)
+
+
+def tick_loads(profile: Profile, robot, theta: np.ndarray, body: np.ndarray, feet_world: np.ndarray, planted: np.ndarray,
+               weights: np.ndarray, zmp_path: np.ndarray, com_accel: np.ndarray, theta_seq: np.ndarray, dt: float) -> Loads:
+    """The loads of a run of ticks (the drive engine's steps): as :func:`walk_loads`, with the feet's
+    share ``weights`` (T, 4) given, the CoM's acceleration ``com_accel`` (T, 2) cm/s² from the plan,
+    and the joints' speed from ``theta_seq`` ((T + 3, 4, 3): the three ticks before these, then them)."""
+    forces = to_body(foot_forces(profile, feet_world, planted, zmp_path, com_accel, None, weights), body[:, 2])
+    tau = joint_torques(profile, theta, forces)
+    speed = (theta_seq[3:] - theta_seq[2:-1]) / dt
+    stall = robot.servo("torque")
+    need = np.abs(stall / robot.servo("max_speed") * speed - tau) / stall
+    return Loads(forces, tau, tau / robot.servo("stiffness"), need)

@@ -120,15 +120,9 @@ def _phase_samples(profile: Profile, phase: Phase, s: np.ndarray):
 
 def _joint_angles(profile: Profile, feet: np.ndarray, label) -> np.ndarray:
     """θ (T, 4, 3) for feet (T, 4, 3); Refused naming the first unreachable tick."""
-    theta = np.empty_like(feet)
-    for i, leg in enumerate(LEGS):
-        sol = inverse(profile.legs[leg].geometry, feet[:, i, :], float(profile.joint(leg, 1).offset), profile.hip_range(leg))
-        if not sol.all_reachable:
-            bad = int(np.argmin(sol.reachable))
-            x, y, z = feet[bad, i]
-            raise Refused(f"{label(bad)}: {leg} cannot reach ({x:+.2f}, {y:+.2f}, {z:+.2f}) cm; nothing moved")
-        theta[:, i, :] = sol.theta
-    return theta
+    from ..stance import foot_angles
+
+    return foot_angles(profile, feet, label)
 
 
 def _margin(profile: Profile, body: np.ndarray, feet_world: dict[str, np.ndarray], stance: list[str], com=None) -> float:
@@ -224,10 +218,7 @@ def check_ticks(profile: Profile, ticks: Ticks, start_q: np.ndarray | None = Non
 
 def stance_q(profile: Profile) -> np.ndarray:
     """q (4, 3) of the neutral stance: every foot at its sector centre on the ground."""
-    from ..reach import sectors
+    from ..stance import neutral_stance
 
-    secs = sectors(profile)
-    feet = np.array([[secs[leg].centre[0], secs[leg].ground_y, secs[leg].centre[1]] for leg in LEGS])[None]
-    theta = _joint_angles(profile, feet, lambda i: "the neutral stance")
-    return profile.calibration().q(theta)[0]
+    return neutral_stance(profile).q
 

@@ -1,0 +1,771 @@
+"""Drive: the crawl steered live, one step at a time, every guarantee kept on every tick.
+
+:class:`Drive` turns a stream of velocity commands (``vx`` cm/s right, ``vz`` cm/s
+forward, ``wz`` rad/s of right turn: the body's velocity in its own frame) into control
+ticks. It is what ``spidercal drive`` runs for the keyboard, a script or a program, and
+what ``spidercal walk`` runs for a relative move (a drive whose command ends at the goal,
+:mod:`.goal`).
+
+**A step at a time.** The gait scheduler (after StanfordQuadruped's) knows which leg
+swings next and when: the swing order, swing times and four-feet gaps of the command's
+direction (:mod:`.envelope`). At every touchdown the engine plans a window of the next
+~2.4 s — the next few swings and a stop at rest — with one small convex programme
+(:mod:`.balance`): where the centre of mass goes and where the swinging feet land, so
+that the CoM and the ZMP stay ``stability_margin`` inside the planted feet, every planted
+foot stays in its sector, and the body's acceleration and jerk stay within bounds. It
+then keeps only the first step (to the next touchdown) and plans again there, with the
+command as it is by then: a change of command is taken up at the next touchdown.
+
+**Never without a way to stop.** Every window ends at rest on four feet, and a plan is
+taken only after an exact check of its whole window (the margins with the real
+footholds, the sectors). When a new plan cannot be found or fails its check, the
+previous one goes on — it stops the robot — and the engine tries again at the next
+touchdown; from rest it starts again as from a stand.
+
+**Ticks.** The step's ticks are then made all at once: the body under the planned CoM
+(the whole robot's, which the legs move: a few rounds of the fixed point), the planted
+feet rolling on their round tips, the swinging leg by the cruise law (:mod:`.swing`),
+IK, the loads and each servo's aim past its sag (:mod:`.loads`), and every check on
+every tick (:mod:`.checks`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import Refused
+from ..kinematics import LEGS
+from ..profile.model import Profile
+from ..robot import Robot, to_body, to_world, turn
+from . import balance
+from .envelope import Envelope, Gait, twist_norm
+from .swing import swing_joints
+
+#: the window: ticks planned ahead at every touchdown, and the jerk blocks (ticks)
+WINDOW, BLOCK = 120, 5
+SETTLE = 20  # ticks at rest at the window's end, four feet down
+LEAD = 12  # ticks with four feet down before the first lift from a stand
+REF_ACCEL = 40.0  # cm/s²: how fast the command's reference speeds up and slows down
+YAW_RATE_GAIN = 6.0  # 1/s: how fast the planned turn rate follows the command's (a critically damped filter)
+TRUST_KEPT, TRUST_NEW = 1.5, 3.0  # cm a foothold may move from its last plan, and from the first guess
+MARGIN_BUFFER = 0.1  # cm the programme keeps beyond stability_margin (checked at the margin itself)
+EROSION = 0.35  # cm of sector the programme keeps free
+ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from a stand, and live
+SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
+STOP_DISTANCE = 1.0  # cm: standing still, a foot this far from its neutral place steps there
+AT_REST = 1e-4  # cm per tick: the body counts as still
+REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
+BODY_REL = float(__import__('os').environ.get('BODYREL', 1.0))
+SWAY = float(__import__("os").environ.get("SWAY", 1.0))
+
+
+@dataclass
+class Swing:
+    """One swing: ``leg`` (index in LEGS) is planted up to tick ``lift`` and again from ``land``."""
+
+    leg: int
+    lift: int
+    land: int
+    foothold: np.ndarray | None = None  # world (x, z) it lands on
+    step: int = 0  # 1-based, the count of swings of this leg's cycle
+
+
+@dataclass
+class Plan:
+    """An accepted window: per-tick arrays for ticks ``origin − 1 … origin + N + 1``."""
+
+    origin: int
+    c: np.ndarray  # (S, 2) CoM, world
+    a: np.ndarray  # (S, 2)
+    yaw: np.ndarray  # (S,)
+    c_ref: np.ndarray  # (S, 2) where the command would have taken it
+    swings: list[Swing]
+    command: tuple[float, float, float]
+
+    def at(self, k: int) -> int:
+        """The row of absolute tick ``k``."""
+        return k - self.origin + 1
+
+    @property
+    def end(self) -> int:
+        return self.origin + len(self.c) - 2
+
+
+@dataclass
+class Tick:
+    """One control tick: everything a frame of the trace holds. Legs in LEGS order."""
+
+    k: int  # absolute tick; t = k / rate_hz
+    t: float
+    phase: str
+    body: np.ndarray  # (3,) world x, z, yaw
+    planted: np.ndarray  # (4,) bool
+    feet: np.ndarray  # (4, 3) body frame (tips)
+    feet_world: np.ndarray  # (4, 2) the contact points / swinging feet seen from above
+    theta: np.ndarray  # (4, 3) where the legs are (θ = offset + q + sag)
+    q: np.ndarray  # (4, 3) what the servos are told
+    us: np.ndarray  # (4, 3)
+    sag: np.ndarray  # (4, 3)
+    com: np.ndarray  # (2,) the robot's CoM, world
+    zmp: np.ndarray  # (2,)
+    com_height: float
+    margin: float  # cm, CoM over the planted feet
+    zmp_margin: float
+    load: np.ndarray  # (4, 3) share of stall torque each servo needs
+    cmd: tuple[float, float, float]  # the command followed (after clipping): vx, vz cm/s, wz rad/s
+    compute_ms: float = 0.0
+
+
+@dataclass
+class Stats:
+    plans: int = 0
+    rounds: int = 0
+    fallbacks: int = 0
+    qp_seconds: list = field(default_factory=list)
+
+
+class Drive:
+    """The crawl, steered live. ``command`` sets the velocity; ``next_tick`` gives the next tick.
+
+    The robot starts standing in the neutral stance with its body frame on the world's
+    origin (or ``start``: world x, z, yaw); tick 0 is that stance. Commands beyond what the
+    crawl can do are scaled down to it (:attr:`clipped` says so).
+    """
+
+    def __init__(self, profile: Profile, robot: Robot | None = None, envelope: Envelope | None = None,
+                 start=(0.0, 0.0, 0.0)):
+        self.profile = profile
+        self.robot = robot or Robot(profile)
+        self.envelope = envelope or Envelope(profile)
+        r = self.robot
+        self.window = balance.Window(WINDOW, BLOCK, r.dt)
+        pose = np.asarray(start, dtype=float)
+        self.feet = to_world(np.broadcast_to(pose, (4, 3)), r.centres)  # contact points, world
+        self.roll = np.zeros((4, 2))
+        com0 = to_world(pose, r.com_stance)
+        self.state = np.array([com0, com0, [0.0, 0.0]])  # c_{o−1}, c_o, a_o at the next origin
+        self.yaw_hist = np.array([pose[2]] * 3)  # yaw at o − 1, o, o + 1
+        self.origin = 0  # the last tick made (tick 0: standing)
+        self.queue: deque[Tick] = deque()
+        self.plan: Plan | None = None
+        self.requested = (0.0, 0.0, 0.0)
+        self.followed = (0.0, 0.0, 0.0)
+        self.clipped = False
+        self.ref_v = np.zeros(3)  # the reference's body-frame velocity at the origin
+        self.ref_c: np.ndarray | None = None  # where the reference's CoM is at the origin (None: where the CoM is)
+        self.last_leg: int | None = None
+        self.steps = 0
+        self.swing_count = [0, 0, 0, 0]
+        self.stats = Stats()
+        self.landed = np.zeros(4, dtype=int) - 10**6  # tick each foot last touched down
+        self.theta_hist = np.repeat(r.neutral.theta[None], 3, axis=0)  # θ at the last three ticks
+        self.com_rel = r.com_stance.copy()
+        self.sag_fade = 0.0
+        self.last_tick: Tick | None = None
+        self.ticks_made = 0
+        from .checks import History
+
+        self.history = History(r.neutral.q, com0)
+        self.strict_loads = False
+
+    # --- commands --------------------------------------------------------------------
+    def command(self, vx: float, vz: float, wz: float) -> None:
+        """The body's velocity in its own frame from now on: cm/s right, cm/s forward, rad/s right turn."""
+        for name, v in (("vx", vx), ("vz", vz), ("wz", wz)):
+            if not math.isfinite(v):
+                raise ValueError(f"{name}: {v!r} is not a number")
+        self.requested = (float(vx), float(vz), float(wz))
+        self.followed, self.clipped = self.envelope.clip(self.requested)
+
+    @property
+    def at_rest(self) -> bool:
+        """Standing still on four feet with nothing planned."""
+        if self.queue:
+            return False
+        p = self.plan
+        if p is None:
+            return True
+        row = p.at(self.origin)
+        rest = np.abs(p.c[row:] - p.c[row]).max() < AT_REST if row < len(p.c) else True
+        return rest and not any(s.lift >= self.origin for s in p.swings)
+
+    # --- ticks -----------------------------------------------------------------------
+    def next_tick(self) -> Tick:
+        """The next control tick (planning a step first when the last is used up)."""
+        started = time.perf_counter()
+        if not self.queue:
+            self._step()
+        tick = self.queue.popleft()
+        tick.compute_ms += (time.perf_counter() - started) * 1e3
+        self.last_tick = tick
+        return tick
+
+    def _step(self) -> None:
+        """Plan from the current origin and make the step's ticks; when no new plan passes (the
+        programme, its exact check, or the ticks' checks), go on with the last plan."""
+        stretch: dict[tuple[int, int], int] = {}
+        for _attempt in range(3):
+            plan = self._new_plan(stretch)
+            if plan is None:
+                break
+            try:
+                self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+                return
+            except Refused as why:
+                grow = self._stretch_for(plan, why)
+                if grow is None:
+                    break
+                key, extra = grow
+                stretch[key] = stretch.get(key, 0) + extra
+        self.stats.fallbacks += 1
+        plan = self.plan
+        if plan is None or plan.end <= self.origin:
+            self._stand_ticks(10)
+            return
+        self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+
+    def _step_end(self, plan: "Plan") -> int:
+        upcoming = [s for s in plan.swings if s.lift >= self.origin]
+        if upcoming:
+            return upcoming[0].land
+        return min(self.origin + 10, plan.end)
+
+    def _stretch_for(self, plan: "Plan", why: Refused):
+        """The committed swing, when a joint of the swinging leg was too fast for it: (key, ticks more)."""
+        text = str(why)
+        swing = next((s for s in plan.swings if s.lift >= self.origin), None)
+        if swing is None or "swing" not in text:
+            return None
+        import re
+
+        m = re.search(r"would (?:turn|need) ([0-9.]+) rad/s(²|³)?[^,]*?above its ([0-9.]+)", text)
+        if not m:
+            return None
+        ratio = float(m.group(1)) / float(m.group(3))
+        power = {None: 1.0, "²": 2.0, "³": 3.0}[m.group(2)]
+        ratio = ratio ** (1.0 / power)
+        air = swing.land - swing.lift
+        return (swing.leg, swing.lift), max(1, int(math.ceil(air * (ratio * 1.05 - 1.0))))
+
+    # --- planning --------------------------------------------------------------------
+    def _gait(self) -> Gait:
+        return self.envelope.gait(self.followed if twist_norm(self.followed, self.envelope.rho) > 1e-9 else (0.0, 1.0, 0.0))
+
+    def _schedule(self, gait: Gait, moving: bool, stretch=None) -> list[Swing]:
+        """The swings of the window from the origin: each the next leg in the gait's order."""
+        o = self.origin
+        N = self.window.N
+        out: list[Swing] = []
+        last = self.last_leg
+        speed = twist_norm(self.followed, self.envelope.rho)
+        if last is None:
+            t = o + LEAD
+        else:
+            t = max(o, self.landed[last] + gait.gap_after(LEGS[last], speed))
+        if not moving:
+            # standing still: only feet that are not where they would stand step there
+            return self._settling_swings(gait, t)
+        leg = gait.next_leg(None if last is None else LEGS[last])
+        while True:
+            i = LEGS.index(leg)
+            land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, t), 0)
+            if land > o + N - SETTLE:
+                break
+            out.append(Swing(i, t, land))
+            t = land + gait.gap_after(leg, speed)
+            leg = gait.next_leg(leg)
+        return out
+
+    def _settling_swings(self, gait: Gait, t: int) -> list[Swing]:
+        """Standing still: the feet far from their neutral place under the resting body, in the
+        gait's order, each once."""
+        rest = self._rest_pose()
+        want = to_world(np.broadcast_to(rest, (4, 3)), self.robot.centres)
+        out = []
+        leg = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])
+        for _ in range(4):
+            i = LEGS.index(leg)
+            if np.linalg.norm(self.feet[i] + self.roll[i] - want[i]) > STOP_DISTANCE:
+                land = t + gait.swing_of(leg) + 1
+                if land > self.origin + self.window.N - SETTLE:
+                    break
+                out.append(Swing(i, t, land, want[i].copy()))
+                t = land + gait.gap_after(leg, speed)
+            leg = gait.next_leg(leg)
+        return out
+
+    def _rest_pose(self) -> np.ndarray:
+        """Where the body would stand if it stopped now: under the current CoM."""
+        yaw = float(self.yaw_hist[1])
+        body = self.state[1] - turn(yaw, self.robot.com_stance)
+        return np.array([body[0], body[1], yaw])
+
+    def _yaw_plan(self, wz: float, t_stop: int) -> np.ndarray:
+        """Yaw for ticks o − 1 … o + N + 1: the turn rate follows the command's (a critically
+        damped filter) and comes to rest by ``t_stop`` (window ticks)."""
+        N, dt = self.window.N, self.robot.dt
+        yaw = np.empty(N + 3)
+        yaw[:3] = self.yaw_hist
+        rate = (yaw[2] - yaw[1]) / dt
+        rate_dot = (yaw[2] - 2 * yaw[1] + yaw[0]) / dt**2
+        K = YAW_RATE_GAIN
+        for k in range(1, N + 1):  # from tick k to k + 1
+            target = wz if k < t_stop - 25 else wz * max(0.0, (t_stop - k) / 25.0) ** 2
+            acc = K * K * (target - rate) - 2 * K * rate_dot
+            rate_dot += dt * acc
+            rate += dt * rate_dot
+            if k >= N - 5:
+                rate, rate_dot = 0.0, 0.0
+            yaw[k + 2] = yaw[k + 1] + dt * rate
+        return yaw
+
+    def _reference(self, cmd, yaw: np.ndarray, extra: int) -> tuple[np.ndarray, np.ndarray]:
+        """The command's CoM path from the origin's CoM, ticks o − 1 … o + N + 1 + extra, and the
+        reference's body-frame velocity at each (speeding up at REF_ACCEL)."""
+        N, dt = self.window.N, self.robot.dt
+        n = N + 3 + extra
+        k = np.arange(n) - 1.0
+        target = np.array(cmd[:2])
+        v0 = self.ref_v[:2]
+        step = REF_ACCEL * np.maximum(k, 0.0) * dt
+        gap = target - v0
+        size = np.linalg.norm(gap)
+        frac = np.clip(step / size, 0.0, 1.0) if size > 1e-12 else np.ones(n)
+        v_body = v0 + frac[:, None] * gap
+        yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1]) + (yaw[-1] - yaw[-2]) * np.arange(1, extra + 1)])
+        v_world = turn(yaw_ext, v_body)
+        c = np.empty((n, 2))
+        start = self.ref_c if self.ref_c is not None else self.state[1]
+        c[0] = start - v_world[0] * dt
+        c[1] = start
+        c[2:] = start + np.cumsum(v_world[1:-1] * dt, axis=0)
+        # the CoM sits com_stance from the body's origin: as the body turns, it turns with it
+        rel = turn(yaw_ext, self.robot.com_stance) - turn(yaw_ext[1], self.robot.com_stance)
+        return c + rel, v_body
+
+    def _new_plan(self, stretch=None) -> Plan | None:
+        """The next window's plan from the current origin and command, or None when none passes."""
+        o = self.origin
+        S = self.window.rows
+        cmd = self.followed
+        moving = twist_norm(cmd, self.envelope.rho) > 1e-6
+        gait = self._gait()
+        stretch = dict(stretch or {})
+        for _pass in range(2):  # the second pass with the swings the joints need
+            swings = self._schedule(gait, moving, stretch)
+            t_stop = (swings[-1].land - o) if swings else 0
+            yaw_ref = self._yaw_plan(cmd[2] if moving else 0.0, max(t_stop, 1) if moving else 0)
+            c_ref_ext, _ = self._reference(cmd if moving else (0.0, 0.0, 0.0), yaw_ref, gait.cycle)
+            c_lin, a_lin, yaw = self._estimate(c_ref_ext[:S], yaw_ref)
+            pulls, centres, trust = self._footholds(swings, gait, c_ref_ext, yaw)
+            more = self._swing_time(swings, centres, c_lin, yaw)
+            if not more:
+                break
+            for key, extra in more.items():
+                stretch[key] = stretch.get(key, 0) + extra
+        prob = self._problem(swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref_ext[:S], moving, t_stop)
+        dt = self.robot.dt
+        prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
+                                   (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
+        rate = np.zeros(S)
+        rate[1:-1] = (yaw_ref[2:] - yaw_ref[:-2]) / (2 * dt)
+        prob.yaw_rate = rate
+        prob.w_yaw = np.zeros(S)
+        if moving and t_stop > 1:
+            prob.w_yaw[1: t_stop + 1] = 1.0
+        path = self._solve(prob, swings, ROUNDS_FIRST if self.plan is None else ROUNDS)
+        if path is None:
+            return None
+        for j, sw in enumerate(swings):
+            sw.foothold = path.foothold[j].copy()
+        return Plan(o, path.c, path.a, path.yaw, c_ref_ext[:S], swings, cmd)
+
+    def _estimate(self, c_ref: np.ndarray, yaw_ref: np.ndarray):
+        """The CoM path and yaw the programme is linearised at: the last plan's, where it has one."""
+        S = self.window.rows
+        c_lin, a_lin, yaw = c_ref.copy(), np.zeros((S, 2)), yaw_ref.copy()
+        prev = self.plan
+        if prev is not None and prev.end > self.origin:
+            row = prev.at(self.origin)
+            seg_c, seg_a, seg_y = prev.c[row - 1:], prev.a[row - 1:], prev.yaw[row - 1:]
+            n = min(len(seg_c), S)
+            c_lin[:n], a_lin[:n], yaw[:n] = seg_c[:n], seg_a[:n], seg_y[:n]
+            c_lin[n:], yaw[n:] = seg_c[-1], seg_y[-1]
+        return c_lin, a_lin, yaw
+
+    def _footholds(self, swings: list[Swing], gait: Gait, c_ref_ext: np.ndarray, yaw: np.ndarray):
+        """For each swing of the window: where the gait would put it (``pulls``: the foot at its
+        anchor at mid-stance, on the command's path), the centre of its trust region (where the
+        last plan had it, else the pull) and the trust radius."""
+        r = self.robot
+        o = self.origin
+        prev = self.plan
+        kept = {(s.leg, s.lift): s.foothold for s in prev.swings if s.foothold is not None} if prev is not None else {}
+        anchors = gait.anchor_array
+        extra = len(c_ref_ext) - len(yaw)
+        yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1])])
+        pulls, centres, trust = [], [], []
+        for s in swings:
+            key = (s.leg, s.lift)
+            if s.foothold is not None:  # settling: its neutral place
+                pull = s.foothold
+            else:
+                stance = gait.cycle - gait.swing_of(LEGS[s.leg])
+                m = min(s.land - o + stance // 2 + 1, len(c_ref_ext) - 1)
+                c_mid = c_ref_ext[m] - turn(yaw_ext[m], r.com_stance)
+                pull = to_world(np.array([*c_mid, yaw_ext[m]]), anchors[s.leg])
+            pulls.append(pull)
+            centres.append(kept[key] if key in kept else pull)
+            trust.append(TRUST_KEPT if key in kept else TRUST_NEW)
+        return np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float)
+
+    def _swing_time(self, swings: list[Swing], footholds: np.ndarray, c_lin: np.ndarray, yaw: np.ndarray) -> dict:
+        """Ticks more each swing needs for its joints (estimated at the footholds and the CoM path
+        given): the cruise law's peak speed within SWING_SPEED of each joint's top speed, its
+        blends within their acceleration and jerk, the femur's share of the lift on top."""
+        from .swing import SWING_BUDGET
+        from .timelaw import cruise_ramp
+
+        r = self.robot
+        o = self.origin
+        dt = r.dt
+        S = len(c_lin)
+        out = {}
+        lift_foot = self.feet + self.roll
+        for j, s in enumerate(swings):
+            i = s.leg
+            rows = [min(max(s.lift - o + d, 0), S - 1) for d in (0, 1)] + [min(max(s.land - o + d, 0), S - 1) for d in (1, 2)]
+            feet = [lift_foot[i], lift_foot[i], footholds[j], footholds[j]]
+            pts = []
+            for row, F in zip(rows, feet):
+                pose = np.array([*(c_lin[row] - turn(yaw[row], self.com_rel)), yaw[row]])
+                fb = to_body(pose, F)
+                pts.append([fb[0], -r.height, fb[1]])
+            th, ok = r.ik(np.repeat(np.array(pts)[:, None, :], 4, axis=1))
+            th = th[:, i]
+            if not ok[:, i].all():
+                continue  # the programme's sector rows and the checks will say why
+            v0, v1 = (th[1] - th[0]) / dt, (th[3] - th[2]) / dt
+            air0 = s.land - s.lift - 1
+            n = np.arange(air0, air0 + 16)
+            T = (n + 1)[:, None] * dt
+            accel = SWING_BUDGET * r.cal.max_accel[i]
+            jerk = SWING_BUDGET * r.cal.max_jerk[i]
+            _, vc = cruise_ramp(th[2] - th[1], v0, v1, T, accel, jerk)
+            peak = np.maximum(np.abs(vc), np.maximum(np.abs(v0), np.abs(v1)))
+            # the femur tilts the leg up by step_height/reach and back within the swing (eq. 3.1's arch)
+            reach = max(float(np.hypot(*(footholds[j] - lift_foot[i]))) * 0.0 + 12.0, 4.0)
+            peak[:, 1] += 3.6 * (r.step_height / reach) / T[:, 0]
+            fine = np.all(peak <= SWING_SPEED * r.cal.max_speed[i], axis=1)
+            first = int(np.argmax(fine)) if fine.any() else len(n) - 1
+            if first > 0:
+                out[(i, s.lift)] = int(first)
+        return out
+
+    def _problem(self, swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref, moving, t_stop) -> balance.Problem:
+        r = self.robot
+        o = self.origin
+        S = self.window.rows
+        planted = np.ones((S, 4), dtype=bool)
+        feet = np.repeat((self.feet + self.roll)[None], S, axis=0)
+        var = -np.ones((S, 4), dtype=int)
+        for j, s in enumerate(swings):
+            a, b = s.lift - o + 1, s.land - o + 1  # rows
+            planted[a + 1: b, s.leg] = False
+            feet[b:, s.leg] = centres[j]
+            var[b:, s.leg] = j
+        w_vel = np.zeros(S)
+        w_pos = np.zeros(S)
+        if moving and t_stop > 1:
+            w_vel[1: t_stop + 1] = 1.0
+            w_pos[1: t_stop + 1] = 1.0
+        else:
+            w_pos[1:] = 1.0  # standing: stay where the reference (the current CoM) is
+        com_rel = self._com_model(planted, feet, swings, c_lin, yaw)
+        return balance.Problem(
+            window=self.window, origin=o, state=self.state.copy(), planted=planted, feet=feet, foot_var=var,
+            foothold=centres, trust=trust, pull=pulls, yaw=yaw, com_rel=com_rel,
+            height=np.full(S, r.com_height), c_lin=c_lin, a_lin=a_lin, c_ref=c_ref, w_pos=w_pos, w_vel=w_vel,
+            sectors=r.sector_set, margin=r.margin + MARGIN_BUFFER, erosion=EROSION, accel=r.body_accel * 0.95,
+            jerk=r.body_jerk * 0.95,
+        )
+
+    def _com_model(self, planted, feet, swings, c_lin, yaw) -> np.ndarray:
+        """(S, 2) the whole robot's CoM in the body frame over the window, at the estimate: planted
+        feet where they stand, a swinging foot between its two footholds (seen from the body), lifted
+        by eq. (3.1) — close enough for the legs' share of the mass (the ticks find it exactly)."""
+        r = self.robot
+        if not r.has_masses:
+            return np.broadcast_to(r.com_stance, (len(c_lin), 2)).copy()
+        o = self.origin
+        S = len(c_lin)
+        com_rel = np.broadcast_to(self.com_rel, (S, 2))
+        for _round in range(2):
+            pose = np.concatenate([c_lin - turn(yaw, com_rel), yaw[:, None]], axis=1)
+            fb = to_body(pose[:, None, :], feet)
+            y = np.full((S, 4), -r.height)
+            for s in swings:
+                a, b = s.lift - o + 1, s.land - o + 1
+                if b <= 0 or a >= S - 1:
+                    continue
+                rows = np.arange(max(a + 1, 0), min(b, S))
+                if not len(rows):
+                    continue
+                frac = (rows - a) / max(b - a, 1)
+                start = fb[max(min(a, S - 1), 0), s.leg]
+                end = fb[min(b, S - 1), s.leg]
+                fb[rows, s.leg] = start + (end - start) * frac[:, None]
+                y[rows, s.leg] += (1.0 - (2.0 * frac - 1.0) ** 2) * r.step_height
+            theta, ok = r.ik(np.stack([fb[..., 0], y, fb[..., 1]], axis=-1))
+            theta = np.where(ok[..., None], theta, r.neutral.theta)
+            com_rel = r.com(theta)[:, [0, 2]]
+        return com_rel
+
+    def _solve(self, prob: balance.Problem, swings: list[Swing], rounds: int) -> balance.Path | None:
+        """Rounds of the programme, each linearised at the last answer, until one passes the
+        exact check of its whole window."""
+        r = self.robot
+        S = self.window.rows
+        for _ in range(rounds):
+            started = time.perf_counter()
+            path = balance.solve(prob)
+            self.stats.qp_seconds.append(time.perf_counter() - started)
+            self.stats.rounds += 1
+            if path is None:
+                return None
+            feet = prob.feet.copy()
+            for j, s in enumerate(swings):
+                feet[s.land - prob.origin + 1:, s.leg] = path.foothold[j]
+            rows = slice(2, S)
+            cm, zm = balance.exact_margins(feet[rows], prob.planted[rows], path.c[rows], path.a[rows], prob.height[rows])
+            body = path.c - turn(path.yaw, prob.com_rel)
+            pose = np.concatenate([body, path.yaw[:, None]], axis=1)
+            fb = to_body(pose[:, None, :], feet)
+            room = np.where(prob.planted, r.sector_set.room(fb), np.inf)[rows]
+            if cm.min() >= r.margin - 1e-9 and zm.min() >= r.margin - 1e-9 and room.min() >= -1e-9:
+                self.stats.plans += 1
+                return path
+            # again, linearised at this answer, the footholds' freedom halved
+            prob.c_lin, prob.a_lin, prob.yaw = path.c, path.a, path.yaw
+            prob.foothold = path.foothold.copy()
+            prob.feet = feet
+            prob.trust = prob.trust * 0.5
+            prob.keep_all = True
+        return None
+
+    # --- making ticks ----------------------------------------------------------------
+    def _stand_ticks(self, n: int) -> None:
+        """Ticks of standing still where the robot is (nothing planned, or nothing left to do)."""
+        k0 = self.origin
+        c0 = self.state[1]
+        S = n + 3
+        plan = Plan(k0, np.repeat(c0[None], S, axis=0), np.zeros((S, 2)), np.repeat(self.yaw_hist[1], S),
+                    np.repeat(c0[None], S, axis=0), [], (0.0, 0.0, 0.0))
+        ticks, after = self._make_ticks(plan, k0 + n)
+        for t in ticks:
+            t.phase = "stand"
+        keep = self.plan
+        self._commit(ticks, after, plan)
+        self.plan = keep if keep is not None and keep.end > self.origin else plan
+        self.state = np.array([c0, c0, [0.0, 0.0]])
+        self.ref_v = np.zeros(3)
+
+    def _make_ticks(self, plan: Plan, end: int):
+        """The ticks origin + 1 … end of ``plan``, checked (:class:`Refused` at the first that
+        fails); returns them and what the engine's state becomes (nothing changes here)."""
+        import copy
+
+        from . import checks, loads
+
+        r = self.robot
+        o = self.origin
+        ks = np.arange(o + 1, end + 1)
+        T = len(ks)
+        rows = np.array([plan.at(k) for k in ks])
+        c = plan.c[rows]
+        a = plan.a[rows]
+        yaw = plan.yaw[rows]
+        swing = next((s for s in plan.swings if s.lift >= o and s.lift < end), None)
+        planted = np.ones((T, 4), dtype=bool)
+        if swing is not None:
+            planted[(ks > swing.lift) & (ks < swing.land), swing.leg] = False
+        # contact points: planted feet where they stand (rolling), the landing foot from its touchdown
+        base = np.repeat(self.feet[None], T, axis=0)
+        roll0 = np.repeat(self.roll[None], T, axis=0)
+        if swing is not None:
+            base[ks >= swing.land, swing.leg] = swing.foothold
+            roll0[ks >= swing.land, swing.leg] = 0.0
+        com_rel = np.repeat(self.com_rel[None], T, axis=0)
+        theta = np.repeat(self.theta_hist[-1][None], T, axis=0)
+        roll = roll0.copy()
+        for _round in range(3):
+            body = np.concatenate([c - turn(yaw, com_rel), yaw[:, None]], axis=1)
+            fb = to_body(body[:, None, :], base + roll)
+            th, _ = r.ik(np.stack([fb[..., 0], np.full((T, 4), -r.height), fb[..., 1]], axis=-1))
+            theta = np.where(planted[..., None], th, theta)
+            if swing is not None:
+                air = ~planted[:, swing.leg]
+                theta[air, swing.leg] = self._swing(plan, swing, ks, theta, body)
+            roll = self._roll(theta, body, planted, roll0, ks, swing)
+            com_rel = r.com(theta)[:, [0, 2]]
+        body = np.concatenate([c - turn(yaw, com_rel), yaw[:, None]], axis=1)
+        feet = r.fk(theta)
+        feet_world = to_world(body[:, None, :], feet[..., [0, 2]])
+        tips_world = np.where(planted[..., None], base + roll, feet_world)
+        com3 = r.com(theta)
+        com = to_world(body, com3[:, [0, 2]])
+        height = r.height + com3[:, 1]
+        zmp = c - (height / 981.0)[:, None] * a
+        # loads: the planted feet carry the weight, its centre at the ZMP; each servo aims past its sag
+        weights = self._load_weights(ks, planted, plan, swing)
+        ld = loads.tick_loads(self.profile, r, theta, body, tips_world, planted, weights, zmp, a,
+                              np.concatenate([self.theta_hist, theta]), r.dt)
+        fade = np.clip((self.ticks_made + np.arange(1, T + 1)) * r.dt / loads.SAG_FADE, 0.0, 1.0)
+        fade = fade * fade * (3 - 2 * fade)
+        sag = ld.sag * fade[:, None, None]
+        q = r.q(theta) - sag
+        us = r.cal.us(q)
+        margin, zmp_margin = balance.exact_margins(tips_world, planted, com, a, height)
+        labels = self._labels(ks, plan, swing)
+        ticks = [Tick(int(ks[j]), float(ks[j] * r.dt), labels[j], body[j], planted[j], feet[j], tips_world[j], theta[j],
+                      q[j], us[j], sag[j], com[j], zmp[j], float(height[j]), float(margin[j]), float(zmp_margin[j]),
+                      ld.need[j], plan.command) for j in range(T)]
+        history = copy.deepcopy(self.history)
+        checks.check_ticks(r, ticks, history, r.gate, loads_strict=self.strict_loads)
+        after = {"end": end, "theta": theta, "com_rel": com_rel[-1], "roll": roll[-1], "swing": swing, "history": history}
+        return ticks, after
+
+    def _commit(self, ticks: list[Tick], after: dict, plan: Plan) -> None:
+        """Take a step's ticks: queue them, and move the engine's state to their end."""
+        r = self.robot
+        self.plan = plan
+        self.queue.extend(ticks)
+        end, theta, swing = after["end"], after["theta"], after["swing"]
+        self.history = after["history"]
+        self.ticks_made += len(ticks)
+        self.theta_hist = np.concatenate([self.theta_hist, theta])[-3:]
+        self.com_rel = after["com_rel"]
+        self.roll = after["roll"]
+        if swing is not None and swing.land <= end:
+            self.feet[swing.leg] = swing.foothold
+            self.roll[swing.leg] = 0.0
+            self.landed[swing.leg] = swing.land
+            self.last_leg = swing.leg
+            self.swing_count[swing.leg] += 1
+            self.steps += 1
+        e = plan.at(end)
+        last = len(plan.c) - 1
+        nxt = min(e + 1, last)
+        self.state = np.array([plan.c[e - 1], plan.c[e], plan.a[e]])
+        self.yaw_hist = np.array([plan.yaw[e - 1], plan.yaw[e], plan.yaw[nxt]])
+        dt = r.dt
+        v_world = (plan.c_ref[nxt] - plan.c_ref[e - 1]) / ((nxt - e + 1) * dt)
+        yaw_e = float(plan.yaw[e])
+        v_body = np.array([math.cos(yaw_e) * v_world[0] - math.sin(yaw_e) * v_world[1],
+                           math.sin(yaw_e) * v_world[0] + math.cos(yaw_e) * v_world[1]])
+        self.ref_v = np.array([v_body[0], v_body[1], (plan.yaw[nxt] - plan.yaw[e - 1]) / ((nxt - e + 1) * dt)])
+        # the reference moves on at the command; a robot that fell behind (or stands) takes it up where it is
+        self.ref_c = plan.c_ref[e].copy()
+        if np.linalg.norm(self.ref_c - self.state[1]) > REANCHOR or not plan.swings:
+            self.ref_c = None
+        self.origin = end
+
+    def _swing(self, plan: Plan, swing: Swing, ks: np.ndarray, theta: np.ndarray, body: np.ndarray) -> np.ndarray:
+        """θ (air ticks, 3) of the committed swing, from the leg's last three planted ticks to its
+        first three after touchdown (the two after the step from the plan's path)."""
+        r = self.robot
+        i = swing.leg
+        hist = np.concatenate([self.theta_hist[:, i], theta[:, i]])  # ticks o − 2 … end
+        k0 = self.origin - 2
+        before = hist[swing.lift - 2 - k0: swing.lift + 1 - k0]
+        land_row = swing.land - k0
+        after = [hist[land_row]] if land_row < len(hist) else []
+        # the two ticks after the touchdown: the planned body there, the foot on its foothold
+        for k in (swing.land + 1, swing.land + 2):
+            row = plan.at(k)
+            cpos = plan.c[min(row, len(plan.c) - 1)]
+            y = plan.yaw[min(row, len(plan.yaw) - 1)]
+            pose = np.array([*(cpos - turn(y, self.com_rel)), y])
+            fb = to_body(pose, swing.foothold)
+            th, _ = r.ik(np.array([[fb[0], -r.height, fb[1]]] * 4))
+            after.append(th[i])
+        after = np.array(after[:3])
+        a_row = swing.lift - (self.origin + 1)
+        b_row = swing.land - (self.origin + 1)
+        bodies = body[max(a_row, 0): b_row + 1]
+        if a_row < 0:  # lift-off at the origin itself: its pose is the last tick's
+            prev = self.last_tick.body if self.last_tick is not None else body[0]
+            bodies = np.concatenate([prev[None], bodies])
+        return swing_joints(r, i, before, after, bodies)
+
+    def _roll(self, theta, body, planted, roll0, ks, swing) -> np.ndarray:
+        """How far each planted tip has rolled since it touched down (world, cm): the ball turns
+        with the tibia about joints 2 and 3's axis by Δ(θ2 + θ3), its centre moving ``r·Δφ``
+        along the leg's horizontal radial direction."""
+        r = self.robot
+        if r.ball <= 0:
+            return roll0
+        phi = theta[..., 1] + theta[..., 2]
+        prev_phi = self.theta_hist[-1][:, 1] + self.theta_hist[-1][:, 2]
+        dphi = np.diff(np.concatenate([prev_phi[None], phi]), axis=0)
+        radial = np.stack([np.sin(theta[..., 0]), np.cos(theta[..., 0])], axis=-1)
+        world = turn(body[:, 2:3], radial)
+        step = r.ball * dphi[..., None] * world
+        step = np.where(planted[..., None], step, 0.0)
+        if swing is not None:  # the landing tick starts a new stance: nothing has rolled yet
+            step[ks == swing.land, swing.leg] = 0.0
+            before = ks < swing.land
+            step[before & (ks <= swing.lift), swing.leg] = step[before & (ks <= swing.lift), swing.leg]
+        out = roll0.copy()
+        acc = np.cumsum(step, axis=0)
+        out = roll0 + acc
+        if swing is not None:
+            after = ks >= swing.land
+            if after.any():
+                first = int(np.argmax(after))
+                out[after, swing.leg] = acc[after, swing.leg] - acc[first, swing.leg]
+        return out
+
+    def _load_weights(self, ks, planted, plan: Plan, swing: Swing | None) -> np.ndarray:
+        """(T, 4) each planted foot's share weight: fading in over LOAD_RAMP after touchdown and
+        out before lift-off (the plan's next lift of that leg), 1 in mid-stance."""
+        from .loads import LOAD_RAMP, _EPS
+
+        dt = self.robot.dt
+        landed = np.repeat(self.landed[None], len(ks), axis=0).astype(float)
+        if swing is not None:
+            landed[ks >= swing.land, swing.leg] = swing.land
+        nxt = np.full((len(ks), 4), np.inf)
+        for s in plan.swings:
+            if s.lift >= self.origin:
+                m = (ks <= s.lift) & ~np.isfinite(nxt[:, s.leg])
+                nxt[m, s.leg] = s.lift
+        since = (ks[:, None] - landed) * dt
+        until = (nxt - ks[:, None]) * dt
+        smooth = lambda x: x * x * (3 - 2 * x)  # noqa: E731
+        up = np.where(self.landed[None] < -10**5, 1.0, smooth(np.clip(since / LOAD_RAMP, 0.0, 1.0)))
+        if swing is not None:
+            up[ks >= swing.land, swing.leg] = smooth(np.clip(since[ks >= swing.land, swing.leg] / LOAD_RAMP, 0.0, 1.0))
+        down = np.where(np.isfinite(until), smooth(np.clip(until / LOAD_RAMP, 0.0, 1.0)), 1.0)
+        return np.where(planted, np.maximum(np.minimum(up, down), _EPS), 0.0)
+
+    def _labels(self, ks, plan: Plan, swing: Swing | None) -> list[str]:
+        out = []
+        for k in ks:
+            if swing is not None and swing.lift < k < swing.land:
+                out.append(f"step {self.swing_count[swing.leg] + 1} swing {LEGS[swing.leg]}")
+            elif swing is None and plan.swings == []:
+                out.append("stand")
+            else:
+                out.append("walk")
+        return out
+
+
+def ensure(condition: bool, message: str) -> None:
+    if not condition:
+        raise Refused(message)

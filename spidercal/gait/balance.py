@@ -145,6 +145,7 @@ class Problem:
     yaw_accel: float = 2.0  # rad/s²
     yaw_jerk: float = 40.0  # rad/s³
     yaw_end: float | None = None  # rad the body must come to rest at, or None: anywhere
+    joints: list = field(default_factory=list)  # JointBox: joints of planted feet kept in boxes
     keep_all: bool = False  # every row, pruned or not
     why: list | None = None  # after a failed solve with diagnose: the rows that would have to give
     weights: dict = field(default_factory=dict)
@@ -251,6 +252,7 @@ def solve(prob: Problem, diagnose: bool = False) -> Path | None:
 
     _polygon_rows(prob, rows, mp, on_c, on_foot, cx, ax, kappa)
     _sector_rows(prob, rows, on_c, on_foot, on_yaw, cx)
+    _joint_rows(prob, rows, on_c, on_foot, on_yaw, cx)
     kb = mp["bounds"] + 1
     for o in OCTAGON:
         A, k = on_c(kb, np.broadcast_to(o, (len(kb), 2)), mp["Ga"], ax)
@@ -384,12 +386,29 @@ ARC = 0.99
 SECTOR_EVERY = 1  # ticks between the sector rows: every tick (turning, a foot crosses 0.35 cm of its sector a tick)
 
 
+def _foot_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx, kk, legs, nrm, bound, what) -> None:
+    """Rows ``nrm·fb ≥ bound`` for planted feet seen from the body, ``fb = R(ψ)ᵀ·(F − c) + com_rel``
+    (``kk`` window rows, ``legs`` their legs, ``nrm`` (M, 2) body frame), to first order at the
+    estimate. The yaw turns ``fb`` about the body's centre: ``∂fb/∂ψ = ⊥(fb − com_rel)`` with
+    ``⊥u = (−u_z, u_x)``; so
+
+        w·c − w·F − g·Δψ ≤ nrm·com_rel − bound,   w = R·nrm,  g = nrm·⊥(fb₀ − com_rel).
+    """
+    yaw = prob.yaw[kk]
+    fb = _rot_body(yaw, prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
+    w = _rot_world(yaw, nrm)
+    lever = fb - prob.com_rel[kk]
+    g = nrm[:, 0] * -lever[:, 1] + nrm[:, 1] * lever[:, 0]
+    A, const = on_c(kk, w, prob.window.maps(prob.origin)["Gc"], cx)
+    const = const + on_foot(A, kk, legs, -w)
+    const = const + on_yaw(A, kk, -g)
+    rows.add(A, np.einsum("md,md->m", nrm, prob.com_rel[kk]) - bound - const, what, kk - 1)
+
+
 def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
-    """Every planted foot inside its sector shrunk by ``erosion``, seen from the body:
-    ``fb = R(ψ)ᵀ·(F − c) + com_rel``. The sector's straight edges are half-planes in
-    ``fb``; its arcs are taken as tangents at the estimate (the inner one conservatively).
-    The yaw turns ``fb`` about the body's centre: to first order at the estimate,
-    ``∂fb/∂ψ = ⊥(fb − com_rel)`` with ``⊥u = (−u_z, u_x)``."""
+    """Every planted foot inside its sector shrunk by ``erosion``, seen from the body. The
+    sector's straight edges are half-planes in ``fb``; its arcs are taken as tangents at the
+    estimate (the inner one conservatively)."""
     ss = prob.sectors
     N = prob.window.N
     idx = np.arange(1, N + 2, SECTOR_EVERY) + 1
@@ -398,8 +417,7 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
         k = idx[prob.planted[idx, i]]
         if not len(k):
             continue
-        yaw = prob.yaw[k]
-        fb = _rot_body(yaw, prob.feet[k, i] - prob.c_lin[k]) + prob.com_rel[k]
+        fb = _rot_body(prob.yaw[k], prob.feet[k, i] - prob.c_lin[k]) + prob.com_rel[k]
         rel = fb - ss.hip[i]
         dist = np.maximum(np.linalg.norm(rel, axis=1), 1e-9)
         u = rel / dist[:, None]
@@ -416,18 +434,38 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
         )
         for nrm, bound, room in cases:
             keep = np.ones(M, dtype=bool) if prob.keep_all else room < PRUNE
-            if not keep.any():
-                continue
-            kk, nn = k[keep], nrm[keep]
-            # nrm·(R^T(F − c) + com) + nrm·⊥(fb0 − com)·Δψ ≥ bound
-            #   ⇔  w·c − w·F − g·Δψ ≤ nrm·com − bound,  w = R·nrm, g = nrm·⊥(fb0 − com)
-            w = _rot_world(yaw[keep], nn)
-            lever = fb[keep] - prob.com_rel[kk]
-            g = nn[:, 0] * -lever[:, 1] + nn[:, 1] * lever[:, 0]
-            A, const = on_c(kk, w, prob.window.maps(prob.origin)["Gc"], cx)
-            const = const + on_foot(A, kk, np.full(len(kk), i), -w)
-            const = const + on_yaw(A, kk, -g)
-            rows.add(A, np.einsum("md,md->m", nn, prob.com_rel[kk]) - bound[keep] - const, f"{LEGS[i]} sector", kk - 1)
+            if keep.any():
+                _foot_rows(prob, rows, on_c, on_foot, on_yaw, cx, k[keep], np.full(int(keep.sum()), i),
+                           np.ascontiguousarray(nrm[keep]), bound[keep], f"{LEGS[i]} sector")
+
+
+@dataclass
+class JointBox:
+    """Joint angles of planted feet kept in boxes, to first order: at window rows ``rows``, leg
+    ``legs``, ``lo ≤ θ + G·(fb − fb₀) ≤ hi`` with θ and ``grad`` = ∂θ/∂fb (M, 3, 2) at the estimate."""
+
+    rows: np.ndarray
+    legs: np.ndarray
+    theta: np.ndarray
+    grad: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    what: str
+
+
+def _joint_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
+    for box in prob.joints:
+        kk, legs = box.rows, box.legs
+        fb0 = _rot_body(prob.yaw[kk], prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
+        for j in range(3):
+            G = box.grad[:, j, :]
+            base = np.einsum("md,md->m", G, fb0) - box.theta[:, j]
+            ok = np.isfinite(G).all(axis=1) & np.isfinite(base)
+            for nrm, bound in ((G, box.lo[:, j] + base), (-G, -(box.hi[:, j] + base))):
+                sel = ok & np.isfinite(bound)
+                if sel.any():
+                    _foot_rows(prob, rows, on_c, on_foot, on_yaw, cx, kk[sel], legs[sel], np.ascontiguousarray(nrm[sel]),
+                               bound[sel], f"{box.what} joint {j + 1}")
 
 
 def _objective(prob: Problem, mp, nb, n, f0, cx, ax, yx, ya):

@@ -57,6 +57,10 @@ MARGIN_BUFFER = 0.1  # cm the programme keeps beyond stability_margin (checked a
 EROSION = 0.35  # cm of sector the programme keeps free
 ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from a stand, and live
 SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
+LIFT_SPEED = float(__import__('os').environ.get('LIFTS', 0.0))  # rad/s per cm of step height per 1/s of swing
+LIMIT_BOXES = bool(int(__import__('os').environ.get('LIMITB', '0')))
+LIMIT_ROOM, LIMIT_NEAR = 0.01, 0.15  # rad the programme keeps a planted joint from its limits, and where it starts to look
+SWING_ACCEPT = 0.97  # … and the most a plan is taken with (the swing law's lift and blends come on top)
 STOP_DISTANCE = 1.0  # cm: standing still, a foot this far from its neutral place steps there
 AT_REST = 1e-4  # cm per tick: the body counts as still
 REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
@@ -126,6 +130,7 @@ class Stats:
     plans: int = 0
     rounds: int = 0
     fallbacks: int = 0
+    slow_swings: int = 0
     qp_seconds: list = field(default_factory=list)
 
 
@@ -324,6 +329,37 @@ class Drive:
             yaw[k + 2] = yaw[k + 1] + dt * rate
         return yaw
 
+    def _stance_room(self, swings: list[Swing], cmd, t_stop: int, gait: Gait) -> float:
+        """How much of the command the feet planted now can follow until they lift: the largest
+        share (1 at most) of it at which every one of them is still in its sector (less the
+        erosion) when its swing begins — from a stand the last legs of the first cycle stand
+        longest, and the reference must not outrun them."""
+        r = self.robot
+        o = self.origin
+        lifts = np.full(4, t_stop, dtype=float)
+        for s in reversed(swings):
+            lifts[s.leg] = s.lift - o
+        lifts = np.clip(lifts, 0, self.window.N).astype(int)
+        feet = self.feet + self.roll
+
+        def fits(share: float) -> bool:
+            c_move = tuple(v * share for v in cmd)
+            yaw = self._yaw_plan(c_move[2], max(t_stop, 1))
+            c_ref, _ = self._reference(c_move, yaw, 0)
+            rows = lifts + 1
+            pose = np.concatenate([c_ref[rows] - turn(yaw[rows], r.com_stance)[..., :], yaw[rows, None]], axis=1)
+            fb = to_body(pose, feet)
+            room = r.sector_set.room(fb[None])[0]
+            return bool(np.all(room >= EROSION))
+
+        if fits(1.0):
+            return 1.0
+        lo, hi = 0.0, 1.0
+        for _ in range(7):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+        return lo
+
     def _reference(self, cmd, yaw: np.ndarray, extra: int) -> tuple[np.ndarray, np.ndarray]:
         """The command's CoM path from the origin's CoM, ticks o − 1 … o + N + 1 + extra, and the
         reference's body-frame velocity at each (speeding up at REF_ACCEL)."""
@@ -349,26 +385,43 @@ class Drive:
         return c + rel, v_body
 
     def _new_plan(self, stretch=None) -> Plan | None:
-        """The next window's plan from the current origin and command, or None when none passes."""
+        """The next window's plan from the current origin and command, or None when none passes.
+
+        Its swings are timed for the joints at the estimate first; a plan whose swings the
+        programme made too fast for them (the footholds and the body moved) is planned again
+        with those swings longer."""
+        stretch = dict(stretch or {})
+        guess = None
+        for _attempt in range(3):
+            plan, more = self._plan_once(stretch, guess)
+            if plan is not None or not more:
+                return plan
+            for key, extra in more.items():
+                stretch[key] = stretch.get(key, 0) + extra
+            self.stats.slow_swings += 1
+        return None
+
+    def _plan_once(self, stretch: dict, guess):
         o = self.origin
         S = self.window.rows
         cmd = self.followed
         moving = twist_norm(cmd, self.envelope.rho) > 1e-6
         gait = self._gait()
-        stretch = dict(stretch or {})
-        for _pass in range(2):  # the second pass with the swings the joints need
-            swings = self._schedule(gait, moving, stretch)
-            t_stop = (swings[-1].land - o) if swings else 0
-            yaw_ref = self._yaw_plan(cmd[2] if moving else 0.0, max(t_stop, 1) if moving else 0)
-            c_ref_ext, _ = self._reference(cmd if moving else (0.0, 0.0, 0.0), yaw_ref, gait.cycle)
-            c_lin, a_lin, yaw = self._estimate(c_ref_ext[:S], yaw_ref)
-            pulls, centres, trust = self._footholds(swings, gait, c_ref_ext, yaw)
-            more = self._swing_time(swings, centres, c_lin, yaw)
-            if not more:
-                break
-            for key, extra in more.items():
-                stretch[key] = stretch.get(key, 0) + extra
+        swings = self._schedule(gait, moving, stretch)
+        t_stop = (swings[-1].land - o) if swings else 0
+        scale = self._stance_room(swings, cmd, t_stop, gait) if moving else 1.0
+        cmd_s = tuple(v * scale for v in cmd)
+        yaw_ref = self._yaw_plan(cmd_s[2] if moving else 0.0, max(t_stop, 1) if moving else 0)
+        c_ref_ext, _ = self._reference(cmd_s if moving else (0.0, 0.0, 0.0), yaw_ref, gait.cycle)
+        c_lin, a_lin, yaw = self._estimate(c_ref_ext[:S], yaw_ref)
+        pulls, centres, trust = self._footholds(swings, gait, c_ref_ext, yaw)
+        boxes: list = []
+        kept = trust <= TRUST_KEPT + 1e-9  # footholds from the last plan: an estimate that held
+        more = self._swing_time(swings, centres, c_lin, yaw, boxes=boxes if self.plan is not None else None, kept=kept)
+        if more:
+            return None, more
         prob = self._problem(swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref_ext[:S], moving, t_stop)
+        prob.joints = boxes + (self._limit_boxes(prob.planted, prob.feet, c_lin, yaw, prob.com_rel) if LIMIT_BOXES else [])
         dt = self.robot.dt
         prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
                                    (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
@@ -380,10 +433,13 @@ class Drive:
             prob.w_yaw[1: t_stop + 1] = 1.0
         path = self._solve(prob, swings, ROUNDS_FIRST if self.plan is None else ROUNDS)
         if path is None:
-            return None
+            return None, {}
+        more = self._swing_time(swings, path.foothold, path.c, path.yaw, speed_use=SWING_ACCEPT)
+        if more:
+            return None, more  # a swing of the window would be too fast for its joints
         for j, sw in enumerate(swings):
             sw.foothold = path.foothold[j].copy()
-        return Plan(o, path.c, path.a, path.yaw, c_ref_ext[:S], swings, cmd)
+        return Plan(o, path.c, path.a, path.yaw, c_ref_ext[:S], swings, cmd), {}
 
     def _estimate(self, c_ref: np.ndarray, yaw_ref: np.ndarray):
         """The CoM path and yaw the programme is linearised at: the last plan's, where it has one."""
@@ -424,48 +480,90 @@ class Drive:
             trust.append(TRUST_KEPT if key in kept else TRUST_NEW)
         return np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float)
 
-    def _swing_time(self, swings: list[Swing], footholds: np.ndarray, c_lin: np.ndarray, yaw: np.ndarray) -> dict:
-        """Ticks more each swing needs for its joints (estimated at the footholds and the CoM path
-        given): the cruise law's peak speed within SWING_SPEED of each joint's top speed, its
-        blends within their acceleration and jerk, the femur's share of the lift on top."""
+    def _swing_time(self, swings: list[Swing], footholds: np.ndarray, c: np.ndarray, yaw: np.ndarray,
+                    speed_use: float | None = None, boxes: list | None = None, kept=None) -> dict:
+        """Ticks more each swing needs for its joints, at the footholds and the body path given.
+
+        Each joint by the cruise law between its stance's speeds at lift-off and touchdown
+        (:func:`~.timelaw.cruise_ramp`, within SWING_BUDGET of its acceleration and jerk); its
+        peak within ``speed_use`` of the joint's top speed (SWING_SPEED when planning). With
+        ``boxes``, the joint boxes that keep each swing's ends within what its timing allows
+        are added to it (:class:`~.balance.JointBox`), for the programme.
+        """
         from .swing import SWING_BUDGET
         from .timelaw import cruise_ramp
 
         r = self.robot
         o = self.origin
         dt = r.dt
-        S = len(c_lin)
+        S = len(c)
+        use = SWING_SPEED if speed_use is None else speed_use
         out = {}
-        lift_foot = self.feet + self.roll
+        where = (self.feet + self.roll).copy()  # where each leg lifts from: its foot now, or its last landing
+        eps = 1e-3
         for j, s in enumerate(swings):
             i = s.leg
-            rows = [min(max(s.lift - o + d, 0), S - 1) for d in (0, 1)] + [min(max(s.land - o + d, 0), S - 1) for d in (1, 2)]
-            feet = [lift_foot[i], lift_foot[i], footholds[j], footholds[j]]
+            F0, F1 = where[i].copy(), np.asarray(footholds[j], dtype=float)
+            where[i] = F1
+            rows = [s.lift - o + d for d in (0, 1)] + [s.land - o + d for d in (1, 2)]
+            if max(rows) >= S or min(rows) < 0:
+                continue
             pts = []
-            for row, F in zip(rows, feet):
-                pose = np.array([*(c_lin[row] - turn(yaw[row], self.com_rel)), yaw[row]])
+            for row, F in zip(rows, (F0, F0, F1, F1)):
+                pose = np.array([*(c[row] - turn(yaw[row], self.com_rel)), yaw[row]])
                 fb = to_body(pose, F)
                 pts.append([fb[0], -r.height, fb[1]])
-            th, ok = r.ik(np.repeat(np.array(pts)[:, None, :], 4, axis=1))
-            th = th[:, i]
-            if not ok[:, i].all():
-                continue  # the programme's sector rows and the checks will say why
+            pts = np.array(pts)
+            probe = np.concatenate([pts, pts[1:3] + [eps, 0, 0], pts[1:3] + [0, 0, eps]])  # ∂θ/∂fb at lift and touchdown
+            th_all, ok = r.ik(np.repeat(probe[:, None, :], 4, axis=1))
+            th_all, ok = th_all[:, i], ok[:, i]
+            th = th_all[:4]
+            if not ok.all():
+                continue  # the programme's sector rows and the checks say why
             v0, v1 = (th[1] - th[0]) / dt, (th[3] - th[2]) / dt
             air0 = s.land - s.lift - 1
             n = np.arange(air0, air0 + 16)
             T = (n + 1)[:, None] * dt
-            accel = SWING_BUDGET * r.cal.max_accel[i]
-            jerk = SWING_BUDGET * r.cal.max_jerk[i]
-            _, vc = cruise_ramp(th[2] - th[1], v0, v1, T, accel, jerk)
+            _, vc = cruise_ramp(th[2] - th[1], v0, v1, T, SWING_BUDGET * r.cal.max_accel[i], SWING_BUDGET * r.cal.max_jerk[i])
             peak = np.maximum(np.abs(vc), np.maximum(np.abs(v0), np.abs(v1)))
-            # the femur tilts the leg up by step_height/reach and back within the swing (eq. 3.1's arch)
-            reach = max(float(np.hypot(*(footholds[j] - lift_foot[i]))) * 0.0 + 12.0, 4.0)
-            peak[:, 1] += 3.6 * (r.step_height / reach) / T[:, 0]
-            fine = np.all(peak <= SWING_SPEED * r.cal.max_speed[i], axis=1)
+            top = r.cal.max_speed[i]
+            fine = np.all(peak <= use * top, axis=1)
             first = int(np.argmax(fine)) if fine.any() else len(n) - 1
             if first > 0:
                 out[(i, s.lift)] = int(first)
+            elif boxes is not None and (kept is None or kept[j]):
+                # how far each end's joints may still move: the cruise speed moves by about
+                # Δθ/((1 − ρ)·T) for an end moved by Δθ
+                room = np.clip((SWING_ACCEPT * top - peak[0]) * 0.7 * T[0, 0], 0.02, 0.3)
+                grad = lambda k: np.stack([(th_all[4 + k] - th[1 + k]) / eps, (th_all[6 + k] - th[1 + k]) / eps], axis=-1)  # noqa: E731
+                for k, row in ((0, rows[1]), (1, rows[2])):
+                    if row <= 1 and k == 0:
+                        continue  # lift-off now: its pose is fixed already
+                    boxes.append(balance.JointBox(np.array([row]), np.array([i]), th[1 + k][None], grad(k)[None],
+                                                  (th[1 + k] - room)[None], (th[1 + k] + room)[None], f"{LEGS[i]} swing"))
         return out
+
+    def _limit_boxes(self, planted, feet, c_lin, yaw, com_rel) -> list:
+        """Joint boxes that keep the planted legs' joints within their limits (less LIMIT_ROOM), where
+        the estimate comes within LIMIT_NEAR of one — every other tick."""
+        r = self.robot
+        S = len(c_lin)
+        idx = np.arange(2, S, 2)
+        pose = np.concatenate([c_lin[idx] - turn(yaw[idx], com_rel[idx]), yaw[idx, None]], axis=1)
+        fb = to_body(pose[:, None, :], feet[idx])
+        eps = 1e-3
+        pts = np.stack([fb[..., 0], np.full(fb.shape[:-1], -r.height), fb[..., 1]], axis=-1)
+        th, ok = r.ik(np.concatenate([pts, pts + [eps, 0, 0], pts + [0, 0, eps]]))
+        M = len(idx)
+        t0, tx, tz = th[:M], th[M:2 * M], th[2 * M:]
+        lo = r.cal.offset + r.cal.lower + LIMIT_ROOM
+        hi = r.cal.offset + r.cal.upper - LIMIT_ROOM
+        near = ((t0 - lo < LIMIT_NEAR) | (hi - t0 < LIMIT_NEAR)).any(axis=-1) & planted[idx] & ok[:M] & ok[M:2 * M] & ok[2 * M:]
+        kk, legs = np.nonzero(near)
+        if not len(kk):
+            return []
+        grad = np.stack([(tx - t0) / eps, (tz - t0) / eps], axis=-1)[kk, legs]
+        return [balance.JointBox(idx[kk], legs, t0[kk, legs], grad, lo[legs], hi[legs], "limit")]
 
     def _problem(self, swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref, moving, t_stop) -> balance.Problem:
         r = self.robot
@@ -610,7 +708,7 @@ class Drive:
             theta = np.where(planted[..., None], th, theta)
             if swing is not None:
                 air = ~planted[:, swing.leg]
-                theta[air, swing.leg] = self._swing(plan, swing, ks, theta, body)
+                theta[air, swing.leg] = self._swing(plan, swing, ks, theta, body, com_rel)
             roll = self._roll(theta, body, planted, roll0, ks, swing)
             com_rel = r.com(theta)[:, [0, 2]]
         body = np.concatenate([c - turn(yaw, com_rel), yaw[:, None]], axis=1)
@@ -675,7 +773,8 @@ class Drive:
             self.ref_c = None
         self.origin = end
 
-    def _swing(self, plan: Plan, swing: Swing, ks: np.ndarray, theta: np.ndarray, body: np.ndarray) -> np.ndarray:
+    def _swing(self, plan: Plan, swing: Swing, ks: np.ndarray, theta: np.ndarray, body: np.ndarray,
+               com_rel: np.ndarray) -> np.ndarray:
         """θ (air ticks, 3) of the committed swing, from the leg's last three planted ticks to its
         first three after touchdown (the two after the step from the plan's path)."""
         r = self.robot
@@ -685,12 +784,14 @@ class Drive:
         before = hist[swing.lift - 2 - k0: swing.lift + 1 - k0]
         land_row = swing.land - k0
         after = [hist[land_row]] if land_row < len(hist) else []
-        # the two ticks after the touchdown: the planned body there, the foot on its foothold
+        # the two ticks after the touchdown: the planned body there (the CoM where the legs put it
+        # at the touchdown), the foot on its foothold
+        rel = com_rel[min(swing.land - (self.origin + 1), len(com_rel) - 1)]
         for k in (swing.land + 1, swing.land + 2):
             row = plan.at(k)
             cpos = plan.c[min(row, len(plan.c) - 1)]
             y = plan.yaw[min(row, len(plan.yaw) - 1)]
-            pose = np.array([*(cpos - turn(y, self.com_rel)), y])
+            pose = np.array([*(cpos - turn(y, rel)), y])
             fb = to_body(pose, swing.foothold)
             th, _ = r.ik(np.array([[fb[0], -r.height, fb[1]]] * 4))
             after.append(th[i])

@@ -146,6 +146,8 @@ class Problem:
     yaw_jerk: float = 40.0  # rad/s³
     yaw_end: float | None = None  # rad the body must come to rest at, or None: anywhere
     joints: list = field(default_factory=list)  # JointBox: joints of planted feet kept in boxes
+    rates: list = field(default_factory=list)  # JointRate: planted joints' speeds
+    old_erosion: np.ndarray | None = None  # (4,) cm for the feet planted before the window (their room now, if less)
     keep_all: bool = False  # every row, pruned or not
     why: list | None = None  # after a failed solve with diagnose: the rows that would have to give
     weights: dict = field(default_factory=dict)
@@ -253,6 +255,7 @@ def solve(prob: Problem, diagnose: bool = False) -> Path | None:
     _polygon_rows(prob, rows, mp, on_c, on_foot, cx, ax, kappa)
     _sector_rows(prob, rows, on_c, on_foot, on_yaw, cx)
     _joint_rows(prob, rows, on_c, on_foot, on_yaw, cx)
+    _rate_rows(prob, rows, on_c, on_foot, on_yaw, cx)
     kb = mp["bounds"] + 1
     for o in OCTAGON:
         A, k = on_c(kb, np.broadcast_to(o, (len(kb), 2)), mp["Ga"], ax)
@@ -386,14 +389,12 @@ ARC = 0.99
 SECTOR_EVERY = 1  # ticks between the sector rows: every tick (turning, a foot crosses 0.35 cm of its sector a tick)
 
 
-def _foot_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx, kk, legs, nrm, bound, what) -> None:
-    """Rows ``nrm·fb ≥ bound`` for planted feet seen from the body, ``fb = R(ψ)ᵀ·(F − c) + com_rel``
-    (``kk`` window rows, ``legs`` their legs, ``nrm`` (M, 2) body frame), to first order at the
-    estimate. The yaw turns ``fb`` about the body's centre: ``∂fb/∂ψ = ⊥(fb − com_rel)`` with
-    ``⊥u = (−u_z, u_x)``; so
-
-        w·c − w·F − g·Δψ ≤ nrm·com_rel − bound,   w = R·nrm,  g = nrm·⊥(fb₀ − com_rel).
-    """
+def _fb_form(prob: Problem, on_c, on_foot, on_yaw, cx, kk, legs, nrm):
+    """``(A, k)`` with ``nrm·fb ≈ nrm·com_rel − (A·x + k)`` for planted feet seen from the body,
+    ``fb = R(ψ)ᵀ·(F − c) + com_rel`` (``kk`` window rows, ``legs`` their legs, ``nrm`` (M, 2) body
+    frame), to first order at the estimate. The yaw turns ``fb`` about the body's centre:
+    ``∂fb/∂ψ = ⊥(fb − com_rel)`` with ``⊥u = (−u_z, u_x)``; so ``A·x + k = w·c − w·F − g·Δψ``
+    with ``w = R·nrm`` and ``g = nrm·⊥(fb₀ − com_rel)``."""
     yaw = prob.yaw[kk]
     fb = _rot_body(yaw, prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
     w = _rot_world(yaw, nrm)
@@ -402,7 +403,46 @@ def _foot_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx, kk, legs, 
     A, const = on_c(kk, w, prob.window.maps(prob.origin)["Gc"], cx)
     const = const + on_foot(A, kk, legs, -w)
     const = const + on_yaw(A, kk, -g)
+    return A, const
+
+
+def _foot_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx, kk, legs, nrm, bound, what) -> None:
+    """Rows ``nrm·fb ≥ bound`` for planted feet seen from the body (:func:`_fb_form`)."""
+    A, const = _fb_form(prob, on_c, on_foot, on_yaw, cx, kk, legs, nrm)
     rows.add(A, np.einsum("md,md->m", nrm, prob.com_rel[kk]) - bound - const, what, kk - 1)
+
+
+@dataclass
+class JointRate:
+    """Joint speeds of planted legs, to first order: at window rows ``rows`` (the central difference
+    from ``rows − 1`` to ``rows + 1``), leg ``legs``, ``|G_j·(fb₊ − fb₋)|/(2·dt) ≤ top_j`` with
+    ``grad`` = ∂θ/∂fb (M, 3, 2) at the estimate."""
+
+    rows: np.ndarray
+    legs: np.ndarray
+    grad: np.ndarray
+    top: np.ndarray  # (M, 3) rad/s
+
+
+def _rate_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
+    dt = prob.window.dt
+    for rate in prob.rates:
+        kk, legs = rate.rows, rate.legs
+        for j in range(3):
+            G = np.ascontiguousarray(rate.grad[:, j, :])
+            ok = np.isfinite(G).all(axis=1)
+            if not ok.any():
+                continue
+            k1, k0, l, Gj = kk[ok] + 1, kk[ok] - 1, legs[ok], G[ok]
+            A1, c1 = _fb_form(prob, on_c, on_foot, on_yaw, cx, k1, l, Gj)
+            A0, c0 = _fb_form(prob, on_c, on_foot, on_yaw, cx, k0, l, Gj)
+            # θ̇ ≈ (G·fb₊ − G·fb₋)/(2dt) = (−(A1·x + c1) + (A0·x + c0) + G·(com₊ − com₋))/(2dt)
+            dcom = np.einsum("md,md->m", Gj, prob.com_rel[k1] - prob.com_rel[k0])
+            A = (A0 - A1) / (2 * dt)
+            k = (c0 - c1 + dcom) / (2 * dt)
+            top = rate.top[ok, j]
+            rows.add(A, top - k, f"stance joint {j + 1} speed", kk[ok] - 1)
+            rows.add(-A, top + k, f"stance joint {j + 1} speed", kk[ok] - 1)
 
 
 def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
@@ -412,23 +452,25 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
     ss = prob.sectors
     N = prob.window.N
     idx = np.arange(1, N + 2, SECTOR_EVERY) + 1
-    e = prob.erosion
     for i in range(4):
         k = idx[prob.planted[idx, i]]
         if not len(k):
             continue
+        # a foot planted since before the window keeps the room it has, if that is less
+        e = np.where(prob.foot_var[k, i] < 0, prob.old_erosion[i], prob.erosion) if prob.old_erosion is not None \
+            else np.full(len(k), prob.erosion)
         fb = _rot_body(prob.yaw[k], prob.feet[k, i] - prob.c_lin[k]) + prob.com_rel[k]
         rel = fb - ss.hip[i]
         dist = np.maximum(np.linalg.norm(rel, axis=1), 1e-9)
         u = rel / dist[:, None]
-        rho_out = math.sqrt((ss.r_outer[i] - e) ** 2 + ss.d3x[i] ** 2) * ARC
-        rho_in = math.sqrt((ss.r_inner[i] + e) ** 2 + ss.d3x[i] ** 2)
+        rho_out = np.sqrt(np.maximum(ss.r_outer[i] - e, 0.0) ** 2 + ss.d3x[i] ** 2) * ARC
+        rho_in = np.sqrt((ss.r_inner[i] + e) ** 2 + ss.d3x[i] ** 2)
         M = len(k)
         lo, hi = ss.perp_lo[i], ss.perp_hi[i]
         # nrm·fb ≥ bound, and the room at the estimate (for pruning)
         cases = (
-            (np.broadcast_to(lo, (M, 2)), np.full(M, ss.d3x[i] + e + lo @ ss.hip[i]), rel @ lo - ss.d3x[i] - e),
-            (np.broadcast_to(-hi, (M, 2)), np.full(M, -ss.d3x[i] + e - hi @ ss.hip[i]), ss.d3x[i] - rel @ hi - e),
+            (np.broadcast_to(lo, (M, 2)), ss.d3x[i] + e + lo @ ss.hip[i], rel @ lo - ss.d3x[i] - e),
+            (np.broadcast_to(-hi, (M, 2)), -ss.d3x[i] + e - hi @ ss.hip[i], ss.d3x[i] - rel @ hi - e),
             (-u, -rho_out - u @ ss.hip[i], rho_out - dist),
             (u, rho_in + u @ ss.hip[i], dist - rho_in),
         )

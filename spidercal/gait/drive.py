@@ -53,13 +53,18 @@ LEAD = 12  # ticks with four feet down before the first lift from a stand
 REF_ACCEL = 40.0  # cm/s²: how fast the command's reference speeds up and slows down
 YAW_RATE_GAIN = 6.0  # 1/s: how fast the planned turn rate follows the command's (a critically damped filter)
 TRUST_KEPT, TRUST_NEW = 1.5, 3.0  # cm a foothold may move from its last plan, and from the first guess
-MARGIN_BUFFER = 0.1  # cm the programme keeps beyond stability_margin (checked at the margin itself)
+MARGIN_BUFFER = 0.15  # cm the programme keeps beyond stability_margin (checked at the margin itself)
 EROSION = 0.35  # cm of sector the programme keeps free
+OLD_EROSION = 0.1  # cm kept free, while the feet step back to their places, for the ones not yet moved
 ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from a stand, and live
 SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
 LIFT_SPEED = float(__import__('os').environ.get('LIFTS', 0.0))  # rad/s per cm of step height per 1/s of swing
 LIMIT_BOXES = bool(int(__import__('os').environ.get('LIMITB', '0')))
 LIMIT_ROOM, LIMIT_NEAR = 0.01, 0.15  # rad the programme keeps a planted joint from its limits, and where it starts to look
+STANCE_RATES = bool(int(__import__('os').environ.get('RATES', '1')))
+RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
+CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.03  # after a stop: the share of top speed, per step back
+EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
 SWING_ACCEPT = 0.97  # … and the most a plan is taken with (the swing law's lift and blends come on top)
 STOP_DISTANCE = 1.0  # cm: standing still, a foot this far from its neutral place steps there
 AT_REST = 1e-4  # cm per tick: the body counts as still
@@ -131,6 +136,8 @@ class Stats:
     rounds: int = 0
     fallbacks: int = 0
     slow_swings: int = 0
+    stops: int = 0
+    settles: int = 0
     qp_seconds: list = field(default_factory=list)
 
 
@@ -167,6 +174,10 @@ class Drive:
         self.steps = 0
         self.swing_count = [0, 0, 0, 0]
         self.stats = Stats()
+        self.caution: dict = {}  # grid direction → the share of its top speed followed after a stop
+        self.resting = True  # standing (no plan in hand that moves on): the next lift waits LEAD ticks
+        self.first_leg: str | None = None  # from a stand: the leg to lift first (None: the gait's next)
+        self.settling = False  # stepping the feet back to their places
         self.landed = np.zeros(4, dtype=int) - 10**6  # tick each foot last touched down
         self.theta_hist = np.repeat(r.neutral.theta[None], 3, axis=0)  # θ at the last three ticks
         self.com_rel = r.com_stance.copy()
@@ -185,7 +196,8 @@ class Drive:
             if not math.isfinite(v):
                 raise ValueError(f"{name}: {v!r} is not a number")
         self.requested = (float(vx), float(vz), float(wz))
-        self.followed, self.clipped = self.envelope.clip(self.requested)
+        share = self.caution.get(self.envelope.key(self.requested), 1.0)
+        self.followed, self.clipped = self.envelope.clip(self.requested, share)
 
     @property
     def at_rest(self) -> bool:
@@ -211,15 +223,23 @@ class Drive:
         return tick
 
     def _step(self) -> None:
-        """Plan from the current origin and make the step's ticks; when no new plan passes (the
-        programme, its exact check, or the ticks' checks), go on with the last plan."""
+        """Plan from the current origin and make the step's ticks. When no new plan passes (the
+        programme, its exact check, or the ticks' checks), the last plan goes on; when its next
+        step does not pass either, the robot stops where it stands — every step ends on four
+        feet — and the engine follows the command more gently in that direction for a while
+        (:attr:`caution`). Only when even stopping fails does it give up
+        (:class:`~spidercal.errors.Refused`: the servos hold the last tick, every one of which
+        kept the robot balanced)."""
         stretch: dict[tuple[int, int], int] = {}
         for _attempt in range(3):
             plan = self._new_plan(stretch)
+            if plan is None and self.resting:
+                plan = self._any_first_leg(lambda: self._new_plan(stretch))
             if plan is None:
                 break
             try:
                 self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+                self._trust_more()
                 return
             except Refused as why:
                 grow = self._stretch_for(plan, why)
@@ -230,9 +250,76 @@ class Drive:
         self.stats.fallbacks += 1
         plan = self.plan
         if plan is None or plan.end <= self.origin:
+            # standing and nothing fits: first put the feet back where they stand best
+            if self.resting and twist_norm(self.followed, self.envelope.rho) > 1e-6:
+                self._distrust()
+                if self._settle():
+                    return
             self._stand_ticks(10)
             return
-        self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+        try:
+            self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+            return
+        except Refused as why:
+            last = why
+        # stop here, on the four feet the robot stands on
+        self.stats.stops += 1
+        self._distrust()
+        held, self.followed = self.followed, (0.0, 0.0, 0.0)
+        try:
+            plan = self._new_plan({}, settle=False)
+            if plan is None:
+                raise last
+            self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+        finally:
+            self.followed = held
+
+    def _any_first_leg(self, make):
+        """From a stand, a plan that lifts another leg first (a foot near its sector's edge on the
+        side the body must sway to can make the gait's own first leg impossible)."""
+        gait = self._gait()
+        try:
+            for leg in gait.order:
+                self.first_leg = leg
+                plan = make()
+                if plan is not None:
+                    return plan
+        finally:
+            self.first_leg = None
+        return None
+
+    def _settle(self) -> bool:
+        """Standing: step the feet that are far from their neutral places there (one cycle), the
+        command held meanwhile. True when a plan for it was found and its first step taken."""
+        held, self.followed = self.followed, (0.0, 0.0, 0.0)
+        self.settling = True
+        try:
+            plan = self._new_plan({}) or self._any_first_leg(lambda: self._new_plan({}))
+            if plan is None or not plan.swings:
+                return False
+            try:
+                self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+            except Refused:
+                return False
+            self.stats.settles += 1
+            return True
+        finally:
+            self.followed = held
+            self.settling = False
+
+    def _distrust(self) -> None:
+        """The command's direction was too much: follow it at a smaller share for a while."""
+        key = self.envelope.key(self.requested)
+        self.caution[key] = max(CAUTION_FLOOR, self.caution.get(key, 1.0) * CAUTION_STEP)
+        self.command(*self.requested)
+
+    def _trust_more(self) -> None:
+        key = self.envelope.key(self.requested)
+        if key in self.caution:
+            self.caution[key] = min(1.0, self.caution[key] * CAUTION_RECOVER)
+            if self.caution[key] >= 1.0:
+                del self.caution[key]
+            self.command(*self.requested)
 
     def _step_end(self, plan: "Plan") -> int:
         upcoming = [s for s in plan.swings if s.lift >= self.origin]
@@ -268,14 +355,16 @@ class Drive:
         out: list[Swing] = []
         last = self.last_leg
         speed = twist_norm(self.followed, self.envelope.rho)
-        if last is None:
-            t = o + LEAD
+        if last is None or self.resting:
+            t = o + LEAD  # from a stand: the centre of mass moves over the first triangle first
         else:
             t = max(o, self.landed[last] + gait.gap_after(LEGS[last], speed))
         if not moving:
             # standing still: only feet that are not where they would stand step there
             return self._settling_swings(gait, t)
         leg = gait.next_leg(None if last is None else LEGS[last])
+        if self.first_leg is not None:
+            leg = self.first_leg  # from a stand, tried with each leg first in turn
         while True:
             i = LEGS.index(leg)
             land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, t), 0)
@@ -293,6 +382,8 @@ class Drive:
         want = to_world(np.broadcast_to(rest, (4, 3)), self.robot.centres)
         out = []
         leg = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])
+        if self.first_leg is not None:
+            leg = self.first_leg
         for _ in range(4):
             i = LEGS.index(leg)
             if np.linalg.norm(self.feet[i] + self.roll[i] - want[i]) > STOP_DISTANCE:
@@ -300,7 +391,7 @@ class Drive:
                 if land > self.origin + self.window.N - SETTLE:
                     break
                 out.append(Swing(i, t, land, want[i].copy()))
-                t = land + gait.gap_after(leg, speed)
+                t = land + gait.gap_after(leg, 0.0)
             leg = gait.next_leg(leg)
         return out
 
@@ -310,9 +401,9 @@ class Drive:
         body = self.state[1] - turn(yaw, self.robot.com_stance)
         return np.array([body[0], body[1], yaw])
 
-    def _yaw_plan(self, wz: float, t_stop: int) -> np.ndarray:
-        """Yaw for ticks o − 1 … o + N + 1: the turn rate follows the command's (a critically
-        damped filter) and comes to rest by ``t_stop`` (window ticks)."""
+    def _yaw_plan(self, wz: float, t_stop: int, share: np.ndarray | None = None) -> np.ndarray:
+        """Yaw for ticks o − 1 … o + N + 1: the turn rate follows the command's (``share`` of it
+        per window tick; a critically damped filter) and comes to rest by ``t_stop``."""
         N, dt = self.window.N, self.robot.dt
         yaw = np.empty(N + 3)
         yaw[:3] = self.yaw_hist
@@ -320,7 +411,8 @@ class Drive:
         rate_dot = (yaw[2] - 2 * yaw[1] + yaw[0]) / dt**2
         K = YAW_RATE_GAIN
         for k in range(1, N + 1):  # from tick k to k + 1
-            target = wz if k < t_stop - 25 else wz * max(0.0, (t_stop - k) / 25.0) ** 2
+            w = wz * (share[k] if share is not None else 1.0)
+            target = w if k < t_stop - 25 else w * max(0.0, (t_stop - k) / 25.0) ** 2
             acc = K * K * (target - rate) - 2 * K * rate_dot
             rate_dot += dt * acc
             rate += dt * rate_dot
@@ -341,11 +433,12 @@ class Drive:
             lifts[s.leg] = s.lift - o
         lifts = np.clip(lifts, 0, self.window.N).astype(int)
         feet = self.feet + self.roll
+        free = int(lifts.max())
 
-        def fits(share: float) -> bool:
-            c_move = tuple(v * share for v in cmd)
-            yaw = self._yaw_plan(c_move[2], max(t_stop, 1))
-            c_ref, _ = self._reference(c_move, yaw, 0)
+        def fits(scale: float) -> bool:
+            share = self._share(scale, free, cmd)
+            yaw = self._yaw_plan(cmd[2], max(t_stop, 1), share)
+            c_ref, _ = self._reference(cmd, yaw, 0, share=share)
             rows = lifts + 1
             pose = np.concatenate([c_ref[rows] - turn(yaw[rows], r.com_stance)[..., :], yaw[rows, None]], axis=1)
             fb = to_body(pose, feet)
@@ -353,30 +446,37 @@ class Drive:
             return bool(np.all(room >= EROSION))
 
         if fits(1.0):
-            return 1.0
+            return 1.0, free
         lo, hi = 0.0, 1.0
         for _ in range(7):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if fits(mid) else (lo, mid)
-        return lo
+        return lo, free
 
-    def _reference(self, cmd, yaw: np.ndarray, extra: int) -> tuple[np.ndarray, np.ndarray]:
-        """The command's CoM path from the origin's CoM, ticks o − 1 … o + N + 1 + extra, and the
-        reference's body-frame velocity at each (speeding up at REF_ACCEL)."""
+    def _reference(self, cmd, yaw: np.ndarray, extra: int, from_com: bool = False,
+                   share: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The command's CoM path, ticks o − 1 … o + N + 1 + extra, and the reference's body-frame
+        velocity at each: speeding up and slowing down at REF_ACCEL toward ``share`` (per tick) of
+        the command. From the persistent reference (:attr:`ref_c`), or ``from_com`` the CoM."""
         N, dt = self.window.N, self.robot.dt
         n = N + 3 + extra
-        k = np.arange(n) - 1.0
-        target = np.array(cmd[:2])
-        v0 = self.ref_v[:2]
-        step = REF_ACCEL * np.maximum(k, 0.0) * dt
-        gap = target - v0
-        size = np.linalg.norm(gap)
-        frac = np.clip(step / size, 0.0, 1.0) if size > 1e-12 else np.ones(n)
-        v_body = v0 + frac[:, None] * gap
+        target = np.array(cmd[:2], dtype=float)
+        v_body = np.empty((n, 2))
+        v = self.ref_v[:2].astype(float).copy()
+        step = REF_ACCEL * dt
+        for k in range(n):
+            want = target * (share[min(k, len(share) - 1)] if share is not None else 1.0)
+            gap = want - v
+            size = float(np.hypot(gap[0], gap[1]))
+            if size > step:
+                gap *= step / size
+            if k >= 1:
+                v = v + gap
+            v_body[k] = v
         yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1]) + (yaw[-1] - yaw[-2]) * np.arange(1, extra + 1)])
         v_world = turn(yaw_ext, v_body)
         c = np.empty((n, 2))
-        start = self.ref_c if self.ref_c is not None else self.state[1]
+        start = self.ref_c if self.ref_c is not None and not from_com else self.state[1]
         c[0] = start - v_world[0] * dt
         c[1] = start
         c[2:] = start + np.cumsum(v_world[1:-1] * dt, axis=0)
@@ -384,7 +484,16 @@ class Drive:
         rel = turn(yaw_ext, self.robot.com_stance) - turn(yaw_ext[1], self.robot.com_stance)
         return c + rel, v_body
 
-    def _new_plan(self, stretch=None) -> Plan | None:
+    def _share(self, scale: float, free: int, cmd) -> np.ndarray:
+        """Per window tick, the share of the command the reference follows: ``scale`` until tick
+        ``free`` (the feet standing now have all lifted), then rising to all of it."""
+        n = self.window.N + 3 + 200
+        k = np.arange(n) - 1.0
+        size = max(math.hypot(cmd[0], cmd[1]) + abs(cmd[2]) * self.envelope.rho, 1e-9)
+        rise = REF_ACCEL * self.robot.dt / size  # share per tick
+        return np.clip(scale + np.maximum(k - free, 0.0) * rise, scale, 1.0)
+
+    def _new_plan(self, stretch=None, settle: bool = True) -> Plan | None:
         """The next window's plan from the current origin and command, or None when none passes.
 
         Its swings are timed for the joints at the estimate first; a plan whose swings the
@@ -393,7 +502,7 @@ class Drive:
         stretch = dict(stretch or {})
         guess = None
         for _attempt in range(3):
-            plan, more = self._plan_once(stretch, guess)
+            plan, more = self._plan_once(stretch, guess, settle)
             if plan is not None or not more:
                 return plan
             for key, extra in more.items():
@@ -401,20 +510,24 @@ class Drive:
             self.stats.slow_swings += 1
         return None
 
-    def _plan_once(self, stretch: dict, guess):
+    def _plan_once(self, stretch: dict, guess, settle: bool = True):
         o = self.origin
         S = self.window.rows
         cmd = self.followed
         moving = twist_norm(cmd, self.envelope.rho) > 1e-6
         gait = self._gait()
-        swings = self._schedule(gait, moving, stretch)
+        swings = self._schedule(gait, moving, stretch) if (moving or settle) else []
         t_stop = (swings[-1].land - o) if swings else 0
-        scale = self._stance_room(swings, cmd, t_stop, gait) if moving else 1.0
-        cmd_s = tuple(v * scale for v in cmd)
-        yaw_ref = self._yaw_plan(cmd_s[2] if moving else 0.0, max(t_stop, 1) if moving else 0)
-        c_ref_ext, _ = self._reference(cmd_s if moving else (0.0, 0.0, 0.0), yaw_ref, gait.cycle)
+        # the reference: the command, held back while the feet standing now cannot follow it
+        scale, free = self._stance_room(swings, cmd, t_stop, gait) if moving else (1.0, 0)
+        share = self._share(scale, free, cmd) if moving else None
+        still = (0.0, 0.0, 0.0)
+        yaw_ref = self._yaw_plan(cmd[2] if moving else 0.0, max(t_stop, 1) if moving else 0, share)
+        c_ref_ext, _ = self._reference(cmd if moving else still, yaw_ref, gait.cycle, share=share)
         c_lin, a_lin, yaw = self._estimate(c_ref_ext[:S], yaw_ref)
-        pulls, centres, trust = self._footholds(swings, gait, c_ref_ext, yaw)
+        # footholds on the reference's path, from where the robot is (the reference may be ahead of it)
+        c_feet = self._reference(cmd if moving else still, yaw_ref, gait.cycle, from_com=True, share=share)[0]
+        pulls, centres, trust = self._footholds(swings, gait, c_feet, yaw_ref)
         boxes: list = []
         kept = trust <= TRUST_KEPT + 1e-9  # footholds from the last plan: an estimate that held
         more = self._swing_time(swings, centres, c_lin, yaw, boxes=boxes if self.plan is not None else None, kept=kept)
@@ -422,6 +535,7 @@ class Drive:
             return None, more
         prob = self._problem(swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref_ext[:S], moving, t_stop)
         prob.joints = boxes + (self._limit_boxes(prob.planted, prob.feet, c_lin, yaw, prob.com_rel) if LIMIT_BOXES else [])
+        prob.rates = self._stance_rates(prob.planted, prob.feet, c_lin, yaw, prob.com_rel) if STANCE_RATES else []
         dt = self.robot.dt
         prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
                                    (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
@@ -434,7 +548,7 @@ class Drive:
         path = self._solve(prob, swings, ROUNDS_FIRST if self.plan is None else ROUNDS)
         if path is None:
             return None, {}
-        more = self._swing_time(swings, path.foothold, path.c, path.yaw, speed_use=SWING_ACCEPT)
+        more = self._swing_time(swings, path.foothold, path.c, path.yaw, speed_use=SWING_ACCEPT, com_rel=prob.com_rel)
         if more:
             return None, more  # a swing of the window would be too fast for its joints
         for j, sw in enumerate(swings):
@@ -481,7 +595,8 @@ class Drive:
         return np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float)
 
     def _swing_time(self, swings: list[Swing], footholds: np.ndarray, c: np.ndarray, yaw: np.ndarray,
-                    speed_use: float | None = None, boxes: list | None = None, kept=None) -> dict:
+                    speed_use: float | None = None, boxes: list | None = None, kept=None,
+                    com_rel: np.ndarray | None = None) -> dict:
         """Ticks more each swing needs for its joints, at the footholds and the body path given.
 
         Each joint by the cruise law between its stance's speeds at lift-off and touchdown
@@ -510,7 +625,8 @@ class Drive:
                 continue
             pts = []
             for row, F in zip(rows, (F0, F0, F1, F1)):
-                pose = np.array([*(c[row] - turn(yaw[row], self.com_rel)), yaw[row]])
+                rel = self.com_rel if com_rel is None else com_rel[row]
+                pose = np.array([*(c[row] - turn(yaw[row], rel)), yaw[row]])
                 fb = to_body(pose, F)
                 pts.append([fb[0], -r.height, fb[1]])
             pts = np.array(pts)
@@ -542,6 +658,37 @@ class Drive:
                     boxes.append(balance.JointBox(np.array([row]), np.array([i]), th[1 + k][None], grad(k)[None],
                                                   (th[1 + k] - room)[None], (th[1 + k] + room)[None], f"{LEGS[i]} swing"))
         return out
+
+    def _stance_rates(self, planted, feet, c_lin, yaw, com_rel) -> list:
+        """Speed rows for the planted legs' joints where the estimate turns one at more than
+        RATE_NEAR of its top speed (every other tick): the body's way past a foot near full reach
+        turns its knee fast."""
+        r = self.robot
+        S = len(c_lin)
+        pose = np.concatenate([c_lin - turn(yaw, com_rel), yaw[:, None]], axis=1)
+        fb = to_body(pose[:, None, :], feet)
+        pts = np.stack([fb[..., 0], np.full(fb.shape[:-1], -r.height), fb[..., 1]], axis=-1)
+        th, ok = r.ik(pts)
+        rate = np.zeros_like(th)
+        rate[1:-1] = (th[2:] - th[:-2]) / (2 * r.dt)
+        both = planted & np.roll(planted, 1, axis=0) & np.roll(planted, -1, axis=0) & ok
+        both[:2] = both[-1:] = False
+        idx = np.arange(2, S - 1, 2)
+        near = (np.abs(rate[idx]) > RATE_NEAR * r.cal.max_speed).any(axis=-1) & both[idx]
+        kk, legs = np.nonzero(near)
+        if not len(kk):
+            return []
+        rows = idx[kk]
+        eps = 1e-3
+        p0 = pts[rows, legs]
+        probe = np.concatenate([p0, p0 + [eps, 0, 0], p0 + [0, 0, eps]])
+        th2, _ = r.ik(np.repeat(probe[:, None, :], 4, axis=1))
+        M = len(rows)
+        t0 = th2[:M][np.arange(M), legs]
+        tx = th2[M:2 * M][np.arange(M), legs]
+        tz = th2[2 * M:][np.arange(M), legs]
+        grad = np.stack([(tx - t0) / eps, (tz - t0) / eps], axis=-1)
+        return [balance.JointRate(rows, legs, grad, STANCE_SPEED * r.cal.max_speed[legs])]
 
     def _limit_boxes(self, planted, feet, c_lin, yaw, com_rel) -> list:
         """Joint boxes that keep the planted legs' joints within their limits (less LIMIT_ROOM), where
@@ -585,7 +732,10 @@ class Drive:
         else:
             w_pos[1:] = 1.0  # standing: stay where the reference (the current CoM) is
         com_rel = self._com_model(planted, feet, swings, c_lin, yaw)
-        return balance.Problem(
+        pose = np.array([*(self.state[1] - turn(self.yaw_hist[1], com_rel[1])), self.yaw_hist[1]])
+        room_now = r.sector_set.room(to_body(pose, self.feet + self.roll)[None])[0]
+        old = np.clip(room_now - 0.02, 0.0, OLD_EROSION if self.settling else EROSION)
+        return balance.Problem(old_erosion=old,
             window=self.window, origin=o, state=self.state.copy(), planted=planted, feet=feet, foot_var=var,
             foothold=centres, trust=trust, pull=pulls, yaw=yaw, com_rel=com_rel,
             height=np.full(S, r.com_height), c_lin=c_lin, a_lin=a_lin, c_ref=c_ref, w_pos=w_pos, w_vel=w_vel,
@@ -645,7 +795,8 @@ class Drive:
             pose = np.concatenate([body, path.yaw[:, None]], axis=1)
             fb = to_body(pose[:, None, :], feet)
             room = np.where(prob.planted, r.sector_set.room(fb), np.inf)[rows]
-            if cm.min() >= r.margin - 1e-9 and zm.min() >= r.margin - 1e-9 and room.min() >= -1e-9:
+            need = r.margin + EXACT_SPARE
+            if cm.min() >= need and zm.min() >= need and room.min() >= EXACT_SPARE:
                 self.stats.plans += 1
                 return path
             # again, linearised at this answer, the footholds' freedom halved
@@ -742,6 +893,7 @@ class Drive:
         """Take a step's ticks: queue them, and move the engine's state to their end."""
         r = self.robot
         self.plan = plan
+        self.resting = not any(s.lift >= self.origin for s in plan.swings)
         self.queue.extend(ticks)
         end, theta, swing = after["end"], after["theta"], after["swing"]
         self.history = after["history"]

@@ -194,6 +194,10 @@ class Envelope:
             self._save()
         return self._gaits[key]
 
+    def key(self, command) -> tuple[int, int]:
+        """The grid direction of a command."""
+        return grid_point(*direction_of(command, self.rho))
+
     def known(self, command) -> bool:
         h, e = direction_of(command, self.rho)
         return grid_point(h, e) in self._gaits
@@ -202,12 +206,13 @@ class Envelope:
         """|u| the crawl can follow in the command's direction."""
         return self.gait(command).top_speed * SPEED_USE
 
-    def clip(self, command) -> tuple[tuple[float, float, float], bool]:
-        """The command scaled down (direction kept) to what the crawl can do; and whether it was."""
+    def clip(self, command, share: float = 1.0) -> tuple[tuple[float, float, float], bool]:
+        """The command scaled down (direction kept) to what the crawl can do (``share`` of it); and
+        whether it was."""
         size = twist_norm(command, self.rho)
         if size <= 1e-12:
             return (0.0, 0.0, 0.0), False
-        top = self.top_speed(command)
+        top = self.top_speed(command) * share
         if size <= top:
             return tuple(float(v) for v in command), False
         s = top / size
@@ -248,13 +253,23 @@ def design(profile: Profile, heading: float, elevation: float, rho: float) -> Ga
     swing_t = tuple(max(2, int(math.ceil(s / dt - 1e-9))) for s in swings)
     gap_t = tuple(max(0, int(math.ceil(g / dt - 1e-9))) for g in gaps)
     cycle_t = sum(swing_t) + sum(gap_t)
-    stance_t = cycle_t - max(swing_t)
-    top = span / (stance_t * dt)
+    spans = 2.0 * np.asarray(an.half_span, dtype=float)  # per leg (LEGS order), cm of |u|
+    # each leg stands for the cycle less its own swing; its stance must fit its anchor's span
+    top = float(np.min(spans / ((cycle_t - np.array(swing_t)) * dt)))
     anchors = tuple((float(x), float(z)) for x, z in an.point)
-    # the gaps at lower speeds: more of the CoM's crossing is left to the gap itself
+    # the gaps at lower speeds: more of the CoM's crossing is left to the gap itself — but never so
+    # long that a stance outgrows its span at that speed
     slow = []
     for share in SLOW_SHARES:
         v = share * top
         need = _cycle_gaps(d, order, an, 0.0, swings, gaps, v, d.need + LP_BUFFER)
-        slow.append((float(v), tuple(max(g0, int(math.ceil(g / dt - 1e-9))) for g, g0 in zip(need, gap_t))))
+        g_t = np.array([max(g0, int(math.ceil(g / dt - 1e-9))) for g, g0 in zip(need, gap_t)], dtype=float)
+        longest = float(np.min(spans / (v * dt) + np.array(swing_t)))  # the longest cycle, ticks
+        extra = sum(g_t) - sum(gap_t)
+        room = longest - cycle_t
+        if extra > room > 0:
+            g_t = np.array(gap_t) + (g_t - np.array(gap_t)) * room / extra
+        elif room <= 0:
+            g_t = np.array(gap_t, dtype=float)
+        slow.append((float(v), tuple(int(math.floor(g)) for g in g_t)))
     return Gait(heading, elevation, order, swing_t, gap_t, anchors, float(top), tuple(slow))

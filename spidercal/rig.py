@@ -37,6 +37,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
+import numpy as np
+
 from . import clock as clocks
 from .backends.base import Backend
 from .errors import Refused
@@ -408,6 +410,39 @@ class Rig:
         self.gate.check_frames(frames, start)
         self._set_speed_backstop(ALL_SERVOS, None)
         self._stream(frames, progress)
+
+    # --- live streaming: one frame at a time (spidercal drive) -----------------------
+    def begin_live(self) -> np.ndarray:
+        """Get ready to send frames one at a time (:meth:`send_live`): every servo on and where
+        it is believable (else :class:`Refused`: stand first), the controller's own speed limit
+        set as a backstop. Returns where the servos are, q (4, 3)."""
+        start = {s: q for s, q in self.commanded.items() if q is not None}
+        if len(start) != len(ALL_SERVOS):
+            raise Refused("some servos are off: stand first (spidercal stand), then drive; nothing moved")
+        doubtful = sorted(s for s in ALL_SERVOS if s in self.unknown or self._doubt(s, self.gate.joints[s].us(start[s]), False))
+        if doubtful:
+            names = ", ".join(f"{leg}.{j}" for leg, j in doubtful)
+            raise Refused(f"{names}: where the controller says they are is not believable (past a limit, or not what "
+                          "it was sent): stand first (spidercal stand), then drive; nothing moved")
+        self._set_speed_backstop(ALL_SERVOS, None)
+        self._last_check = self.clock()
+        return np.array([[start[(leg, j)] for j in JOINTS] for leg in LEGS])
+
+    def send_live(self, q: np.ndarray, label: str | None = None) -> None:
+        """Send one frame q (4, 3) now: checked by the gate first (limits, pulses, and speed from
+        the frame sent before, one tick earlier), then the controller's liveness at most every
+        POLL_PERIOD. Pacing is the caller's."""
+        last = np.array([[self.commanded[(leg, j)] for j in JOINTS] for leg in LEGS])
+        us = self.gate.check_q(np.asarray(q, dtype=float)[None], start=last, labels=None if label is None else [label])[0]
+        self._check()
+        pulses = {int(self.gate.joints[(leg, j)].channel): float(us[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+        self.backend.set_targets(pulses)
+        self.sent.update(pulses)
+        for i, leg in enumerate(LEGS):
+            for j in JOINTS:
+                self.commanded[(leg, j)] = float(q[i][j - 1])
+        if self.on_frame is not None:
+            self.on_frame({(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS})
 
     def relax(self, servos: Iterable[Servo] | None = None) -> None:
         """Pulses off: the servos go limp (nothing is checked: off is always safe)."""

@@ -34,7 +34,7 @@ COMMANDS = {
     "validate": "validate_cmd", "profile": "profile_cmd", "reach": "kinematics_cmd", "fk": "kinematics_cmd",
     "ik": "kinematics_cmd", "ports": "bringup_cmd", "emulate": "emulate_cmd", "status": "status_cmd",
     "jog": "bringup_cmd", "record": "bringup_cmd", "calibrate": "calibrate_cmd", "stand": "bringup_cmd",
-    "home": "bringup_cmd", "relax": "bringup_cmd", "walk": "walk_cmd", "trace": "trace_cmd", "export": "export_cmd",
+    "home": "bringup_cmd", "relax": "bringup_cmd", "walk": "walk_cmd", "drive": "drive_cmd", "trace": "trace_cmd", "export": "export_cmd",
     "sim": "sim_cmd",
 }
 

@@ -184,7 +184,7 @@ class Command(TyperCommand):
 #: the top-level command list in the order a person meets them: check a profile, bring
 #: the robot up and calibrate it, walk it (typer would list the groups last)
 ORDER = ("validate", "profile", "reach", "fk", "ik", "ports", "emulate", "status", "jog", "record", "calibrate",
-         "stand", "home", "relax", "walk", "trace", "export", "sim")
+         "stand", "home", "relax", "walk", "drive", "trace", "export", "sim")
 
 
 class Group(TyperGroup):
@@ -229,6 +229,7 @@ SHORT = {
     "home": "Every joint at its zero (q = 0), to check a calibration by eye.",
     "relax": "Pulses off: the servos go limp.",
     "walk": "Walk a move and a turn as a crawl (--dx, --dz cm; --phi degrees).",
+    "drive": "Drive the crawl live: keyboard, a command file, or a program (--input -).",
     "trace": "Walk traces as MCAP, for Foxglove and ROS 2 (trace convert).",
     "fk": "Forward kinematics: joint angles to a foot position.",
     "ik": "Inverse kinematics: a foot position to joint angles.",
@@ -284,6 +285,11 @@ spidercal home --profile myspider.yaml""",
     "relax": """\
 spidercal relax                             # every servo
 spidercal relax RF.2 RF.3""",
+    "drive": """\
+spidercal drive                             # the keyboard: arrows, , . turn, space stop, q quit
+spidercal drive --input moves.jsonl --trace drive.jsonl
+echo '{"vz": 10}' | spidercal drive --input -   # one command from a program, then stop
+spidercal drive --input moves.jsonl --backend sim --fast""",
     "walk": """\
 spidercal walk --dx 20 --dz 10 --phi 30     # 20 cm right, 10 forward, turning 30° right
 spidercal walk --dz 50 --plan               # the plan only: nothing moves

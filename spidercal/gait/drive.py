@@ -65,6 +65,7 @@ STANCE_RATES = bool(int(__import__('os').environ.get('RATES', '1')))
 RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
 CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.03  # after a stop: the share of top speed, per step back
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
+ROOM_SPARE = 0.15  # cm of sector, likewise (a sector's angular edge is joint 1's limit)
 SWING_ACCEPT = 0.97  # … and the most a plan is taken with (the swing law's lift and blends come on top)
 STOP_DISTANCE = 1.0  # cm: standing still, a foot this far from its neutral place steps there
 AT_REST = 1e-4  # cm per tick: the body counts as still
@@ -178,6 +179,8 @@ class Drive:
         self.resting = True  # standing (no plan in hand that moves on): the next lift waits LEAD ticks
         self.first_leg: str | None = None  # from a stand: the leg to lift first (None: the gait's next)
         self.settling = False  # stepping the feet back to their places
+        self.settle_pose = None  # standing still: where the body stands (x, z, yaw), once a stop begins
+        self.to_settle: set = set()  # … and the legs that still step to their places there
         self.landed = np.zeros(4, dtype=int) - 10**6  # tick each foot last touched down
         self.theta_hist = np.repeat(r.neutral.theta[None], 3, axis=0)  # θ at the last three ticks
         self.com_rel = r.com_stance.copy()
@@ -196,6 +199,8 @@ class Drive:
             if not math.isfinite(v):
                 raise ValueError(f"{name}: {v!r} is not a number")
         self.requested = (float(vx), float(vz), float(wz))
+        if any(self.requested):
+            self.settle_pose, self.to_settle = None, set()  # moving again: the next stop settles afresh
         share = self.caution.get(self.envelope.key(self.requested), 1.0)
         self.followed, self.clipped = self.envelope.clip(self.requested, share)
 
@@ -378,15 +383,18 @@ class Drive:
     def _settling_swings(self, gait: Gait, t: int) -> list[Swing]:
         """Standing still: the feet far from their neutral place under the resting body, in the
         gait's order, each once."""
-        rest = self._rest_pose()
-        want = to_world(np.broadcast_to(rest, (4, 3)), self.robot.centres)
+        if self.settle_pose is None:  # a stop begins: where it will stand, and which feet must step there
+            self.settle_pose = self._rest_pose()
+            want = to_world(np.broadcast_to(self.settle_pose, (4, 3)), self.robot.centres)
+            self.to_settle = {i for i in range(4) if np.linalg.norm(self.feet[i] + self.roll[i] - want[i]) > STOP_DISTANCE}
+        want = to_world(np.broadcast_to(self.settle_pose, (4, 3)), self.robot.centres)
         out = []
         leg = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])
         if self.first_leg is not None:
             leg = self.first_leg
         for _ in range(4):
             i = LEGS.index(leg)
-            if np.linalg.norm(self.feet[i] + self.roll[i] - want[i]) > STOP_DISTANCE:
+            if i in self.to_settle:
                 land = t + gait.swing_of(leg) + 1
                 if land > self.origin + self.window.N - SETTLE:
                     break
@@ -791,16 +799,19 @@ class Drive:
                 feet[s.land - prob.origin + 1:, s.leg] = path.foothold[j]
             rows = slice(2, S)
             cm, zm = balance.exact_margins(feet[rows], prob.planted[rows], path.c[rows], path.a[rows], prob.height[rows])
-            body = path.c - turn(path.yaw, prob.com_rel)
+            # where the legs put the CoM on this path (the estimate's may be centimetres away)
+            com_rel = self._com_model(prob.planted, feet, swings, path.c, path.yaw)
+            body = path.c - turn(path.yaw, com_rel)
             pose = np.concatenate([body, path.yaw[:, None]], axis=1)
             fb = to_body(pose[:, None, :], feet)
             room = np.where(prob.planted, r.sector_set.room(fb), np.inf)[rows]
             need = r.margin + EXACT_SPARE
-            if cm.min() >= need and zm.min() >= need and room.min() >= EXACT_SPARE:
+            if cm.min() >= need and zm.min() >= need and room.min() >= ROOM_SPARE:
                 self.stats.plans += 1
                 return path
             # again, linearised at this answer, the footholds' freedom halved
             prob.c_lin, prob.a_lin, prob.yaw = path.c, path.a, path.yaw
+            prob.com_rel = com_rel
             prob.foothold = path.foothold.copy()
             prob.feet = feet
             prob.trust = prob.trust * 0.5
@@ -877,7 +888,10 @@ class Drive:
         fade = np.clip((self.ticks_made + np.arange(1, T + 1)) * r.dt / loads.SAG_FADE, 0.0, 1.0)
         fade = fade * fade * (3 - 2 * fade)
         sag = ld.sag * fade[:, None, None]
-        q = r.q(theta) - sag
+        # the aim past the sag never takes a servo past its limit (where the leg stands at a
+        # limit — a sector's edge is joint 1's — it is sent to the limit and gives a little)
+        q = np.clip(r.q(theta) - sag, r.cal.lower, r.cal.upper)
+        sag = r.q(theta) - q
         us = r.cal.us(q)
         margin, zmp_margin = balance.exact_margins(tips_world, planted, com, a, height)
         labels = self._labels(ks, plan, swing)
@@ -902,6 +916,7 @@ class Drive:
         self.com_rel = after["com_rel"]
         self.roll = after["roll"]
         if swing is not None and swing.land <= end:
+            self.to_settle.discard(swing.leg)
             self.feet[swing.leg] = swing.foothold
             self.roll[swing.leg] = 0.0
             self.landed[swing.leg] = swing.land

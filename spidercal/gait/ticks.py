@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import Refused
-from ..kinematics import JOINTS, LEGS, inverse
+from ..kinematics import JOINTS, LEGS
 from ..profile.model import Profile
 from .static import Phase, Plan
 from .stability import support_margin

@@ -40,8 +40,8 @@ def start_ns() -> int:
     return seconds * 1_000_000_000
 
 
-def trace_records(profile: Profile, walk, start: int | None = None) -> list[dict]:
-    """SPEC §3.3's records of a walk: a header, one frame per tick, a summary.
+def trace_records(profile: Profile, walk, start: int | None = None, mode: str = "walk") -> list[dict]:
+    """SPEC §3.3's records of a walk (or a drive): a header, one frame per tick, a summary.
 
     Beyond SPEC §3.3's keys, a frame carries ``zmp_margin`` (cm: the zero-moment
     point over the planted feet), ``com`` / ``zmp`` (world x, z, cm) and, when the
@@ -50,6 +50,11 @@ def trace_records(profile: Profile, walk, start: int | None = None) -> list[dict
     names the ``gait`` and the ``start`` (ns since the Unix epoch: when the trace was
     written, just before the walk — an MCAP's stamps are ``start + t``); the summary
     adds ``min_zmp_margin`` and ``duration``.
+
+    Every header names the ``mode`` (``walk`` or ``drive``), every frame the time its tick took
+    to compute (``compute_ms``: for a planned walk, the planning time shared among its ticks);
+    a drive's frames add ``cmd`` — the command the gait followed at that tick, after clipping
+    (``vx``, ``vz`` cm/s, ``wz`` rad/s, as every angle in the trace).
     """
     dx, dz, phi = walk.command
     ticks = walk.ticks
@@ -59,8 +64,13 @@ def trace_records(profile: Profile, walk, start: int | None = None) -> list[dict
         return {leg: [float(v) for v in a[i]] for i, leg in enumerate(LEGS)}
 
     records = [{"type": "header", "profile": profile.name, "rate_hz": float(profile.gait.rate_hz),
-                "command": {"dx": dx, "dz": dz, "phi": phi}, "gait": walk.gait,
+                "command": {"dx": dx, "dz": dz, "phi": phi}, "gait": walk.gait, "mode": mode,
                 "start": start_ns() if start is None else int(start)}]
+    cmds = getattr(ticks, "cmd", None)
+    compute = getattr(ticks, "compute_ms", None)
+    if compute is None:
+        each = 1e3 * float(getattr(walk, "plan_seconds", 0.0) or 0.0) / max(len(ticks.t), 1)
+        compute = [each] * len(ticks.t)
     for k in range(len(ticks.t)):
         x, z, yaw = (float(v) for v in ticks.body[k])
         frame = {
@@ -77,6 +87,9 @@ def trace_records(profile: Profile, walk, start: int | None = None) -> list[dict
             frame["zmp_margin"] = float(ticks.zmp_margin[k])
             frame["com"] = [float(v) for v in ticks.com[k]]
             frame["zmp"] = [float(v) for v in ticks.zmp[k]]
+        if cmds is not None:
+            frame["cmd"] = {"vx": float(cmds[k][0]), "vz": float(cmds[k][1]), "wz": float(cmds[k][2])}
+        frame["compute_ms"] = round(float(compute[k]), 4)
         records.append(frame)
     end = walk.final_pose
     records.append({"type": "summary", "steps": walk.steps,
@@ -86,9 +99,9 @@ def trace_records(profile: Profile, walk, start: int | None = None) -> list[dict
     return records
 
 
-def write_trace(path, profile: Profile, walk, option: str = "--trace") -> None:
+def write_trace(path, profile: Profile, walk, option: str = "--trace", mode: str = "walk") -> None:
     """Write the walk's trace to ``path``: MCAP when it ends in ``.mcap``, else JSON Lines."""
-    records = trace_records(profile, walk)
+    records = trace_records(profile, walk, mode=mode)
     if is_mcap(path):
         from .mcap_trace import write_mcap
 
@@ -262,3 +275,57 @@ def read_trace(path) -> list[dict]:
     if records[-1]["type"] != "summary":
         raise BadInput(f"{path}:{last}: the trace ends without its summary (cut short?)")
     return records
+
+
+def drive_walk(profile: Profile, ticks) -> "object":
+    """A drive's ticks (:class:`~spidercal.gait.drive.Tick`, in order) as a
+    :class:`~spidercal.gait.walk.Walk`, for the trace and the plot: its command is where it
+    ended (dx, dz, phi from the start), its footfalls the swings it made."""
+    import numpy as np
+
+    from .ticks import Ticks
+    from .walk import Footfall, Walk
+
+    n = len(ticks)
+    t = np.array([tk.t for tk in ticks])
+    body = np.array([tk.body for tk in ticks])
+    planted = np.array([tk.planted for tk in ticks])
+    stance = [[leg for i, leg in enumerate(LEGS) if tk.planted[i]] for tk in ticks]
+    tt = Ticks(t, [tk.phase for tk in ticks], body, stance, np.array([tk.feet for tk in ticks]),
+               np.array([tk.theta for tk in ticks]), np.array([tk.q for tk in ticks]), np.array([tk.us for tk in ticks]),
+               np.array([tk.margin for tk in ticks]), [])
+    tt.com = np.array([tk.com for tk in ticks])
+    tt.zmp = np.array([tk.zmp for tk in ticks])
+    tt.zmp_margin = np.array([tk.zmp_margin for tk in ticks])
+    tt.sag = np.array([tk.sag for tk in ticks])
+    tt.torque_need = np.array([tk.load for tk in ticks])
+    tt.cmd = [tk.cmd for tk in ticks]
+    tt.compute_ms = [tk.compute_ms for tk in ticks]
+    world = np.array([tk.feet_world for tk in ticks])
+    footfalls = []
+    counts = [0, 0, 0, 0]
+    for i in range(4):
+        k = 1
+        while k < n:
+            if planted[k - 1, i] and not planted[k, i]:
+                a = k - 1
+                b = a + 1
+                while b < n and not planted[b, i]:
+                    b += 1
+                if b >= n:
+                    break
+                counts[i] += 1
+                footfalls.append(Footfall(LEGS[i], counts[i], float(t[a]), float(t[b]), world[a, i].copy(), world[b, i].copy()))
+                k = b
+            k += 1
+    footfalls.sort(key=lambda f: f.lift)
+    from ..reach import sectors
+
+    secs = sectors(profile)
+    start = {leg: secs[leg].centre.copy() for leg in LEGS}
+    b0 = body[0]
+    end = body[-1]
+    c, s = np.cos(b0[2]), np.sin(b0[2])
+    rel = end[:2] - b0[:2]
+    command = (float(c * rel[0] - s * rel[1]), float(s * rel[0] + c * rel[1]), float(end[2] - b0[2]))
+    return Walk("drive", command, [], len(footfalls), tt, footfalls, start, tuple(float(v) for v in end))

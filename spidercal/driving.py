@@ -1,0 +1,174 @@
+"""A drive on the rig: commands in, the crawl's ticks out to the servos, paced at ``rate_hz``.
+
+:func:`run_drive` is what ``spidercal drive`` runs, whatever steers it (a file, a program
+on standard input, the keyboard). Each control period it
+
+1. takes the command due (``source.poll(t)``: a :mod:`~spidercal.gait.commands` reader, or
+   the keyboard's state) and hands it to the engine (:class:`~spidercal.gait.drive.Drive`,
+   or :class:`~spidercal.gait.live.LiveDrive` a step ahead in its own process);
+2. takes the engine's next tick and sends it (:meth:`Rig.send_live`: the gate checks it
+   against the frame before);
+3. tells the caller (``on_tick``: the live view, the trace), which must not block.
+
+**Time is a budget.** Frames leave one period apart. A tick that is not ready on time is
+sent when it is, and the ones after it keep a period apart from it: the motion slips,
+never catches up in a burst; late ticks are counted. The end of the input (or a stop
+asked for) sets the command to zero; the drive ends when the robot stands still on four
+feet.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from . import clock as clocks
+from .kinematics import LEGS
+
+
+@dataclass
+class DriveResult:
+    """What a drive did."""
+
+    ticks: list = field(default_factory=list)  # every tick sent, in order
+    how: str = "ended"  # "input ended", "quit", …
+    start_ns: int = 0
+    late: int = 0  # ticks that were not ready when due
+    worst_late_ms: float = 0.0
+    notices: list = field(default_factory=list)  # what the user was told (clipping, deadman)
+
+    @property
+    def duration(self) -> float:
+        return self.ticks[-1].t if self.ticks else 0.0
+
+
+class Notices:
+    """Things worth saying, each once (until its condition changes)."""
+
+    def __init__(self, say: Callable[[str], None] | None):
+        self.say = say
+        self.said: list[str] = []
+        self._clip_for = None
+
+    def clipped(self, engine, requested) -> None:
+        if engine.clipped and requested != self._clip_for:
+            self._clip_for = requested
+            f = engine.followed
+            self._emit(f"command vx {requested[0]:g} vz {requested[1]:g} cm/s, wz {_deg(requested[2]):g}°/s is beyond "
+                       f"the crawl in that direction: following vx {f[0]:.1f} vz {f[1]:.1f} cm/s, wz {_deg(f[2]):.1f}°/s")
+        elif not engine.clipped:
+            self._clip_for = None
+
+    def _emit(self, text: str) -> None:
+        self.said.append(text)
+        if self.say is not None:
+            self.say(text)
+
+
+def _deg(rad: float) -> float:
+    import math
+
+    return round(math.degrees(rad), 3)
+
+
+def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | None = None,
+              say: Callable[[str], None] | None = None, clock=None, start_ns: int | None = None,
+              stop: Callable[[], bool] | None = None) -> DriveResult:
+    """Drive until the input ends (or ``stop()`` says so) and the robot stands still.
+
+    ``source.poll(t)`` → ``(command (vx, vz, wz) or None, ended, quiet)``: the latest command
+    due by ``t`` s, whether the input has ended, and whether it has been quiet too long (the
+    deadman: the robot slows to a stop until the next command). Raises what the rig raises
+    (:class:`~spidercal.errors.DeviceError`, a gate's :class:`~spidercal.errors.Refused`) and what
+    the engine raises when it cannot go on; KeyboardInterrupt stops at once (servos hold).
+    """
+    from .gait.trace import start_ns as now_ns
+
+    clk = clock or clocks.default()
+    period = 1.0 / float(engine.robot.rate)
+    result = DriveResult(start_ns=now_ns() if start_ns is None else start_ns)
+    notices = Notices(say)
+    result.notices = notices.said
+    rig.begin_live()
+    requested = (0.0, 0.0, 0.0)
+    ending = False
+    quiet_before = False
+    t0 = clk.now()
+    last_sent = None
+    k = 0
+    while True:
+        t = k * period
+        cmd, ended, quiet = source.poll(t)
+        if cmd is not None:
+            requested = tuple(cmd)
+        if (ended or (stop is not None and stop())) and not ending:
+            ending = True
+            result.how = "quit" if stop is not None and stop() else "input ended"
+        want = (0.0, 0.0, 0.0) if (ending or quiet) else requested
+        if quiet and not quiet_before and not ending:
+            notices._emit(f"no command for {source_deadman(source):g} s: slowing to a stop until the next one")
+        quiet_before = quiet
+        if want != engine.requested:
+            engine.command(*want)
+        notices.clipped(engine, want)
+        if ending and engine.at_rest:
+            break
+        tick = engine.next_tick()
+        if realtime:
+            due = (t0 + k * period) if last_sent is None else max(t0 + k * period, last_sent + period)
+            wait = due - clk.now()
+            if wait > 0:
+                clk.sleep(wait)
+            elif last_sent is not None and -wait > period * 0.5:
+                result.late += 1
+                result.worst_late_ms = max(result.worst_late_ms, -wait * 1e3)
+                t0 -= wait  # the motion slips: the next ticks keep a period from this one
+        started = time.perf_counter()
+        rig.send_live(tick.q, label=f"{tick.t:.2f} s ({tick.phase})")
+        tick.compute_ms += 0.0 * (time.perf_counter() - started)
+        last_sent = clk.now()
+        result.ticks.append(tick)
+        if on_tick is not None:
+            on_tick(tick, engine)
+        k += 1
+    return result
+
+
+def source_deadman(source) -> float:
+    from .gait.commands import DEADMAN
+
+    return getattr(source, "deadman", DEADMAN)
+
+
+class Still:
+    """A source that asks for nothing (stand, then end)."""
+
+    def poll(self, t: float):
+        return None, True, False
+
+
+class Fixed:
+    """A source from a list of commands (:class:`~spidercal.gait.commands.Script`)."""
+
+    def __init__(self, script):
+        self.script = script
+
+    def poll(self, t: float):
+        cmd, ended = self.script.due(t)
+        return (None if cmd is None else cmd.velocity), ended, False
+
+
+class Stream:
+    """A source from a stream reader (standard input)."""
+
+    def __init__(self, reader):
+        self.reader = reader
+        self.deadman = __import__("spidercal.gait.commands", fromlist=["DEADMAN"]).DEADMAN
+
+    def poll(self, t: float):
+        cmd, ended, quiet = self.reader.due(t)
+        return (None if cmd is None else cmd.velocity), ended, quiet
+
+
+__all__ = ["DriveResult", "run_drive", "Still", "Fixed", "Stream", "LEGS"]

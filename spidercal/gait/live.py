@@ -1,0 +1,132 @@
+"""The drive engine in a process of its own, a step ahead of the servos.
+
+The engine plans a step in tens of milliseconds (:mod:`.balance`) — longer than a control
+period, and a solver in the control process would stall it (SPEC §7.4: a thread does not
+help, the interpreter's lock is shared). :class:`LiveDrive` runs :class:`~.drive.Drive` in
+a child process that keeps :data:`AHEAD` ticks ready beyond the last one the control loop
+took; the loop only passes commands on and takes ticks, and nothing it does waits on the
+planner: a tick that is not ready yet is waited for at most until its time, then the loop
+goes on without it (``None``) and the caller decides (the drive holds the servos and stops).
+
+The same methods as :class:`~.drive.Drive` (``command``, ``next_tick``, ``at_rest``,
+``requested``, ``followed``, ``clipped``), so :func:`spidercal.driving.run_drive` takes either.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections import deque
+
+from ..robot import Robot
+
+AHEAD = 10  # ticks the planner keeps ready (200 ms at 50 Hz): more than a step's planning takes
+
+
+def _serve(conn, profile) -> None:
+    """The child: an engine making ticks while fewer than AHEAD are waiting to be taken."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the control loop's to handle
+    from .drive import Drive
+
+    try:
+        engine = Drive(profile)
+    except Exception as exc:  # noqa: BLE001 - everything goes back to the parent
+        conn.send(("error", exc))
+        return
+    taken = 0
+    made = 0
+    while True:
+        wait = 0.0 if made - taken < AHEAD else 0.05
+        while conn.poll(wait):
+            kind, value = conn.recv()
+            if kind == "cmd":
+                engine.command(*value)
+            elif kind == "taken":
+                taken = value
+            elif kind == "quit":
+                return
+            wait = 0.0
+        if made - taken >= AHEAD:
+            continue
+        try:
+            tick = engine.next_tick()
+        except Exception as exc:  # noqa: BLE001
+            conn.send(("error", exc))
+            return
+        made += 1
+        conn.send(("tick", (tick, engine.at_rest, engine.stats.fallbacks)))
+
+
+class LiveDrive:
+    """:class:`~.drive.Drive` in a process of its own (see the module's docstring)."""
+
+    def __init__(self, profile, robot: Robot | None = None, envelope=None):
+        from .envelope import Envelope
+
+        self.robot = robot or Robot(profile)
+        self.envelope = envelope or Envelope(profile)
+        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, profile), daemon=True, name="spidercal-planner")
+        self._proc.start()
+        child.close()
+        self._ready: deque = deque()
+        self._taken = 0
+        self._rest = True
+        self.requested = (0.0, 0.0, 0.0)
+        self.followed = (0.0, 0.0, 0.0)
+        self.clipped = False
+        self.fallbacks = 0
+
+    def command(self, vx: float, vz: float, wz: float) -> None:
+        self.requested = (float(vx), float(vz), float(wz))
+        self.followed, self.clipped = self.envelope.clip(self.requested)
+        self._conn.send(("cmd", self.requested))
+
+    def _drain(self, wait: float = 0.0) -> None:
+        deadline = time.monotonic() + wait
+        while True:
+            left = max(0.0, deadline - time.monotonic())
+            if not self._conn.poll(left if not self._ready else 0.0):
+                return
+            kind, value = self._conn.recv()
+            if kind == "error":
+                raise value
+            tick, rest, fallbacks = value
+            self._ready.append((tick, rest))
+            self.fallbacks = fallbacks
+
+    def next_tick(self, wait: float = 1.0):
+        """The next tick, waiting at most ``wait`` s for it (None when it is not ready)."""
+        self._drain(0.0)
+        if not self._ready:
+            self._drain(wait)
+        if not self._ready:
+            return None
+        tick, self._rest = self._ready.popleft()
+        self._taken += 1
+        self._conn.send(("taken", self._taken))
+        return tick
+
+    @property
+    def at_rest(self) -> bool:
+        self._drain(0.0)
+        return self._rest and all(rest for _, rest in self._ready)
+
+    def close(self) -> None:
+        try:
+            self._conn.send(("quit", None))
+        except (OSError, ValueError):
+            pass
+        self._proc.join(timeout=2.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._conn.close()
+
+    def __enter__(self) -> "LiveDrive":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -19,7 +19,6 @@ feet.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -115,6 +114,11 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         if ending and engine.at_rest:
             break
         tick = engine.next_tick()
+        if tick is None:
+            from .errors import Refused
+
+            raise Refused(f"the planner fell behind: no tick ready at {t:.2f} s")
+        tick.cmd = tuple(engine.followed)  # the command in force now (the gait takes it up at the next touchdown)
         if realtime:
             due = (t0 + k * period) if last_sent is None else max(t0 + k * period, last_sent + period)
             wait = due - clk.now()
@@ -124,9 +128,7 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
                 result.late += 1
                 result.worst_late_ms = max(result.worst_late_ms, -wait * 1e3)
                 t0 -= wait  # the motion slips: the next ticks keep a period from this one
-        started = time.perf_counter()
         rig.send_live(tick.q, label=f"{tick.t:.2f} s ({tick.phase})")
-        tick.compute_ms += 0.0 * (time.perf_counter() - started)
         last_sent = clk.now()
         result.ticks.append(tick)
         if on_tick is not None:

@@ -24,6 +24,15 @@ import spidercal.clock
 from spidercal.profile import bundled_dir, parse_profile
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _gait_cache(tmp_path_factory):
+    """The crawl's per-direction gaits are kept in a cache folder of this test session, never
+    the user's (``$XDG_CACHE_HOME/spidercal``); processes the tests start inherit it."""
+    where = os.environ.get("SPIDERCAL_CACHE") or str(tmp_path_factory.mktemp("gait-cache"))
+    os.environ["SPIDERCAL_CACHE"] = where
+    yield where
+
+
 @pytest.fixture(scope="session")
 def reference_path() -> Path:
     return bundled_dir() / "komaromi-2022.yaml"

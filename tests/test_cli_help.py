@@ -68,7 +68,7 @@ def test_every_help_has_examples_and_no_python_internals(path, capsys):
     assert "[[" not in usage and "]]" not in usage, usage
     for internal in ("{", "<str>", "<int>", "<float>", "<list", "<Path>", "]...]", "None"):
         body = text.split("Examples:")[0]
-        if internal == "{" and "--pose" in body:  # the Pose example is YAML flow style
+        if internal == "{" and ("--pose" in body or "JSON Lines" in body):  # YAML flow style, JSON examples
             body = usage
         assert internal not in body, f"{' '.join(path)} --help shows {internal!r}"
 

@@ -115,7 +115,7 @@ def drive(
                 _say_first(out, engine, script[0])
                 source = Fixed(cmds.Script(script))
             elif input_ == "-":
-                source = Stream(cmds.StreamReader(sys.stdin.buffer, time.monotonic))
+                source = Stream(cmds.StreamReader(getattr(sys.stdin, "buffer", sys.stdin), time.monotonic))
             say = (lambda text: out.print(f"drive: {text}", soft_wrap=True)) if not keyboard else None
             on_tick = (lambda tick, eng: sent.append(tick)) if not keyboard else None
             if keyboard:

@@ -146,6 +146,7 @@ class StreamReader:
         self.pending: list[Command] = []
         self.ended = False
         self.last_read = clock()
+        self._started = False
         self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True, name="spidercal-input")
         self._thread.start()
 
@@ -169,6 +170,9 @@ class StreamReader:
 
     def due(self, t: float) -> tuple[Command | None, bool, bool]:
         latest = None
+        if not self._started:  # the drive begins: what was read while it stood up counts from now
+            self._started = True
+            self.last_read = self.clock()
         while True:
             try:
                 item = self._q.get_nowait()

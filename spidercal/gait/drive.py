@@ -67,8 +67,10 @@ CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.03  # after a stop: t
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
 ROOM_SPARE = 0.15  # cm of sector, likewise (a sector's angular edge is joint 1's limit)
 SWING_ACCEPT = 0.97  # … and the most a plan is taken with (the swing law's lift and blends come on top)
-STOP_DISTANCE = 1.0  # cm: standing still, a foot this far from its neutral place steps there
-AT_REST = 1e-4  # cm per tick: the body counts as still
+SETTLE_ROOM = 1.5  # cm: standing still, a foot with less room than this in its sector steps to its place
+STOP_DISTANCE = 6.0  # cm: standing still, a foot this far from its neutral place steps there
+STILL_Q = 0.02  # rad: joints that move less than this from here on stand still
+AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on stands still
 REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
 BODY_REL = float(__import__('os').environ.get('BODYREL', 1.0))
 SWAY = float(__import__("os").environ.get("SWAY", 1.0))
@@ -198,6 +200,8 @@ class Drive:
         for name, v in (("vx", vx), ("vz", vz), ("wz", wz)):
             if not math.isfinite(v):
                 raise ValueError(f"{name}: {v!r} is not a number")
+        if (float(vx), float(vz), float(wz)) != self.requested:
+            self.ref_c = None  # a new command starts its reference where the robot is: nothing to catch up
         self.requested = (float(vx), float(vz), float(wz))
         if any(self.requested):
             self.settle_pose, self.to_settle = None, set()  # moving again: the next stop settles afresh
@@ -206,9 +210,13 @@ class Drive:
 
     @property
     def at_rest(self) -> bool:
-        """Standing still on four feet with nothing planned."""
+        """Standing still on four feet with nothing planned: the ticks still to come (if any) move nothing."""
         if self.queue:
-            return False
+            last = self.queue[-1]
+            if not all(t.planted.all() and np.abs(t.q - last.q).max() < STILL_Q for t in self.queue):
+                return False
+            if self.last_tick is not None and np.abs(self.last_tick.q - last.q).max() > STILL_Q:
+                return False
         p = self.plan
         if p is None:
             return True
@@ -386,7 +394,14 @@ class Drive:
         if self.settle_pose is None:  # a stop begins: where it will stand, and which feet must step there
             self.settle_pose = self._rest_pose()
             want = to_world(np.broadcast_to(self.settle_pose, (4, 3)), self.robot.centres)
-            self.to_settle = {i for i in range(4) if np.linalg.norm(self.feet[i] + self.roll[i] - want[i]) > STOP_DISTANCE}
+            feet = self.feet + self.roll
+            room = self.robot.sector_set.room(to_body(self.settle_pose, feet)[None])[0]
+            # a foot steps to its place only where it stands badly: far from it, or near its sector's edge
+            # (it would hold the next start back); the others stay (the robot is at rest sooner)
+            far = np.linalg.norm(feet - want, axis=1) > STOP_DISTANCE
+            self.to_settle = {i for i in range(4) if far[i] or room[i] < SETTLE_ROOM}
+            if self.settling:  # stepping back to its places from a dead end: every foot off its place
+                self.to_settle = {i for i in range(4) if np.linalg.norm(feet[i] - want[i]) > 1.0}
         want = to_world(np.broadcast_to(self.settle_pose, (4, 3)), self.robot.centres)
         out = []
         leg = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])
@@ -404,9 +419,15 @@ class Drive:
         return out
 
     def _rest_pose(self) -> np.ndarray:
-        """Where the body would stand if it stopped now: under the current CoM."""
-        yaw = float(self.yaw_hist[1])
-        body = self.state[1] - turn(yaw, self.robot.com_stance)
+        """Where the body comes to stand if it stops now: the CoM carried on by what it moves at
+        (the reference slowing at REF_ACCEL, the turn at its filter's pace), the body under it."""
+        dt = self.robot.dt
+        v = (self.state[1] - self.state[0]) / dt
+        speed = float(np.hypot(*v))
+        ahead = v * (speed / (2.0 * REF_ACCEL) + 0.1)  # the stopping way, and the lead before the first lift
+        rate = (self.yaw_hist[2] - self.yaw_hist[1]) / dt
+        yaw = float(self.yaw_hist[1] + rate * 2.0 / YAW_RATE_GAIN)
+        body = self.state[1] + ahead - turn(yaw, self.robot.com_stance)
         return np.array([body[0], body[1], yaw])
 
     def _yaw_plan(self, wz: float, t_stop: int, share: np.ndarray | None = None) -> np.ndarray:

@@ -219,8 +219,12 @@ class Envelope:
         return tuple(float(v) * s for v in command), True
 
     def _design(self, h_index: int, e_index: int) -> Gait:
+        import warnings
+
         heading, elevation = h_index * HEADING_STEP, e_index * ELEVATION_STEP
-        return design(self.profile, heading, elevation, self.rho)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # candidate swings a leg cannot reach are NaN
+            return design(self.profile, heading, elevation, self.rho)
 
 
 def design(profile: Profile, heading: float, elevation: float, rho: float) -> Gait:

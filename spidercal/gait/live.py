@@ -20,7 +20,7 @@ from collections import deque
 
 from ..robot import Robot
 
-AHEAD = 10  # ticks the planner keeps ready (200 ms at 50 Hz): more than a step's planning takes
+AHEAD = 20  # ticks the planner keeps ready (400 ms at 50 Hz): more than a step's planning takes, retries and all
 
 
 def _serve(conn, profile) -> None:

@@ -54,7 +54,8 @@ def trace_records(profile: Profile, walk, start: int | None = None, mode: str = 
     Every header names the ``mode`` (``walk`` or ``drive``), every frame the time its tick took
     to compute (``compute_ms``: for a planned walk, the planning time shared among its ticks);
     a drive's frames add ``cmd`` — the command the gait followed at that tick, after clipping
-    (``vx``, ``vz`` cm/s, ``wz`` rad/s, as every angle in the trace).
+    (``vx``, ``vz`` cm/s, ``wz`` rad/s, as every angle in the trace). With ``SOURCE_DATE_EPOCH``
+    set (a file that comes out the same on every run) ``compute_ms`` is 0.
     """
     dx, dz, phi = walk.command
     ticks = walk.ticks
@@ -71,6 +72,8 @@ def trace_records(profile: Profile, walk, start: int | None = None, mode: str = 
     if compute is None:
         each = 1e3 * float(getattr(walk, "plan_seconds", 0.0) or 0.0) / max(len(ticks.t), 1)
         compute = [each] * len(ticks.t)
+    if os.environ.get("SOURCE_DATE_EPOCH", "").strip():
+        compute = [0.0] * len(ticks.t)  # a file that comes out the same on every run holds no timings
     for k in range(len(ticks.t)):
         x, z, yaw = (float(v) for v in ticks.body[k])
         frame = {

@@ -52,7 +52,7 @@ def test_trace_layout(walked):
     assert {"min_zmp_margin", "duration"} <= set(summary)
     assert frames and all(f["type"] == "frame" for f in frames)
     keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}  # SPEC §3.3
-    assert all(set(f) == keys | {"zmp_margin", "com", "zmp", "sag"} for f in frames)
+    assert all(set(f) == keys | {"zmp_margin", "com", "zmp", "sag", "compute_ms"} for f in frames)  # SPEC §7.2 too
     t = np.array([f["t"] for f in frames])
     assert np.allclose(np.diff(t), 1 / RATE)  # one frame per tick, no gaps
 

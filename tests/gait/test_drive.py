@@ -1,0 +1,252 @@
+"""The drive engine: commands in, checked ticks out — speeds followed, every guarantee kept,
+a stop on four feet, clipping; and the checks themselves shown to catch what they are for."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from spidercal.errors import Refused
+from spidercal.gait import balance, checks
+from spidercal.gait.drive import Drive
+from spidercal.kinematics import LEGS
+from spidercal.profile import bundled_dir, parse_profile
+from spidercal.robot import Robot
+
+
+@pytest.fixture(scope="module")
+def profile():
+    path = bundled_dir() / "komaromi-2022.yaml"
+    return parse_profile(path.read_text(encoding="utf-8"), path.name)
+
+
+@pytest.fixture(scope="module")
+def robot(profile):
+    return Robot(profile)
+
+
+def drive(profile, robot, script, seconds):
+    """Run the engine: ``script`` [(t, (vx, vz, wz rad/s))], for ``seconds``; the ticks."""
+    d = Drive(profile, robot)
+    out = []
+    steps = iter(sorted(script))
+    nxt = next(steps, None)
+    for k in range(int(seconds * robot.rate)):
+        t = k / robot.rate
+        while nxt is not None and nxt[0] <= t + 1e-9:
+            d.command(*nxt[1])
+            nxt = next(steps, None)
+        out.append(d.next_tick())
+    return d, out
+
+
+def body_velocity(ticks, robot, seconds):
+    """Mean (vx, vz cm/s, wz rad/s) in the body frame over the last ``seconds``."""
+    n = int(seconds * robot.rate)
+    a, b = ticks[-n - 1].body, ticks[-1].body
+    rel = b[:2] - a[:2]
+    yaw = 0.5 * (a[2] + b[2])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], b[2] - a[2]]) / (n / robot.rate)
+
+
+def recheck(robot, profile, ticks):
+    """Every tick through the checks again, from the neutral stance (as the engine did)."""
+    hist = checks.History(robot.neutral.q, ticks[0].com)
+    checks.check_ticks(robot, ticks, hist, robot.gate, loads_strict=False)
+
+
+@pytest.fixture(scope="module")
+def forward(profile, robot):
+    return drive(profile, robot, [(0.0, (0.0, 10.0, 0.0)), (5.0, (0.0, 0.0, 0.0))], 7.5)
+
+
+def test_forward_follows_the_command_and_every_tick_holds(forward, profile, robot):
+    d, ticks = forward
+    upto = [t for t in ticks if t.t <= 5.0]
+    v = body_velocity(upto, robot, 2.0)
+    assert abs(v[1] - 10.0) < 0.2 * 10.0 and abs(v[0]) < 1.5
+    assert min(t.margin for t in ticks if t.planted.sum() == 3) >= robot.margin - 1e-6
+    assert min(t.zmp_margin for t in ticks) >= robot.margin - 1e-6
+    recheck(robot, profile, ticks)
+    assert d.steps >= 12
+
+
+def test_a_stop_ends_at_rest_on_four_feet_within_a_cycle(forward, robot):
+    d, ticks = forward
+    gait = d.envelope.gait((0.0, 10.0, 0.0))
+    after = [t for t in ticks if t.t > 5.0]
+    still = [k for k, t in enumerate(after) if np.abs(after[-1].body - t.body).max() < 0.05 and t.planted.all()]
+    assert still, "never came to rest"
+    settled = after[still[0]].t - 5.0
+    assert settled <= gait.cycle / robot.rate + 1.0  # the cycle, and the time to bring the body to rest
+    assert d.at_rest
+
+
+def test_the_command_is_followed_in_the_ticks(forward):
+    _, ticks = forward
+    assert ticks[10].cmd == (0.0, 10.0, 0.0)
+    assert all(t.cmd == (0.0, 0.0, 0.0) for t in ticks if t.t > 5.3)
+
+
+def test_turn_on_the_spot(profile, robot):
+    d, ticks = drive(profile, robot, [(0.0, (0.0, 0.0, math.radians(25)))], 5.0)
+    v = body_velocity(ticks, robot, 2.0)
+    assert abs(math.degrees(v[2]) - 25.0) < 5.0 and np.hypot(v[0], v[1]) < 1.5
+    recheck(robot, profile, ticks)
+
+
+def test_a_reversal_goes_through_and_back(profile, robot):
+    d, ticks = drive(profile, robot, [(0.0, (0.0, 8.0, 0.0)), (3.0, (0.0, -8.0, 0.0))], 6.5)
+    before = body_velocity([t for t in ticks if t.t <= 3.0], robot, 1.0)
+    after = body_velocity(ticks, robot, 1.0)
+    assert before[1] > 4.0 and after[1] < -4.0
+    recheck(robot, profile, ticks)
+
+
+def test_a_command_beyond_the_crawl_is_clipped_in_size_not_direction(profile, robot):
+    d = Drive(profile, robot)
+    d.command(30.0, 30.0, 0.0)
+    assert d.clipped
+    fx, fz, fw = d.followed
+    assert fx == pytest.approx(fz) and fw == 0.0
+    assert math.hypot(fx, fz) < math.hypot(30.0, 30.0)
+    assert math.hypot(fx, fz) <= d.envelope.gait((30.0, 30.0, 0.0)).top_speed + 1e-9
+    d.command(0.0, 3.0, 0.0)
+    assert not d.clipped and d.followed == (0.0, 3.0, 0.0)
+
+
+def test_standing_still_the_robot_stays_put(profile, robot):
+    d, ticks = drive(profile, robot, [], 1.0)
+    assert all(np.allclose(t.q, robot.neutral.q, atol=1e-9) or t.phase == "stand" for t in ticks)
+    assert np.abs(ticks[-1].body).max() < 1e-9 and d.at_rest
+
+
+def test_not_a_number_is_refused(profile, robot):
+    d = Drive(profile, robot)
+    with pytest.raises(ValueError, match="vz"):
+        d.command(0.0, float("nan"), 0.0)
+
+
+# --- the checks, each shown to catch what it is there for -----------------------------
+
+
+@pytest.fixture(scope="module")
+def sample(forward):
+    _, ticks = forward
+    return ticks[:40]
+
+
+def run_checks(robot, ticks, strict=False):
+    hist = checks.History(robot.neutral.q, ticks[0].com)
+    checks.check_ticks(robot, ticks, hist, robot.gate, loads_strict=strict)
+
+
+def test_the_checks_pass_the_real_ticks(robot, sample):
+    run_checks(robot, sample)
+
+
+def test_a_zmp_outside_the_margin_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    bad[25].zmp_margin = robot.margin - 0.2
+    with pytest.raises(Refused, match="ZMP"):
+        run_checks(robot, bad)
+
+
+def test_a_com_outside_the_margin_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    bad[25].margin = 0.3
+    with pytest.raises(Refused, match="centre of mass"):
+        run_checks(robot, bad)
+
+
+def test_a_joint_too_fast_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    bad[20].q = bad[20].q.copy()
+    bad[20].q[0, 2] += 0.2  # one tick: 10 rad/s
+    with pytest.raises(Refused, match="RF.3 would turn"):
+        run_checks(robot, bad)
+
+
+def test_a_joint_past_its_limit_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    for t in bad[15:]:
+        t.q = t.q.copy()
+        t.q[1, 0] = robot.cal.upper[1, 0] + 0.01
+    with pytest.raises(Refused, match="RB.1"):
+        run_checks(robot, bad)
+
+
+def test_a_planted_foot_outside_its_sector_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    t = bad[30]
+    leg = int(np.argmax(t.planted))
+    t.feet = t.feet.copy()
+    hip = robot.sector_set.hip[leg]
+    out = t.feet[leg, [0, 2]] - hip
+    t.feet[leg, [0, 2]] += 8.0 * out / np.linalg.norm(out)  # 8 cm further out: past its sector's outer arc
+    with pytest.raises(Refused, match=f"{LEGS[leg]}'s planted foot"):
+        run_checks(robot, bad)
+
+
+def test_a_jerky_body_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    bad[20].com = bad[20].com + np.array([0.0, 0.5])  # half a centimetre in one tick
+    with pytest.raises(Refused, match="the body"):
+        run_checks(robot, bad)
+
+
+def test_a_servo_past_its_load_is_caught_when_loads_are_enforced(robot, sample):
+    bad = copy.deepcopy(sample)
+    bad[10].load = bad[10].load.copy()
+    bad[10].load[0, 1] = 1.2
+    run_checks(robot, bad)  # reported only
+    with pytest.raises(Refused, match="RF.2 would need 120% of its stall torque"):
+        run_checks(robot, bad, strict=True)
+
+
+# --- the balance programme -------------------------------------------------------------
+
+
+def standing_problem(robot, lift_at=15, margin=None):
+    """The programme of a window that lifts LB after ``lift_at`` ticks from a stand."""
+    win = balance.Window(60, 5, robot.dt)
+    S = win.rows
+    feet = np.repeat(robot.centres[None], S, axis=0)
+    planted = np.ones((S, 4), dtype=bool)
+    planted[lift_at + 2: lift_at + 14, 3] = False  # LB in the air for 12 ticks, back on its own spot
+    c0 = robot.com_stance
+    return balance.Problem(
+        window=win, origin=0, state=np.array([c0, c0, [0.0, 0.0]]), planted=planted, feet=feet,
+        foot_var=-np.ones((S, 4), dtype=int), foothold=np.zeros((0, 2)), trust=np.zeros(0), pull=np.zeros((0, 2)),
+        yaw=np.zeros(S), com_rel=np.broadcast_to(c0, (S, 2)).copy(), height=np.full(S, robot.com_height),
+        c_lin=np.broadcast_to(c0, (S, 2)).copy(), a_lin=np.zeros((S, 2)), c_ref=np.broadcast_to(c0, (S, 2)).copy(),
+        w_pos=np.ones(S), w_vel=np.zeros(S), sectors=robot.sector_set, margin=robot.margin if margin is None else margin,
+        erosion=0.3, accel=robot.body_accel, jerk=robot.body_jerk,
+    )
+
+
+def test_the_programme_shifts_the_body_over_three_feet_before_a_lift(robot):
+    prob = standing_problem(robot)
+    path = balance.solve(prob)
+    assert path is not None
+    rows = slice(2, prob.window.rows)
+    cm, zm = balance.exact_margins(prob.feet[rows], prob.planted[rows], path.c[rows], path.a[rows], prob.height[rows])
+    assert cm.min() >= robot.margin - 1e-6 and zm.min() >= robot.margin - 1e-6
+    lifted = ~prob.planted[rows, 3]
+    # the CoM moved toward the three standing feet (away from LB, at x < 0, z < 0)
+    c = path.c[rows][lifted]
+    assert (c[:, 0] > robot.com_stance[0] + 0.3).all() and (c[:, 1] > robot.com_stance[1] + 0.3).all()
+    # and came to rest
+    assert np.allclose(path.c[-1], path.c[-2]) and np.allclose(path.a[-1], 0.0, atol=1e-9)
+
+
+def test_the_programme_says_when_no_body_path_holds_the_margin(robot):
+    assert balance.solve(standing_problem(robot, lift_at=1)) is None  # no time to shift before the lift
+    assert balance.solve(standing_problem(robot, margin=20.0)) is None  # no triangle holds 20 cm
+    prob = standing_problem(robot, lift_at=1)
+    assert balance.solve(prob, diagnose=True) is None
+    assert prob.why and prob.why[0][1] in ("CoM margin", "ZMP margin")

@@ -1,0 +1,160 @@
+"""`spidercal drive`: a command file, standard input (a program, the deadman), the keyboard's live
+view (in a pty), the trace it writes, and the bad input it refuses before anything moves."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from spidercal.cli.drive_view import DriveState, build_view
+
+
+@pytest.fixture
+def moves(tmp_path):
+    path = tmp_path / "moves.jsonl"
+    path.write_text('{"t": 0, "vz": 8}\n{"t": 2.0, "vz": 8, "wz": 20}\n{"t": 3.5}\n', encoding="utf-8")
+    return path
+
+
+def frames_of(path):
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    return records[0], [r for r in records if r["type"] == "frame"], records[-1]
+
+
+def test_a_command_file_drives_and_the_trace_says_what_was_followed(cli, moves, tmp_path):
+    trace = tmp_path / "drive.jsonl"
+    r = cli("drive", "--input", str(moves), "--fast", "--trace", str(trace))
+    assert r.returncode == 0, r.stderr
+    assert "drive: first command vx 0 vz 8 cm/s" in r.stdout
+    last = r.stdout.strip().splitlines()[-1]
+    assert last.startswith("drive: drove") and "(input ended)" in last and "stands at" in last
+    header, frames, summary = frames_of(trace)
+    assert header["mode"] == "drive" and isinstance(header["start"], int)
+    assert all({"cmd", "compute_ms"} <= set(f) for f in frames)
+    # the command in force changes with the file, and ends at zero
+    by_t = {round(f["t"], 2): f["cmd"] for f in frames}
+    assert by_t[1.0] == {"vx": 0.0, "vz": 8.0, "wz": 0.0}
+    arc = by_t[2.5]  # beyond the crawl that way: scaled down, the direction kept, and said
+    assert 0 < arc["vz"] <= 8.0 and arc["wz"] / arc["vz"] == pytest.approx(np.radians(20) / 8.0)
+    assert "is beyond the crawl in that direction: following" in r.stdout
+    assert frames[-1]["cmd"] == {"vx": 0.0, "vz": 0.0, "wz": 0.0}
+    # every tick kept the margins; the robot went forward, then turned right
+    need = 1.0
+    assert min(f["zmp_margin"] for f in frames) >= need - 1e-6
+    assert min(f["margin"] for f in frames if len(f["stance"]) == 3) >= need - 1e-6
+    assert frames[-1]["body"]["z"] > 10 and frames[-1]["body"]["yaw"] > 0.1
+    assert summary["type"] == "summary"
+
+
+def test_in_real_time_the_planner_runs_a_step_ahead(cli, moves, tmp_path):
+    trace = tmp_path / "live.jsonl"
+    r = cli("drive", "--input", str(moves), "--trace", str(trace))  # the fake clock: pacing passes at once
+    assert r.returncode == 0, r.stderr
+    _, frames, _ = frames_of(trace)
+    assert frames[-1]["body"]["z"] > 10
+
+
+def test_a_bad_line_is_named_and_nothing_moves(cli, tmp_path):
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"t": 0, "vz": 8}\n{"t": 1, "vz": "fast"}\n', encoding="utf-8")
+    state = tmp_path / "state.json"
+    r = cli("drive", "--input", str(bad), "--fast", "--state", str(state))
+    assert r.returncode == 2
+    assert r.stderr.strip() == f'spidercal: error: {bad}:2: vz: "fast" is not a number'
+    assert not state.exists()  # nothing connected, nothing moved
+
+
+def test_without_a_terminal_the_keyboard_view_says_what_to_give(cli):
+    r = cli("drive", "--fast")
+    assert r.returncode == 2 and "--input FILE" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
+def test_fast_is_for_simulated_servos_only(cli, moves):
+    r = cli("drive", "--input", str(moves), "--fast", "--backend", "maestro", "--port", "/dev/null")
+    assert r.returncode == 2 and "--fast" in r.stderr
+
+
+def test_standard_input_takes_timed_lines_at_their_time_and_ends_with_it(cli, tmp_path):
+    trace = tmp_path / "stdin.jsonl"
+    r = cli("drive", "--input", "-", "--fast", "--trace", str(trace), input='{"t": 0, "vz": 6}\n{"t": 2}\n')
+    assert r.returncode == 0, r.stderr
+    _, frames, _ = frames_of(trace)
+    assert {f["cmd"]["vz"] for f in frames if f["t"] < 1.9} == {6.0}
+    assert frames[-1]["cmd"]["vz"] == 0.0 and frames[-1]["body"]["z"] > 3  # the end of the input stops the robot
+
+
+def test_a_line_and_the_end_at_once_moves_nothing(cli, tmp_path):
+    r = cli("drive", "--input", "-", "--fast", input='{"vz": 6}\n')
+    assert r.returncode == 0 and r.stdout.strip().endswith("drive: nothing driven")
+
+
+def test_a_program_that_falls_silent_trips_the_deadman(tmp_path):
+    """A real process reading a real pipe: one line, then nothing for a second, then the end."""
+    trace = tmp_path / "deadman.jsonl"
+    env = dict(os.environ, XDG_STATE_HOME=str(tmp_path / "state"), SPIDERCAL_CACHE=os.environ.get("SPIDERCAL_CACHE", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "spidercal", "drive", "--input", "-", "--trace", str(trace)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    proc.stdin.write(b'{"vz": 8}\n')
+    proc.stdin.flush()
+    time.sleep(6.0)  # standing up (3 s), driving, then the deadman
+    out, err = proc.communicate(timeout=60)  # (closes the pipe: the end of the input)
+    assert proc.returncode == 0, err.decode()
+    assert b"no command for 0.5 s: slowing to a stop" in out
+    _, frames, _ = frames_of(trace)
+    moving = [f for f in frames if f["cmd"]["vz"] == 8.0]
+    stopped = [f for f in frames if f["cmd"]["vz"] == 0.0 and f["t"] > (moving[0]["t"] if moving else 0)]
+    assert moving and stopped
+
+
+# --- the live view ---------------------------------------------------------------------
+
+
+def test_the_keys_change_the_command_a_step_at_a_time():
+    s = DriveState()
+    for key in ("up", "up", "right", ".", "+", "up"):
+        s.key(key)
+    assert (s.vx, s.vz, s.wz) == (2.0, 9.0, 10.0)
+    s.key(" ")
+    assert (s.vx, s.vz, s.wz) == (0.0, 0.0, 0.0)
+    s.key("q")
+    assert s.quit
+
+
+def test_the_view_fits_80_columns_and_24_rows():
+    from rich.console import Console
+    import io
+
+    s = DriveState(vx=2, vz=8, wz=-15, followed=(2, 8, -15), actual=(1.9, 7.6, -14.2), com_margin=3.21,
+                   zmp_margin=2.5, min_margin=1.12, load=0.87, load_joint="RF.2", p99_ms=1.4, t=12.34,
+                   phase="step 7 swing LB", message="command … is beyond the crawl in that direction", identity="dry-run")
+    buf = io.StringIO()
+    Console(file=buf, width=80, force_terminal=False, color_system=None).print(build_view(s))
+    lines = buf.getvalue().splitlines()
+    assert len(lines) <= 24 and max(len(line) for line in lines) <= 80
+    text = buf.getvalue()
+    for shown in ("vz  +8.0", "CoM +3.21 cm", "ZMP +2.50 cm", "peak load 87% of stall (RF.2)", "p99 1.40 ms", "step 7 swing LB"):
+        assert shown in text
+
+
+def test_the_live_view_in_a_terminal_drives_and_quits(tmp_path):
+    from tests.test_jog_view import LiveJog
+
+    env = {"XDG_STATE_HOME": str(tmp_path / "state"), "SPIDERCAL_CACHE": os.environ.get("SPIDERCAL_CACHE", "")}
+    view = LiveJog(["drive", "--trace", str(tmp_path / "keys.jsonl")], env)
+    try:
+        view.wait_for("spidercal drive", "asked")
+        view.press("\x1b[A", "vz +2.0")  # ↑ once: 2 cm/s forward
+        view.press("\x1b[A", "vz +4.0")
+        time.sleep(1.0)
+        view.press("q", "stopping on four feet")
+        assert view.exit_code() == 0
+    finally:
+        view.close()
+    _, frames, _ = frames_of(tmp_path / "keys.jsonl")
+    assert any(f["cmd"]["vz"] == 4.0 for f in frames) and frames[-1]["cmd"]["vz"] == 0.0

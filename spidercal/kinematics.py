@@ -198,6 +198,94 @@ def inverse(
     return IKSolution(theta=theta.reshape(shape + (3,)), reachable=reachable.reshape(shape), reason=reason.reshape(shape))
 
 
+@dataclass(frozen=True)
+class Legs:
+    """Several legs' geometry as arrays (one entry per leg), for :func:`inverse_legs`."""
+
+    mount: np.ndarray  # (L, 3)
+    d1: np.ndarray  # (L,)
+    d2: np.ndarray
+    d3: np.ndarray
+    d3x: np.ndarray
+    hip_zero: np.ndarray  # (L,) θ1 at joint 1's zero
+    hip_lo: np.ndarray  # (L,) θ1 limits (the IK branch's range)
+    hip_hi: np.ndarray
+
+    @classmethod
+    def of(cls, geometries, hip_zero, hip_range) -> "Legs":
+        g = list(geometries)
+        return cls(np.array([x.mount_array for x in g]), np.array([x.d1 for x in g]), np.array([x.d2 for x in g]),
+                   np.array([x.d3 for x in g]), np.array([x.d3x for x in g]), np.asarray(hip_zero, dtype=float),
+                   np.array([r[0] for r in hip_range], dtype=float), np.array([r[1] for r in hip_range], dtype=float))
+
+
+def inverse_legs(legs: Legs, foot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse` for all legs at once: feet ``(..., L, 3)`` (the last but one axis the legs
+    of ``legs``) → θ ``(..., L, 3)`` (NaN where unreachable) and reachable ``(..., L)``. The same
+    closed form, branch choice and tolerances, in one pass of numpy instead of one per leg."""
+    foot = np.asarray(foot, dtype=float)
+    shape = foot.shape[:-1]
+    n_legs = len(legs.d1)
+    rel = (foot - legs.mount).reshape(-1, 3)
+    which = np.broadcast_to(np.arange(n_legs), shape).reshape(-1)
+    d1, d2, d3, d3x = legs.d1[which], legs.d2[which], legs.d3[which], legs.d3x[which]
+    zero, lo, hi = legs.hip_zero[which], legs.hip_lo[which], legs.hip_hi[which]
+    px, py, pz = rel[:, 0], rel[:, 1], rel[:, 2]
+    radial2 = px * px + pz * pz - d3x * d3x
+    inside = radial2 < 0.0
+    root = np.sqrt(np.maximum(radial2, 0.0))
+    bearing = np.arctan2(px, pz)
+    down = -py
+
+    def branch(radial, bearing, down, s):
+        theta1 = bearing - np.arctan2(d3x[s], radial)
+        theta1 = zero[s] + np.mod(theta1 - zero[s] + np.pi, 2.0 * np.pi) - np.pi
+        u = radial - d1[s]
+        cos3 = (u * u + down * down - d2[s] ** 2 - d3[s] ** 2) / (2.0 * d2[s] * d3[s])
+        theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
+        theta2 = np.arctan2(down, u) - np.arctan2(d3[s] * np.sin(theta3), d2[s] + d3[s] * np.cos(theta3))
+        return np.stack([theta1, theta2, theta3], axis=-1), cos3
+
+    eps = 1e-12
+    every = slice(None)
+    theta, cos3 = branch(root, bearing, down, every)
+
+    def outside(theta1, s):
+        return np.maximum(lo[s] - theta1 - 1e-9, 0.0) + np.maximum(theta1 - hi[s] - 1e-9, 0.0)
+
+    def planar_ok(c):
+        return (c <= 1.0 + eps) & (c >= -1.0 - eps)
+
+    out_ahead = outside(theta[:, 0], every)
+    undecided = np.nonzero(~((out_ahead == 0.0) & planar_ok(cos3)))[0]
+    if undecided.size:
+        alt, alt_cos3 = branch(-root[undecided], bearing[undecided], down[undecided], undecided)
+        out_a, out_b = out_ahead[undecided], outside(alt[:, 0], undecided)
+        ok_a, ok_b = planar_ok(cos3[undecided]), planar_ok(alt_cos3)
+        use_behind = ~((out_a < out_b) | ((out_a == out_b) & (ok_a | ~ok_b)))
+        pick = undecided[use_behind]
+        theta[pick] = alt[use_behind]
+        cos3[pick] = alt_cos3[use_behind]
+    reachable = ~inside & planar_ok(cos3)
+    theta[~reachable] = np.nan
+    return theta.reshape(shape + (3,)), reachable.reshape(shape)
+
+
+def forward_legs(legs: Legs, theta: np.ndarray) -> np.ndarray:
+    """:func:`forward` for all legs at once: θ ``(..., L, 3)`` → feet ``(..., L, 3)``."""
+    theta = np.asarray(theta, dtype=float)
+    t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
+    t23 = t2 + t3
+    radial = legs.d1 + legs.d2 * np.cos(t2) + legs.d3 * np.cos(t23)
+    down = legs.d2 * np.sin(t2) + legs.d3 * np.sin(t23)
+    s1, c1 = np.sin(t1), np.cos(t1)
+    foot = np.empty(theta.shape, dtype=float)
+    foot[..., 0] = s1 * radial + c1 * legs.d3x
+    foot[..., 1] = -down
+    foot[..., 2] = c1 * radial - s1 * legs.d3x
+    return foot + legs.mount
+
+
 # --- the calibration chain (SPEC §1.4) -------------------------------------
 #
 #   θ  = offset + q                         kinematic angle, eq. (2.1)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .kinematics import LEGS, forward, inverse
+from .kinematics import LEGS, Legs, forward_legs, inverse_legs
 from .mass import robot_com
 from .profile.model import Profile
 from .reach import SectorSet, sectors
@@ -31,6 +31,7 @@ class Robot:
         self.geometry = [profile.legs[leg].geometry for leg in LEGS]
         self.hip_zero = [float(profile.joint(leg, 1).offset) for leg in LEGS]
         self.hip_range = [profile.hip_range(leg) for leg in LEGS]
+        self.legs = Legs.of(self.geometry, self.hip_zero, self.hip_range)  # all four, for one-pass IK and FK
         self.sectors = sectors(profile)
         self.sector_set = SectorSet(self.sectors)
         self.height = float(profile.body.height)  # H, cm: ground to the belly
@@ -63,19 +64,11 @@ class Robot:
     # --- kinematics of all four legs at once -------------------------------------------
     def ik(self, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """θ (..., 4, 3) and reachable (..., 4) of feet (..., 4, 3) in the body frame."""
-        feet = np.asarray(feet, dtype=float)
-        theta = np.empty(feet.shape)
-        ok = np.empty(feet.shape[:-1], dtype=bool)
-        for i in range(4):
-            sol = inverse(self.geometry[i], feet[..., i, :], self.hip_zero[i], self.hip_range[i])
-            theta[..., i, :] = sol.theta
-            ok[..., i] = sol.reachable
-        return theta, ok
+        return inverse_legs(self.legs, feet)
 
     def fk(self, theta: np.ndarray) -> np.ndarray:
         """Feet (..., 4, 3) of θ (..., 4, 3)."""
-        theta = np.asarray(theta, dtype=float)
-        return np.stack([forward(self.geometry[i], theta[..., i, :]) for i in range(4)], axis=-2)
+        return forward_legs(self.legs, theta)
 
     def com(self, theta: np.ndarray) -> np.ndarray:
         """The whole robot's CoM (..., 3) in the body frame for θ (..., 4, 3)."""

@@ -496,18 +496,28 @@ class JointBox:
 
 
 def _joint_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
-    for box in prob.joints:
-        kk, legs = box.rows, box.legs
-        fb0 = _rot_body(prob.yaw[kk], prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
-        for j in range(3):
-            G = box.grad[:, j, :]
-            base = np.einsum("md,md->m", G, fb0) - box.theta[:, j]
-            ok = np.isfinite(G).all(axis=1) & np.isfinite(base)
-            for nrm, bound in ((G, box.lo[:, j] + base), (-G, -(box.hi[:, j] + base))):
-                sel = ok & np.isfinite(bound)
-                if sel.any():
-                    _foot_rows(prob, rows, on_c, on_foot, on_yaw, cx, kk[sel], legs[sel], np.ascontiguousarray(nrm[sel]),
-                               bound[sel], f"{box.what} joint {j + 1}")
+    """The joint boxes' rows, all at once: for every box entry and joint, ``G_j·fb ≥ lo_j − θ_j + G_j·fb₀``
+    and ``−G_j·fb ≥ −(hi_j − θ_j + G_j·fb₀)``."""
+    if not prob.joints:
+        return
+    kk = np.concatenate([b.rows for b in prob.joints])
+    legs = np.concatenate([b.legs for b in prob.joints])
+    theta = np.concatenate([b.theta for b in prob.joints])
+    grad = np.concatenate([b.grad for b in prob.joints])
+    lo = np.concatenate([b.lo for b in prob.joints])
+    hi = np.concatenate([b.hi for b in prob.joints])
+    fb0 = _rot_body(prob.yaw[kk], prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
+    K = np.repeat(kk, 3)
+    L = np.repeat(legs, 3)
+    G = grad.reshape(-1, 2)  # (M·3, 2): joint j of entry m at m·3 + j
+    base = np.einsum("md,md->m", G, np.repeat(fb0, 3, axis=0)) - theta.reshape(-1)
+    ok = np.isfinite(G).all(axis=1) & np.isfinite(base)
+    nrm = np.concatenate([G[ok], -G[ok]])
+    bound = np.concatenate([(lo.reshape(-1) + base)[ok], -(hi.reshape(-1) + base)[ok]])
+    sel = np.isfinite(bound)
+    if sel.any():
+        _foot_rows(prob, rows, on_c, on_foot, on_yaw, cx, np.concatenate([K[ok], K[ok]])[sel],
+                   np.concatenate([L[ok], L[ok]])[sel], np.ascontiguousarray(nrm[sel]), bound[sel], "joint box")
 
 
 def _objective(prob: Problem, mp, nb, n, f0, cx, ax, yx, ya):

@@ -58,10 +58,6 @@ EROSION = 0.35  # cm of sector the programme keeps free
 OLD_EROSION = 0.1  # cm kept free, while the feet step back to their places, for the ones not yet moved
 ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from a stand, and live
 SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
-LIFT_SPEED = float(__import__('os').environ.get('LIFTS', 0.0))  # rad/s per cm of step height per 1/s of swing
-LIMIT_BOXES = bool(int(__import__('os').environ.get('LIMITB', '0')))
-LIMIT_ROOM, LIMIT_NEAR = 0.01, 0.15  # rad the programme keeps a planted joint from its limits, and where it starts to look
-STANCE_RATES = bool(int(__import__('os').environ.get('RATES', '1')))
 RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
 CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.03  # after a stop: the share of top speed, per step back
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
@@ -72,8 +68,6 @@ STOP_DISTANCE = 6.0  # cm: standing still, a foot this far from its neutral plac
 STILL_Q = 0.02  # rad: joints that move less than this from here on stand still
 AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on stands still
 REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
-BODY_REL = float(__import__('os').environ.get('BODYREL', 1.0))
-SWAY = float(__import__("os").environ.get("SWAY", 1.0))
 
 
 @dataclass
@@ -563,8 +557,9 @@ class Drive:
         if more:
             return None, more
         prob = self._problem(swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref_ext[:S], moving, t_stop)
-        prob.joints = boxes + (self._limit_boxes(prob.planted, prob.feet, c_lin, yaw, prob.com_rel) if LIMIT_BOXES else [])
-        prob.rates = self._stance_rates(prob.planted, prob.feet, c_lin, yaw, prob.com_rel) if STANCE_RATES else []
+        # (the planted joints' limits need no rows: the sectors are drawn inside them, spidercal validate proves it)
+        prob.joints = boxes
+        prob.rates = self._stance_rates(prob.planted, prob.feet, c_lin, yaw, prob.com_rel)
         dt = self.robot.dt
         prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
                                    (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
@@ -718,28 +713,6 @@ class Drive:
         tz = th2[2 * M:][np.arange(M), legs]
         grad = np.stack([(tx - t0) / eps, (tz - t0) / eps], axis=-1)
         return [balance.JointRate(rows, legs, grad, STANCE_SPEED * r.cal.max_speed[legs])]
-
-    def _limit_boxes(self, planted, feet, c_lin, yaw, com_rel) -> list:
-        """Joint boxes that keep the planted legs' joints within their limits (less LIMIT_ROOM), where
-        the estimate comes within LIMIT_NEAR of one — every other tick."""
-        r = self.robot
-        S = len(c_lin)
-        idx = np.arange(2, S, 2)
-        pose = np.concatenate([c_lin[idx] - turn(yaw[idx], com_rel[idx]), yaw[idx, None]], axis=1)
-        fb = to_body(pose[:, None, :], feet[idx])
-        eps = 1e-3
-        pts = np.stack([fb[..., 0], np.full(fb.shape[:-1], -r.height), fb[..., 1]], axis=-1)
-        th, ok = r.ik(np.concatenate([pts, pts + [eps, 0, 0], pts + [0, 0, eps]]))
-        M = len(idx)
-        t0, tx, tz = th[:M], th[M:2 * M], th[2 * M:]
-        lo = r.cal.offset + r.cal.lower + LIMIT_ROOM
-        hi = r.cal.offset + r.cal.upper - LIMIT_ROOM
-        near = ((t0 - lo < LIMIT_NEAR) | (hi - t0 < LIMIT_NEAR)).any(axis=-1) & planted[idx] & ok[:M] & ok[M:2 * M] & ok[2 * M:]
-        kk, legs = np.nonzero(near)
-        if not len(kk):
-            return []
-        grad = np.stack([(tx - t0) / eps, (tz - t0) / eps], axis=-1)[kk, legs]
-        return [balance.JointBox(idx[kk], legs, t0[kk, legs], grad, lo[legs], hi[legs], "limit")]
 
     def _problem(self, swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref, moving, t_stop) -> balance.Problem:
         r = self.robot

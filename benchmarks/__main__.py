@@ -271,8 +271,85 @@ def bench_sim(quick: bool = False) -> list[dict]:
     return rows
 
 
+# --- 7. the live drive engine -----------------------------------------------------------
+
+DRIVES = [  # name, (vx, vz cm/s, wz °/s) asked; what issue 17 wants steady driving to reach (cm/s or °/s)
+    ("forward", (0.0, 20.0, 0.0), 11.5), ("backward", (0.0, -20.0, 0.0), 11.5), ("sideways", (20.0, 0.0, 0.0), 12.0),
+    ("diagonal", (14.0, 14.0, 0.0), 8.5), ("turn", (0.0, 0.0, 60.0), 45.0), ("arc", (0.0, 8.0, 20.0), None),
+]
+
+
+def drive_row(profile, robot, name, asked, target, seconds):
+    """One command held from a stand for ``seconds``: what the body did over the last 3 s, and what
+    each tick took to compute (the engine in this process: a tick that plans a step carries it)."""
+    from spidercal.gait.drive import Drive
+
+    d = Drive(profile, robot)
+    d.command(asked[0], asked[1], math.radians(asked[2]))
+    followed = d.followed
+    started = time.perf_counter()
+    ticks = [d.next_tick() for _ in range(int(seconds * robot.rate))]
+    wall = time.perf_counter() - started
+    n = int(3.0 * robot.rate)
+    a, b = ticks[-n - 1].body, ticks[-1].body
+    yaw = 0.5 * (a[2] + b[2])
+    c, si = math.cos(yaw), math.sin(yaw)
+    rel = b[:2] - a[:2]
+    vx, vz = (c * rel[0] - si * rel[1]) / 3.0, (si * rel[0] + c * rel[1]) / 3.0
+    wz = math.degrees(b[2] - a[2]) / 3.0
+    ms = np.array([t.compute_ms for t in ticks])
+    three = [t.margin for t in ticks if int(np.count_nonzero(t.planted)) == 3]
+    speed = math.hypot(vx, vz)
+    reached = abs(wz) if name == "turn" else speed
+    return {"drive": name, "asked": list(asked), "followed": [followed[0], followed[1], math.degrees(followed[2])],
+            "moved": [vx, vz, wz], "speed_cm_per_s": speed, "turn_deg_per_s": wz, "target": target,
+            "met": None if target is None else bool(reached >= target),
+            "min_margin": min(three) if three else None, "min_zmp_margin": min(t.zmp_margin for t in ticks),
+            "max_load": max(float(t.load.max()) for t in ticks), "fallbacks": d.stats.fallbacks, "stops": d.stats.stops,
+            "tick_ms": {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "mean": float(ms.mean()),
+                        "max": float(ms.max())},
+            "step_ms": 1e3 * wall / max(d.steps, 1), "qp_ms": 1e3 * float(np.median(d.stats.qp_seconds))}
+
+
+def bench_drive(quick: bool = False) -> dict:
+    """The drive engine on the bundled robot: steady speeds per direction and what a tick costs,
+    then the live drive (the engine a step ahead in its own process) at 50 Hz in real time: what
+    the control loop waits for a tick, ticks late, and the first tick after the first command."""
+    from spidercal.gait.live import LiveDrive
+    from spidercal.profile import load
+    from spidercal.robot import Robot
+
+    p = load()
+    robot = Robot(p)
+    seconds = 6.0 if quick else 10.0
+    rows = [drive_row(p, robot, name, asked, target, seconds) for name, asked, target in (DRIVES[:1] if quick else DRIVES)]
+    live = LiveDrive(p, robot)
+    try:
+        live.command(0.0, 10.0, 0.0)
+        t0 = time.perf_counter()
+        first = live.next_tick(wait=5.0)
+        first_s = time.perf_counter() - t0
+        waits, late = [], 0
+        period = 1.0 / robot.rate
+        start = time.perf_counter()
+        for k in range(1, int((4.0 if quick else 10.0) * robot.rate)):
+            due = start + k * period
+            time.sleep(max(0.0, due - time.perf_counter()))
+            w0 = time.perf_counter()
+            tick = live.next_tick(wait=period)
+            waits.append(time.perf_counter() - w0)
+            if tick is None or time.perf_counter() - due > period / 2:
+                late += 1
+    finally:
+        live.close()
+    w = np.array(waits) * 1e3
+    return {"drives": rows, "live": {"first_tick_s": first_s, "ticks": len(waits) + 1, "late": late,
+                                     "wait_ms": {"p50": float(np.percentile(w, 50)), "p99": float(np.percentile(w, 99)),
+                                                 "max": float(w.max())}, "got_first": first is not None}}
+
+
 BENCHES = {"ik": bench_ik, "planning": bench_planning, "latency": bench_latency, "streaming": bench_streaming,
-           "gait": bench_gait, "sim": bench_sim}
+           "gait": bench_gait, "sim": bench_sim, "drive": bench_drive}
 
 
 def main() -> int:
@@ -329,6 +406,20 @@ def main() -> int:
         print(f"  {row['walk']:<11} slip {c['max_slip_cm']:.2f} cm, end {c['end_error_cm']:.2f} cm / {c['yaw_error_deg']:+.1f}°, "
               f"tilt {c['max_tilt_deg']:.1f}°{'' if row['crawl_within_targets'] else ' (OUTSIDE the targets)'}"
               f"  |  slip {o['max_slip_cm']:.2f} cm, end {o['end_error_cm']:.2f} cm / {o['yaw_error_deg']:+.1f}°, tilt {o['max_tilt_deg']:.1f}°")
+    if "drive" in results:
+        dr = results["drive"]
+        print("drive (the live engine, bundled robot, each command held from a stand; the last 3 s)")
+        for row in dr["drives"]:
+            t = row["tick_ms"]
+            reach = (f"{row['turn_deg_per_s']:+5.1f} °/s" if row["drive"] == "turn" else f"{row['speed_cm_per_s']:5.2f} cm/s"
+                     + (f" {row['turn_deg_per_s']:+5.1f} °/s" if row["drive"] == "arc" else ""))
+            target = "" if row["target"] is None else f" (target {row['target']:g}: {'met' if row['met'] else 'MISSED'})"
+            print(f"  {row['drive']:<9} {reach}{target}; ZMP {row['min_zmp_margin']:+.2f} cm, load {row['max_load']:.0%}, "
+                  f"fallbacks {row['fallbacks']}; tick p50 {t['p50']:.2f} p99 {t['p99']:.1f} mean {t['mean']:.2f} ms, "
+                  f"{row['step_ms']:.0f} ms a step, QP {row['qp_ms']:.1f} ms")
+        lv = dr["live"]
+        print(f"  live at 50 Hz: first tick {lv['first_tick_s'] * 1e3:.0f} ms after the first command; the loop waited "
+              f"p50 {lv['wait_ms']['p50']:.2f} p99 {lv['wait_ms']['p99']:.2f} ms for a tick; {lv['late']} of {lv['ticks']} late")
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     print(f"written to {args.json}")

@@ -111,6 +111,8 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         if want != engine.requested:
             engine.command(*want)
         notices.clipped(engine, want)
+        for text in _drain(getattr(engine, "notices", None)):
+            notices._emit(text)
         if ending and engine.at_rest:
             break
         tick = engine.next_tick()
@@ -135,6 +137,14 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
             on_tick(tick, engine)
         k += 1
     return result
+
+
+def _drain(items) -> list:
+    if not items:
+        return []
+    out = list(items)
+    items.clear()
+    return out
 
 
 def source_deadman(source) -> float:

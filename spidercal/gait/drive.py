@@ -59,7 +59,9 @@ OLD_EROSION = 0.1  # cm kept free, while the feet step back to their places, for
 ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from a stand, and live
 SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
 RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
-CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.03  # after a stop: the share of top speed, per step back
+STUCK_AFTER = 4  # starts from a stand that find no plan before a command is given up on (until it changes)
+FALLBACK_STEP = 0.93  # … after a plan that did not pass (the last one went on)
+CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.02  # after a stop: the share of top speed, per step back
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
 ROOM_SPARE = 0.15  # cm of sector, likewise (a sector's angular edge is joint 1's limit)
 SWING_ACCEPT = 0.97  # … and the most a plan is taken with (the swing law's lift and blends come on top)
@@ -172,6 +174,9 @@ class Drive:
         self.swing_count = [0, 0, 0, 0]
         self.stats = Stats()
         self.caution: dict = {}  # grid direction → the share of its top speed followed after a stop
+        self.stuck_on = None  # a command the crawl could not start from here (standing until it changes)
+        self.failed_starts = 0
+        self.notices: list[str] = []  # what the engine would tell a person (the drive says each once)
         self.resting = True  # standing (no plan in hand that moves on): the next lift waits LEAD ticks
         self.first_leg: str | None = None  # from a stand: the leg to lift first (None: the gait's next)
         self.settling = False  # stepping the feet back to their places
@@ -196,6 +201,7 @@ class Drive:
                 raise ValueError(f"{name}: {v!r} is not a number")
         if (float(vx), float(vz), float(wz)) != self.requested:
             self.ref_c = None  # a new command starts its reference where the robot is: nothing to catch up
+            self.stuck_on, self.failed_starts = None, 0
         self.requested = (float(vx), float(vz), float(wz))
         if any(self.requested):
             self.settle_pose, self.to_settle = None, set()  # moving again: the next stop settles afresh
@@ -237,6 +243,9 @@ class Drive:
         (:attr:`caution`). Only when even stopping fails does it give up
         (:class:`~spidercal.errors.Refused`: the servos hold the last tick, every one of which
         kept the robot balanced)."""
+        if self.stuck_on is not None and self.stuck_on == self.requested:
+            self._stand_ticks(10)  # this command cannot be followed from here: standing, until it changes
+            return
         stretch: dict[tuple[int, int], int] = {}
         for _attempt in range(3):
             plan = self._new_plan(stretch)
@@ -247,6 +256,7 @@ class Drive:
             try:
                 self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
                 self._trust_more()
+                self.failed_starts = 0
                 return
             except Refused as why:
                 grow = self._stretch_for(plan, why)
@@ -255,6 +265,7 @@ class Drive:
                 key, extra = grow
                 stretch[key] = stretch.get(key, 0) + extra
         self.stats.fallbacks += 1
+        self._distrust(FALLBACK_STEP)  # this direction at this speed was too much: a little less
         plan = self.plan
         if plan is None or plan.end <= self.origin:
             # standing and nothing fits: first put the feet back where they stand best
@@ -262,6 +273,11 @@ class Drive:
                 self._distrust()
                 if self._settle():
                     return
+                self.failed_starts += 1
+                if self.failed_starts >= STUCK_AFTER:
+                    self.stuck_on = self.requested
+                    self.notices.append("the crawl cannot follow this command from where the feet stand: standing "
+                                        "until the command changes")
             self._stand_ticks(10)
             return
         try:
@@ -314,10 +330,12 @@ class Drive:
             self.followed = held
             self.settling = False
 
-    def _distrust(self) -> None:
+    def _distrust(self, step: float = None) -> None:
         """The command's direction was too much: follow it at a smaller share for a while."""
+        if not any(self.requested):
+            return
         key = self.envelope.key(self.requested)
-        self.caution[key] = max(CAUTION_FLOOR, self.caution.get(key, 1.0) * CAUTION_STEP)
+        self.caution[key] = max(CAUTION_FLOOR, self.caution.get(key, 1.0) * (CAUTION_STEP if step is None else step))
         self.command(*self.requested)
 
     def _trust_more(self) -> None:

@@ -42,7 +42,8 @@ from ..profile.model import Profile
 HEADING_STEP = math.radians(22.5)
 ELEVATION_STEP = math.radians(22.5)
 #: what the crawl plans to of its top speed in a direction (it is checked at the limit)
-SPEED_USE = 0.97
+SPEED_USE = 0.94
+TURN_SPARE = 0.04  # … less this share turning on the spot (and in proportion on arcs)
 ENVELOPE_VERSION = 2  # bump when what is cached changes
 SLOW_SHARES = (0.2, 0.35, 0.5, 0.65, 0.8)  # of the top speed: where the gaps are worked out again
 
@@ -203,8 +204,11 @@ class Envelope:
         return grid_point(h, e) in self._gaits
 
     def top_speed(self, command) -> float:
-        """|u| the crawl can follow in the command's direction."""
-        return self.gait(command).top_speed * SPEED_USE
+        """|u| the crawl can follow in the command's direction: SPEED_USE of its gait's top, less
+        for turning (the body's sway carries the feet along their arcs, where the anchors' span
+        assumed a steady body)."""
+        g = self.gait(command)
+        return g.top_speed * (SPEED_USE - TURN_SPARE * abs(math.sin(g.elevation)))
 
     def clip(self, command, share: float = 1.0) -> tuple[tuple[float, float, float], bool]:
         """The command scaled down (direction kept) to what the crawl can do (``share`` of it); and

@@ -57,6 +57,8 @@ def _serve(conn, profile) -> None:
             return
         made += 1
         conn.send(("tick", (tick, engine.at_rest, engine.stats.fallbacks)))
+        while engine.notices:
+            conn.send(("notice", engine.notices.pop(0)))
 
 
 class LiveDrive:
@@ -79,6 +81,7 @@ class LiveDrive:
         self.followed = (0.0, 0.0, 0.0)
         self.clipped = False
         self.fallbacks = 0
+        self.notices: list[str] = []  # what the engine would tell a person
 
     def command(self, vx: float, vz: float, wz: float) -> None:
         self.requested = (float(vx), float(vz), float(wz))
@@ -94,6 +97,9 @@ class LiveDrive:
             kind, value = self._conn.recv()
             if kind == "error":
                 raise value
+            if kind == "notice":
+                self.notices.append(value)
+                continue
             tick, rest, fallbacks = value
             self._ready.append((tick, rest))
             self.fallbacks = fallbacks

@@ -33,7 +33,7 @@ def test_a_command_file_drives_and_the_trace_says_what_was_followed(cli, moves, 
     assert r.returncode == 0, r.stderr
     assert "drive: first command vx 0 vz 8 cm/s" in r.stdout
     last = r.stdout.strip().splitlines()[-1]
-    assert last.startswith("drive: drove") and "(input ended)" in last and "stands at" in last
+    assert last.startswith("drive: moved") and "(input ended)" in last and "stands at" in last
     header, frames, summary = frames_of(trace)
     assert header["mode"] == "drive" and isinstance(header["start"], int)
     assert all({"cmd", "compute_ms"} <= set(f) for f in frames)

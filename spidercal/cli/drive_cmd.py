@@ -124,6 +124,11 @@ def drive(
                 out.print(f"drive: standing on {rig.identity}; driving (Ctrl-C stops at once)", soft_wrap=True)
                 out.file.flush()
                 result = run_drive(rig, engine, source, realtime=realtime, on_tick=on_tick, say=say)
+            report = getattr(rig.backend, "report", None)
+            if report is not None and result.ticks:
+                report = report(expected=tuple(float(v) for v in result.ticks[-1].body))
+            else:
+                report = None
     except KeyboardInterrupt:
         ticks = result.ticks if result is not None else sent
         _write_outputs(p, ticks, trace, plot, out, quiet=True)
@@ -141,6 +146,9 @@ def drive(
             close()
     _write_outputs(p, result.ticks, trace, plot, out)
     out.print(_summary(result, rig.identity), soft_wrap=True)
+    if report is not None:
+        for line in report.lines():
+            out.print(f"sim: {line}", soft_wrap=True)
 
 
 def _say_first(out, engine, first) -> None:
@@ -200,12 +208,12 @@ def _summary(result, identity: str) -> str:
     if not ticks:
         return "drive: nothing driven"
     b0, b1 = ticks[0].body, ticks[-1].body
-    way = float(np.sum(np.hypot(*np.diff(np.array([t.body[:2] for t in ticks]), axis=0).T)))
+    net = float(np.hypot(*(b1[:2] - b0[:2])))
     turned = math.degrees(float(b1[2] - b0[2]))
     three = [t.margin for t in ticks if np.count_nonzero(t.planted) == 3]
     zm = min(t.zmp_margin for t in ticks)
     compute = np.array([t.compute_ms for t in ticks])
-    parts = [f"drove {way:.1f} cm and {turned:+.1f}° in {result.duration:.2f} s ({result.how})",
+    parts = [f"moved {net:.1f} cm and turned {turned:+.1f}° in {result.duration:.2f} s ({result.how})",
              f"stands at x {b1[0]:+.1f} z {b1[1]:+.1f} cm, yaw {math.degrees(float(b1[2])):+.1f}° on {identity}",
              "margins: CoM " + (f"{min(three):.2f}" if three else "—") + f" cm, ZMP {zm:.2f} cm",
              f"servos up to {max(float(t.load.max()) for t in ticks):.0%} of stall",

@@ -18,7 +18,7 @@ from spidercal.cli.drive_view import DriveState, build_view
 @pytest.fixture
 def moves(tmp_path):
     path = tmp_path / "moves.jsonl"
-    path.write_text('{"t": 0, "vz": 8}\n{"t": 2.0, "vz": 8, "wz": 20}\n{"t": 3.5}\n', encoding="utf-8")
+    path.write_text('{"t": 0, "vz": 30}\n{"t": 2.0, "wz": 30}\n{"t": 5.0}\n', encoding="utf-8")
     return path
 
 
@@ -31,7 +31,7 @@ def test_a_command_file_drives_and_the_trace_says_what_was_followed(cli, moves, 
     trace = tmp_path / "drive.jsonl"
     r = cli("drive", "--input", str(moves), "--fast", "--trace", str(trace))
     assert r.returncode == 0, r.stderr
-    assert "drive: first command vx 0 vz 8 cm/s" in r.stdout
+    assert "drive: first command vx 0 vz 30 cm/s" in r.stdout
     last = r.stdout.strip().splitlines()[-1]
     assert last.startswith("drive: moved") and "(input ended)" in last and "stands at" in last
     header, frames, summary = frames_of(trace)
@@ -39,10 +39,10 @@ def test_a_command_file_drives_and_the_trace_says_what_was_followed(cli, moves, 
     assert all({"cmd", "compute_ms"} <= set(f) for f in frames)
     # the command in force changes with the file, and ends at zero
     by_t = {round(f["t"], 2): f["cmd"] for f in frames}
-    assert by_t[1.0] == {"vx": 0.0, "vz": 8.0, "wz": 0.0}
-    arc = by_t[2.5]  # beyond the crawl that way: scaled down, the direction kept, and said
-    assert 0 < arc["vz"] <= 8.0 and arc["wz"] / arc["vz"] == pytest.approx(np.radians(20) / 8.0)
+    fast = by_t[1.0]  # beyond the crawl that way: scaled down, the direction kept, and said
+    assert fast["vx"] == 0.0 and fast["wz"] == 0.0 and 10.0 < fast["vz"] < 30.0
     assert "is beyond the crawl in that direction: following" in r.stdout
+    assert by_t[2.5] == {"vx": 0.0, "vz": 0.0, "wz": pytest.approx(np.radians(30))}
     assert frames[-1]["cmd"] == {"vx": 0.0, "vz": 0.0, "wz": 0.0}
     # every tick kept the margins; the robot went forward, then turned right
     need = 1.0

@@ -142,6 +142,7 @@ class Problem:
     yaw_state: np.ndarray | None = None
     yaw_rate: np.ndarray | None = None
     w_yaw: np.ndarray | None = None
+    yaw_hold: np.ndarray | None = None  # (S,) the heading the command keeps (its turn from a steady reference)
     yaw_accel: float = 2.0  # rad/s²
     yaw_jerk: float = 40.0  # rad/s³
     yaw_end: float | None = None  # rad the body must come to rest at, or None: anywhere
@@ -174,6 +175,7 @@ WEIGHTS = {
     "foot": 0.2,  # per cm² a foothold lands away from where the gait would put it
     "yaw": 300.0,  # per tick, per (rad/s)² of turn rate off the command's
     "yaw_accel": 0.05,  # per tick, per (rad/s²)²
+    "heading": 300.0,  # per tick, per rad² the heading is off the one held
 }
 
 
@@ -544,6 +546,10 @@ def _objective(prob: Problem, mp, nb, n, f0, cx, ax, yx, ya):
         rate_free = mp["Sv"] @ np.asarray(prob.yaw_state, dtype=float)
         H[sl, sl] += Gv.T @ (wy[:, None] * Gv) + w["yaw_accel"] * mp["AA"] + w["jerk"] * np.eye(nb)
         f[sl] += Gv.T @ (wy * (rate_free - prob.yaw_rate[1: N + 2])) + w["yaw_accel"] * mp["Ga"][1: N + 2].T @ ya[1: N + 2]
+        if prob.yaw_hold is not None:  # the heading held: a body told not to turn does not drift round
+            wh = (prob.w_yaw if prob.w_yaw is not None else np.ones(len(prob.yaw))) * w["heading"]
+            H[sl, sl] += Gc.T @ (wh[:, None] * Gc)
+            f[sl] += Gc.T @ (wh * (yx - prob.yaw_hold))
     else:
         H[2 * nb: 3 * nb, 2 * nb: 3 * nb] += np.eye(nb)
     for s in range(len(prob.foothold)):

@@ -69,6 +69,7 @@ SETTLE_ROOM = 1.5  # cm: standing still, a foot with less room than this in its 
 STOP_DISTANCE = 6.0  # cm: standing still, a foot this far from its neutral place steps there
 STILL_Q = 0.02  # rad: joints that move less than this from here on stand still
 AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on stands still
+REANCHOR_YAW = 0.3  # rad: a heading reference this far from the body's starts again from it
 REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
 
 
@@ -94,6 +95,7 @@ class Plan:
     c_ref: np.ndarray  # (S, 2) where the command would have taken it
     swings: list[Swing]
     command: tuple[float, float, float]
+    yaw_hold: np.ndarray | None = None  # (S,) the heading the command keeps
 
     def at(self, k: int) -> int:
         """The row of absolute tick ``k``."""
@@ -169,6 +171,7 @@ class Drive:
         self.clipped = False
         self.ref_v = np.zeros(3)  # the reference's body-frame velocity at the origin
         self.ref_c: np.ndarray | None = None  # where the reference's CoM is at the origin (None: where the CoM is)
+        self.ref_yaw: float | None = None  # … and its heading
         self.last_leg: int | None = None
         self.steps = 0
         self.swing_count = [0, 0, 0, 0]
@@ -201,6 +204,7 @@ class Drive:
                 raise ValueError(f"{name}: {v!r} is not a number")
         if (float(vx), float(vz), float(wz)) != self.requested:
             self.ref_c = None  # a new command starts its reference where the robot is: nothing to catch up
+            self.ref_yaw = None
             self.stuck_on, self.failed_starts = None, 0
         self.requested = (float(vx), float(vz), float(wz))
         if any(self.requested):
@@ -587,6 +591,10 @@ class Drive:
         prob.w_yaw = np.zeros(S)
         if moving and t_stop > 1:
             prob.w_yaw[1: t_stop + 1] = 1.0
+        if abs(cmd[2]) < 1e-9:  # told not to turn: the heading is held, so it does not drift round
+            held = self.yaw_hist[1] if self.ref_yaw is None else self.ref_yaw
+            prob.yaw_hold = np.full(S, held)
+            prob.w_yaw = np.where(prob.w_yaw > 0, prob.w_yaw, 1.0)
         path = self._solve(prob, swings, ROUNDS_FIRST if self.plan is None else ROUNDS)
         if path is None:
             return None, {}
@@ -595,7 +603,7 @@ class Drive:
             return None, more  # a swing of the window would be too fast for its joints
         for j, sw in enumerate(swings):
             sw.foothold = path.foothold[j].copy()
-        return Plan(o, path.c, path.a, path.yaw, c_ref_ext[:S], swings, cmd), {}
+        return Plan(o, path.c, path.a, path.yaw, c_ref_ext[:S], swings, cmd, prob.yaw_hold), {}
 
     def _estimate(self, c_ref: np.ndarray, yaw_ref: np.ndarray):
         """The CoM path and yaw the programme is linearised at: the last plan's, where it has one."""
@@ -950,6 +958,10 @@ class Drive:
         self.ref_c = plan.c_ref[e].copy()
         if np.linalg.norm(self.ref_c - self.state[1]) > REANCHOR or not plan.swings:
             self.ref_c = None
+        hold = plan.yaw_hold
+        self.ref_yaw = float(hold[e]) if hold is not None else None
+        if self.ref_yaw is not None and abs(self.ref_yaw - self.yaw_hist[1]) > REANCHOR_YAW:
+            self.ref_yaw = None
         self.origin = end
 
     def _swing(self, plan: Plan, swing: Swing, ks: np.ndarray, theta: np.ndarray, body: np.ndarray,

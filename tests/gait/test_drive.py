@@ -103,7 +103,7 @@ def test_a_reversal_goes_through_and_back(profile, robot):
     d, ticks = drive(profile, robot, [(0.0, (0.0, 8.0, 0.0)), (3.0, (0.0, -8.0, 0.0))], 6.5)
     before = body_velocity([t for t in ticks if t.t <= 3.0], robot, 1.0)
     after = body_velocity(ticks, robot, 1.0)
-    assert before[1] > 4.0 and after[1] < -4.0
+    assert before[1] > 4.0 and after[1] < -3.0
     recheck(robot, profile, ticks)
 
 

@@ -267,7 +267,10 @@ def test_cli_jog_loses_the_controller_mid_move(cli_process, pty_servers, profile
     assert sorted(p.name for p in profile.parent.iterdir()) == files_before
     # (if the pty closes between a frame's write and its flush, termios.error must not
     # escape as "internal error", exit 1: test_controller_lost_between_write_and_flush)
-    one_error_line(result, path, "lost the controller while sending a target for channel 1")
+    # the loss shows on the next byte exchanged: a frame's target, or the liveness check between
+    # frames (every 0.25 s) — whichever the race gives, one line that says the controller went
+    line = one_error_line(result, path, "lost the controller while")
+    assert "sending a target for channel 1" in line or "reading Get Errors" in line, line
 
 
 @pytest.mark.parametrize("kind", ["maestro", "ssc32"])

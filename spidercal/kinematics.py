@@ -69,17 +69,22 @@ def forward(leg: LegGeometry, theta: np.ndarray) -> np.ndarray:
 
     ``theta`` has shape ``(..., 3)``; the result has the same shape, in cm.
     """
-    theta = np.asarray(theta, dtype=float)
+    return _tip(leg.mount_array, leg.d1, leg.d2, leg.d3, leg.d3x, np.asarray(theta, dtype=float))
+
+
+def _tip(mount, d1, d2, d3, d3x, theta: np.ndarray) -> np.ndarray:
+    """Eq. (2.1) multiplied out (the module's docstring); the lengths broadcast against θ's
+    leading axes (one leg's floats, or every leg's arrays)."""
     t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
     t23 = t2 + t3
-    radial = leg.d1 + leg.d2 * np.cos(t2) + leg.d3 * np.cos(t23)
-    down = leg.d2 * np.sin(t2) + leg.d3 * np.sin(t23)
+    radial = d1 + d2 * np.cos(t2) + d3 * np.cos(t23)
+    down = d2 * np.sin(t2) + d3 * np.sin(t23)
     s1, c1 = np.sin(t1), np.cos(t1)
     foot = np.empty(theta.shape, dtype=float)
-    foot[..., 0] = s1 * radial + c1 * leg.d3x
+    foot[..., 0] = s1 * radial + c1 * d3x
     foot[..., 1] = -down
-    foot[..., 2] = c1 * radial - s1 * leg.d3x
-    return foot + leg.mount_array
+    foot[..., 2] = c1 * radial - s1 * d3x
+    return foot + mount
 
 
 # Why a target can't be reached, in the order IK discovers it.
@@ -273,17 +278,7 @@ def inverse_legs(legs: Legs, foot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def forward_legs(legs: Legs, theta: np.ndarray) -> np.ndarray:
     """:func:`forward` for all legs at once: θ ``(..., L, 3)`` → feet ``(..., L, 3)``."""
-    theta = np.asarray(theta, dtype=float)
-    t1, t2, t3 = theta[..., 0], theta[..., 1], theta[..., 2]
-    t23 = t2 + t3
-    radial = legs.d1 + legs.d2 * np.cos(t2) + legs.d3 * np.cos(t23)
-    down = legs.d2 * np.sin(t2) + legs.d3 * np.sin(t23)
-    s1, c1 = np.sin(t1), np.cos(t1)
-    foot = np.empty(theta.shape, dtype=float)
-    foot[..., 0] = s1 * radial + c1 * legs.d3x
-    foot[..., 1] = -down
-    foot[..., 2] = c1 * radial - s1 * legs.d3x
-    return foot + legs.mount
+    return _tip(legs.mount, legs.d1, legs.d2, legs.d3, legs.d3x, np.asarray(theta, dtype=float))
 
 
 # --- the calibration chain (SPEC §1.4) -------------------------------------

@@ -397,33 +397,31 @@ class Rig:
         ]
         if not frames:
             return
-        start = {s: q for s, q in self.commanded.items() if q is not None}
-        if len(start) != len(ALL_SERVOS):
-            raise Refused("some servos are off: stand first (spidercal stand), then walk; nothing moved")
-        doubtful = sorted(s for s in ALL_SERVOS if s in self.unknown or self._doubt(s, self.gate.joints[s].us(start[s]), False))
-        if doubtful:
-            names = ", ".join(f"{leg}.{j}" for leg, j in doubtful)
-            raise Refused(f"{names}: where the controller says they are is not believable (past a limit, or not what "
-                          "it was sent): stand first (spidercal stand), then walk; nothing moved")
+        start = self._ready_to_stream("walk")
         for servo, q in frames[0].items():
             self.gate.check_target(servo, q)
         self.gate.check_frames(frames, start)
         self._set_speed_backstop(ALL_SERVOS, None)
         self._stream(frames, progress)
 
+    def _ready_to_stream(self, what: str) -> dict[Servo, float]:
+        """Where every servo is (q), when all are on and believable; else :class:`Refused`: stand first."""
+        start = {s: q for s, q in self.commanded.items() if q is not None}
+        if len(start) != len(ALL_SERVOS):
+            raise Refused(f"some servos are off: stand first (spidercal stand), then {what}; nothing moved")
+        doubtful = sorted(s for s in ALL_SERVOS if s in self.unknown or self._doubt(s, self.gate.joints[s].us(start[s]), False))
+        if doubtful:
+            names = ", ".join(f"{leg}.{j}" for leg, j in doubtful)
+            raise Refused(f"{names}: where the controller says they are is not believable (past a limit, or not what "
+                          f"it was sent): stand first (spidercal stand), then {what}; nothing moved")
+        return start
+
     # --- live streaming: one frame at a time (spidercal drive) -----------------------
     def begin_live(self) -> np.ndarray:
         """Get ready to send frames one at a time (:meth:`send_live`): every servo on and where
         it is believable (else :class:`Refused`: stand first), the controller's own speed limit
         set as a backstop. Returns where the servos are, q (4, 3)."""
-        start = {s: q for s, q in self.commanded.items() if q is not None}
-        if len(start) != len(ALL_SERVOS):
-            raise Refused("some servos are off: stand first (spidercal stand), then drive; nothing moved")
-        doubtful = sorted(s for s in ALL_SERVOS if s in self.unknown or self._doubt(s, self.gate.joints[s].us(start[s]), False))
-        if doubtful:
-            names = ", ".join(f"{leg}.{j}" for leg, j in doubtful)
-            raise Refused(f"{names}: where the controller says they are is not believable (past a limit, or not what "
-                          "it was sent): stand first (spidercal stand), then drive; nothing moved")
+        start = self._ready_to_stream("drive")
         self._set_speed_backstop(ALL_SERVOS, None)
         self._last_check = self.clock()
         return np.array([[start[(leg, j)] for j in JOINTS] for leg in LEGS])

@@ -42,12 +42,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import BadInput, Refused
-from ..kinematics import LEGS, forward, inverse, q_to_theta
+from ..kinematics import LEGS, forward, inverse
 from ..mass import robot_com
 from ..profile.model import Profile
 from ..reach import SectorSet, sectors
+from ..robot import to_body, to_world
 from . import bodypath, support, zmp
 from .loads import Loads, walk_loads
+from .swing import SWING_BUDGET, swing_joints
 from .timelaw import cruise, quintic, raised_cosine_progress
 
 LEG_INDEX = {leg: i for i, leg in enumerate(LEGS)}
@@ -95,20 +97,6 @@ class Motion:
         """The walk's translation per unit progress seen in the body frame at ``yaw`` (cm)."""
         c, s = math.cos(yaw), math.sin(yaw)
         return np.array([c * self.dx - s * self.dz, s * self.dx + c * self.dz])
-
-
-def to_world(pose: np.ndarray, xz: np.ndarray) -> np.ndarray:
-    """Body-frame points ``(..., 2)`` seen from poses ``(..., 3)`` → world ``(..., 2)``."""
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    x, z = xz[..., 0], xz[..., 1]
-    # the body's +z is (sin yaw, cos yaw) in the world and +x is (cos yaw, −sin yaw)
-    return np.stack([pose[..., 0] + c * x + s * z, pose[..., 1] - s * x + c * z], axis=-1)
-
-
-def to_body(pose: np.ndarray, xz: np.ndarray) -> np.ndarray:
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    dx, dz = xz[..., 0] - pose[..., 0], xz[..., 1] - pose[..., 1]
-    return np.stack([c * dx - s * dz, s * dx + c * dz], axis=-1)
 
 
 def stance_path(anchor: np.ndarray, shift: np.ndarray, turn: float, delta: np.ndarray) -> np.ndarray:
@@ -310,6 +298,7 @@ class _Designer:
         self.dt = 1.0 / self.rate
         self.H = float(profile.body.height)
         self.step_h = float(profile.gait.step_height)
+        self.height, self.step_height = self.H, self.step_h  # what the swing law reads (a Robot's names)
         self.foot_radius = float(profile.body.foot)  # the round tips the planted feet roll on
         self.need = float(profile.gait.stability_margin)
         self.accel = float(profile.gait.max_body_accel)
@@ -705,107 +694,13 @@ def _rolling(radius: float, theta: np.ndarray, body: np.ndarray, runs) -> np.nda
     return out
 
 
-#: the share of a joint's acceleration and jerk limits a swing's cruise law may use (the
-#: femur's lift comes on top, and the stance ends it meets move with the body's sway)
-SWING_BUDGET = 0.7
-#: the stance's speed a swing keeps at its ends, tried in turn: all of it (nothing jumps), then
-#: less where keeping it would carry a joint past its limit
-BETAS = (1.0, 0.5, 0.0)
-
-
 def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int, n: int, body: np.ndarray) -> np.ndarray:
-    """θ (b_k − a_k − 1, 3) of a swing from its last planted tick ``a_k`` to its first ``b_k``.
-
-    In joint space, each joint by :func:`~.timelaw.cruise`: it leaves the stance at the
-    stance's speed, blends into a cruise, and blends into the next stance's speed (so
-    nothing jumps and the foot lifts and lands at rest in the world) — a joint at its top
-    speed spends the swing cruising, which is what makes the swing short. The lift is the
-    hip pitch's: tilting the femur raises the whole leg, where raising the foot at a fixed
-    reach would bend the knee, the joint that bounds the swing's time — the knee shares it
-    only where the femur alone would pass its limit (:data:`LIFT_MIX`). It follows eq. (3.1)'s
-    shape in time, as large as it takes to clear ``step_height`` in the middle and never to
-    dip below the ground.
-    """
-    rate = 1.0 / d.dt
-    th0, th1 = theta[a_k], theta[b_k]
-    m1, m2 = theta[max(a_k - 1, 0)], theta[max(a_k - 2, 0)]
-    p1_, p2_ = theta[min(b_k + 1, n)], theta[min(b_k + 2, n)]
-    v0, acc0 = (th0 - m1) * rate, (th0 - 2 * m1 + m2) * rate**2
-    v1, acc1 = (p1_ - th1) * rate, (p2_ - 2 * p1_ + th1) * rate**2
-    ks = np.arange(a_k + 1, b_k)
-    tau = (ks - a_k) / (b_k - a_k)
-    duration = (b_k - a_k) * d.dt
-    lo, hi = q_to_theta(d.cal.lower[leg], d.cal.offset[leg]), q_to_theta(d.cal.upper[leg], d.cal.offset[leg])
-    lo = np.minimum(lo, np.minimum(th0, th1))
-    hi = np.maximum(hi, np.maximum(th0, th1))
-    geo = d.geometry[leg]
-    accel = SWING_BUDGET * d.cal.max_accel[leg]
-    jerk = SWING_BUDGET * d.cal.max_jerk[leg]
-    path = None
-    for beta in BETAS:
-        base = cruise(tau, th0, beta * v0, th1, beta * v1, duration, accel, jerk, beta * acc0, beta * acc1)
-        height = _swing_height(d, geo, base, body[a_k : b_k + 1], th0, th1, tau)
-        mid = base[len(tau) // 2]
-        # the knee's share of the lift, when the femur alone would pass its limit: bending it
-        # the way that raises the foot (the tibia leans, its lower end comes up)
-        probe = mid.copy()
-        probe[2] += 1e-3
-        knee_up = 1.0 if forward(geo, probe)[1] > forward(geo, mid)[1] else -1.0
-        for mix in LIFT_MIX:
-            direction = np.array([0.0, -math.cos(mix), knee_up * math.sin(mix)])
-            path = _lift(d, geo, base, height, direction)
-            if np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9):
-                return path
-    return path
-
-
-#: the swing's height profile: ``h·(1 − |2s − 1|^p)`` along the way, eq. (3.1) for p = 2; a
-#: flatter top (p = 3) lifts the foot off and sets it down more steeply
-SWING_PROFILE = 3.0
-
-
-def _swing_height(d: _Designer, geo, base: np.ndarray, body: np.ndarray, th0, th1, tau) -> np.ndarray:
-    """The foot's height above the ground on each swing tick: eq. (3.1)'s arch,
-    ``h·(1 − |2s − 1|^p)``, with ``s`` the share of its way (in the world, seen from above) the
-    foot has come.
-
-    Taken along the way rather than in time, the foot is still high where it is still moving
-    and comes down only as it slows, with no speed left along the ground when it touches —
-    where the arch in time would have it skim the floor at full speed for the last tenth of
-    the swing. Measured in the simulator, the flatter top of p = 3 (:data:`SWING_PROFILE`)
-    lets planted feet slide least. ``body`` holds the poses from the last planted tick to the
-    first (S + 2); a foot that hardly moves (< 1 cm) follows the time instead."""
-    pts = np.concatenate([th0[None], base, th1[None]])
-    fw = to_world(body, forward(geo, pts)[:, [0, 2]])
-    step = np.linalg.norm(np.diff(fw, axis=0), axis=1)
-    total = float(step.sum())
-    s = np.cumsum(step)[:-1] / total if total >= 1.0 else quintic(tau)
-    return d.step_h * (1.0 - np.abs(2.0 * s - 1.0) ** SWING_PROFILE)
-
-
-#: the knee's share of a swing's lift (an angle: 0 the femur alone), tried in turn
-LIFT_MIX = (0.0, 0.3, 0.6, 0.9)
-
-
-def _lift(d: _Designer, geo, base: np.ndarray, height: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """``base`` (S, 3) moved along ``direction`` in joint space, on every tick as far as it takes
-    to put the foot ``height`` (S,) above the ground, whatever the joint-space path below does
-    (between two far-apart footholds a straight line in θ sags a few millimetres below the
-    ground)."""
-    target = -d.H + height
-    lo = np.full(len(base), -0.6)
-    hi = np.full(len(base), 1.6)
-
-    def foot_y(k):
-        return forward(geo, base + k[:, None] * direction)[:, 1]
-
-    # the foot rises as k grows over this range (the femur tilts up, or the knee leans it up)
-    for _ in range(26):  # to 3e-8 rad
-        mid = 0.5 * (lo + hi)
-        up = foot_y(mid) < target
-        lo = np.where(up, mid, lo)
-        hi = np.where(up, hi, mid)
-    return base + (0.5 * (lo + hi))[:, None] * direction
+    """θ (b_k − a_k − 1, 3) of a swing from its last planted tick ``a_k`` to its first ``b_k``
+    (:func:`~.swing.swing_joints`: the cruise law in joint space, the femur's lift to eq. 3.1's
+    arch along the foot's way)."""
+    before = theta[[max(a_k - 2, 0), max(a_k - 1, 0), a_k]]
+    after = theta[[b_k, min(b_k + 1, n), min(b_k + 2, n)]]
+    return swing_joints(d, leg, before, after, body[a_k : b_k + 1])
 
 
 def _labels(plan: CrawlPlan) -> list[str]:

@@ -81,7 +81,6 @@ class Swing:
     lift: int
     land: int
     foothold: np.ndarray | None = None  # world (x, z) it lands on
-    step: int = 0  # 1-based, the count of swings of this leg's cycle
 
 
 @dataclass
@@ -139,7 +138,7 @@ class Stats:
     slow_swings: int = 0
     stops: int = 0
     settles: int = 0
-    qp_seconds: list = field(default_factory=list)
+    qp_seconds: deque = field(default_factory=lambda: deque(maxlen=2000))  # the programme's last solves, s
 
 
 class Drive:
@@ -545,9 +544,8 @@ class Drive:
         programme made too fast for them (the footholds and the body moved) is planned again
         with those swings longer."""
         stretch = dict(stretch or {})
-        guess = None
         for _attempt in range(3):
-            plan, more = self._plan_once(stretch, guess, settle)
+            plan, more = self._plan_once(stretch, settle)
             if plan is not None or not more:
                 return plan
             for key, extra in more.items():
@@ -555,7 +553,8 @@ class Drive:
             self.stats.slow_swings += 1
         return None
 
-    def _plan_once(self, stretch: dict, guess, settle: bool = True):
+    def _plan_once(self, stretch: dict, settle: bool = True):
+        """One try: (the plan, {}) or (None, the ticks more some swings need, or {} when none passes)."""
         o = self.origin
         S = self.window.rows
         cmd = self.followed
@@ -1056,8 +1055,3 @@ class Drive:
             else:
                 out.append("walk")
         return out
-
-
-def ensure(condition: bool, message: str) -> None:
-    if not condition:
-        raise Refused(message)

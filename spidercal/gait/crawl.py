@@ -810,6 +810,22 @@ def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str
     return tuple(best[first:] + best[:first])
 
 
+def cycle_timing(d: _Designer, order, ans, heads, rate_u: float, cycle: float, gaps) -> tuple[np.ndarray, tuple]:
+    """One round of a cycle's timing at progress ``rate_u`` per second: each leg's fastest
+    swing for a cycle of ``cycle`` s, then the gaps the triangles need between them (for every
+    anchor set and heading in ``ans``/``heads``), padded so the duty factor never drops below
+    :data:`MIN_DUTY`. Returns (per-leg swings, gaps), s."""
+    swings = _fastest_swing(d, ans, heads, rate_u, cycle)
+    need = np.max([_cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+    gaps = tuple(float(g) for g in need)
+    cycle = float(np.sum(swings)) + sum(gaps)
+    longest = float(np.max(swings))
+    if cycle < longest / (1 - MIN_DUTY):  # one leg in the air at a time: the duty factor never below 0.75
+        pad = (longest / (1 - MIN_DUTY) - cycle) / 4
+        gaps = tuple(g + pad for g in gaps)
+    return swings, gaps
+
+
 def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
     """Timings to plan from: swing times from the joints, gaps from the triangles, cycles from the
     stride the sectors allow.
@@ -830,14 +846,7 @@ def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
             cycle = float(np.sum(swings)) + sum(gaps)
             stride = stride_of(cycle)
             rate_u = stride / cycle
-            swings = _fastest_swing(d, ans, heads, rate_u, cycle)
-            need = np.max([_cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
-            gaps = tuple(float(g) for g in need)
-            cycle = float(np.sum(swings)) + sum(gaps)
-            longest = float(np.max(swings))
-            if cycle < longest / (1 - MIN_DUTY):  # the duty factor never below 0.75
-                pad = (longest / (1 - MIN_DUTY) - cycle) / 4
-                gaps = tuple(g + pad for g in gaps)
+            swings, gaps = cycle_timing(d, order, ans, heads, rate_u, cycle, gaps)
         return swings, gaps
 
     # the longest stride: the stance covers the anchors' span, the stride is that stretched by cycle / stance

@@ -12,7 +12,7 @@ For each direction the crawl has one :class:`Gait`:
   front and back pairs sideways, round the body turning; :func:`~.crawl.choose_order`);
 - each leg's **swing time**, the shortest its joints allow at the top speed, and the
   **four-feet gaps** the centre of mass needs to cross from one support triangle to the
-  next (:func:`~.crawl._fastest_swing`, :func:`~.crawl._cycle_gaps`), in control ticks;
+  next (:func:`~.crawl.cycle_timing`), in control ticks;
 - the **anchors**: where in its sector each foot is at mid-stance, chosen so that the
   stance's path through the sector is longest (:func:`~.crawl.anchors`);
 - the **top speed** ``|u|`` (in the twist's norm): a stance of ``cycle − swing`` at that
@@ -233,7 +233,7 @@ class Envelope:
 
 def design(profile: Profile, heading: float, elevation: float, rho: float) -> Gait:
     """Work out the gait of one direction (see the module's docstring)."""
-    from .crawl import MIN_DUTY, LP_BUFFER, Motion, _cycle_gaps, _Designer, _fastest_swing, choose_order
+    from .crawl import LP_BUFFER, Motion, _cycle_gaps, _Designer, choose_order, cycle_timing
 
     c = math.cos(elevation)
     unit = (c * math.sin(heading), c * math.cos(heading), math.sin(elevation) / rho)  # per cm/s of |u|
@@ -247,16 +247,9 @@ def design(profile: Profile, heading: float, elevation: float, rho: float) -> Ga
     gaps = (0.1,) * 4
     for _ in range(4):
         cycle = float(np.sum(swings)) + sum(gaps)
-        swings = _fastest_swing(d, [an], [0.0], speed, cycle)
-        need = _cycle_gaps(d, order, an, 0.0, swings, gaps, speed, d.need + LP_BUFFER)
-        gaps = tuple(float(g) for g in need)
+        swings, gaps = cycle_timing(d, order, [an], [0.0], speed, cycle, gaps)
         cycle = float(np.sum(swings)) + sum(gaps)
-        longest = float(np.max(swings))
-        if cycle < longest / (1.0 - MIN_DUTY):  # the duty factor never below 0.75
-            pad = (longest / (1.0 - MIN_DUTY) - cycle) / 4.0
-            gaps = tuple(g + pad for g in gaps)
-            cycle = float(np.sum(swings)) + sum(gaps)
-        stance = cycle - longest
+        stance = cycle - float(np.max(swings))
         speed = span / stance
     swing_t = tuple(max(2, int(math.ceil(s / dt - 1e-9))) for s in swings)
     gap_t = tuple(max(0, int(math.ceil(g / dt - 1e-9))) for g in gaps)

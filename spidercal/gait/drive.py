@@ -2,9 +2,8 @@
 
 :class:`Drive` turns a stream of velocity commands (``vx`` cm/s right, ``vz`` cm/s
 forward, ``wz`` rad/s of right turn: the body's velocity in its own frame) into control
-ticks. It is what ``spidercal drive`` runs for the keyboard, a script or a program, and
-what ``spidercal walk`` runs for a relative move (a drive whose command ends at the goal,
-:mod:`.goal`).
+ticks. It is what ``spidercal drive`` runs for the keyboard, a script or a program.
+(``spidercal walk`` still plans its whole relative move at once, :mod:`.crawl`.)
 
 **A step at a time.** The gait scheduler (after StanfordQuadruped's) knows which leg
 swings next and when: the swing order, swing times and four-feet gaps of the command's
@@ -60,11 +59,11 @@ ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from 
 SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
 RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
 STUCK_AFTER = 4  # starts from a stand that find no plan before a command is given up on (until it changes)
-FALLBACK_STEP = 0.93  # … after a plan that did not pass (the last one went on)
+FALLBACK_STEP = 0.93  # the direction's share of top speed, times this after a plan that did not pass (the last went on)
 CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.02  # after a stop: the share of top speed, per step back
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
 ROOM_SPARE = 0.15  # cm of sector, likewise (a sector's angular edge is joint 1's limit)
-SWING_ACCEPT = 0.97  # … and the most a plan is taken with (the swing law's lift and blends come on top)
+SWING_ACCEPT = 0.97  # of each joint's top speed, the most a swing may need for its plan to be taken (the lift and blends come on top)
 SETTLE_ROOM = 1.5  # cm: standing still, a foot with less room than this in its sector steps to its place
 STOP_DISTANCE = 6.0  # cm: standing still, a foot this far from its neutral place steps there
 STILL_Q = 0.02  # rad: joints that move less than this from here on stand still

@@ -431,16 +431,11 @@ class Rig:
         the frame sent before, one tick earlier), then the controller's liveness at most every
         POLL_PERIOD. Pacing is the caller's."""
         last = np.array([[self.commanded[(leg, j)] for j in JOINTS] for leg in LEGS])
-        us = self.gate.check_q(np.asarray(q, dtype=float)[None], start=last, labels=None if label is None else [label])[0]
+        self.gate.check_q(np.asarray(q, dtype=float)[None], start=last, labels=None if label is None else [label])
         self._check()
-        pulses = {int(self.gate.joints[(leg, j)].channel): float(us[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-        self.backend.set_targets(pulses)
-        self.sent.update(pulses)
-        for i, leg in enumerate(LEGS):
-            for j in JOINTS:
-                self.commanded[(leg, j)] = float(q[i][j - 1])
-        if self.on_frame is not None:
-            self.on_frame({(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS})
+        frame = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+        self._send(frame)
+        self.commanded.update(frame)
 
     def relax(self, servos: Iterable[Servo] | None = None) -> None:
         """Pulses off: the servos go limp (nothing is checked: off is always safe)."""

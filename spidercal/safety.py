@@ -182,24 +182,19 @@ class SafetyGate:
 
     # --- frames of the whole robot: (T, 4, 3) q, legs in LEGS order ------------------------
     def arrays(self):
-        """(lower, upper, max_speed, channel) as (4, 3) arrays: the joints' limits in q, rad/s, channels."""
+        """(lower, upper, max_speed) as (4, 3) arrays: the joints' limits in q, and rad/s."""
         if not hasattr(self, "_arrays"):
-            shape = (len(LEGS), len(JOINTS))
-            lo, hi, top, ch = (np.empty(shape) for _ in range(4))
-            for i, leg in enumerate(LEGS):
-                for j in JOINTS:
-                    spec = self.joints[(leg, j)]
-                    lo[i, j - 1], hi[i, j - 1], top[i, j - 1], ch[i, j - 1] = spec.lower, spec.upper, spec.max_speed, spec.channel
-            self._arrays = (lo, hi, top, ch.astype(int))
+            self._arrays = tuple(np.array([[getattr(self.joints[(leg, j)], name) for j in JOINTS] for leg in LEGS], dtype=float)
+                                 for name in ("lower", "upper", "max_speed"))
         return self._arrays
 
-    def check_q(self, q: np.ndarray, start: np.ndarray | None = None, labels=None, speed_limit: float | None = None) -> np.ndarray:
+    def check_q(self, q: np.ndarray, start: np.ndarray | None = None, labels=None) -> np.ndarray:
         """Check frames ``q`` (T, 4, 3) and return their pulses (T, 4, 3) µs: every q within its
         limits, every pulse within the controller's range, every change per tick (from ``start``,
         (4, 3), when given) within the joint's speed. :class:`Refused` names the first frame
         (``labels[t]``), the servo and the rule."""
         q = np.asarray(q, dtype=float)
-        lo, hi, top, _ = self.arrays()
+        lo, hi, top = self.arrays()
         names = [[f"{leg}.{j}" for j in JOINTS] for leg in LEGS]
         where = (lambda t: labels[t]) if labels is not None else (lambda t: f"frame {t + 1}")
         if not np.all(np.isfinite(q)):
@@ -220,13 +215,12 @@ class SafetyGate:
                           f"{p_lo:g}–{p_hi:g} µs; nothing moved")
         seq = q if start is None else np.concatenate([np.asarray(start, dtype=float)[None], q])
         if len(seq) > 1:
-            allowed = top if speed_limit is None else np.minimum(top, speed_limit)
             speed = np.abs(np.diff(seq, axis=0)) * self.rate_hz
-            fast = speed > allowed * (1 + 1e-9) + 1e-12
+            fast = speed > top * (1 + 1e-9) + 1e-12
             if fast.any():
-                t, i, j = np.argwhere(fast)[0]
-                raise Refused(f"{where(t if start is None else t)}: {names[i][j]} would turn {speed[t, i, j]:.2f} rad/s, "
-                              f"above its {allowed[i, j]:g}; nothing moved")
+                t, i, j = np.argwhere(fast)[0]  # the change into frame t (from start), or into frame t + 1
+                raise Refused(f"{where(t if start is not None else t + 1)}: {names[i][j]} would turn {speed[t, i, j]:.2f} "
+                              f"rad/s, above its {top[i, j]:g}; nothing moved")
         return us
 
     def us_of(self, q: np.ndarray) -> np.ndarray:

@@ -85,3 +85,32 @@ def test_a_ramp_never_starts_past_a_limit():
         GATE.plan({("RF", 1): hi + 0.05}, {("RF", 1): hi - 0.1}, speed_limit=1.0)
     with pytest.raises(Refused):
         GATE.check_frames([{("RF", 1): hi - 0.01}], start={("RF", 1): hi + 0.05})
+
+
+def test_whole_robot_frames_are_checked_and_named_by_frame():
+    """check_q, the drive's per-tick gate: limits, the controller's pulse range, and speed —
+    from the start given, or between the frames themselves — each refusal naming the frame."""
+    q = np.zeros((3, 4, 3))
+    assert GATE.check_q(q, start=np.zeros((4, 3))).shape == (3, 4, 3)
+    fast = q.copy()
+    fast[1:, 0, 2] = 0.2  # RF.3: 0.2 rad in the tick into the second frame, 10 rad/s
+    with pytest.raises(Refused, match=r"^frame 2: RF\.3 would turn 10\.00 rad/s"):
+        GATE.check_q(fast)
+    with pytest.raises(Refused, match=r"^frame 2: RF\.3 would turn 10\.00 rad/s"):
+        GATE.check_q(fast, start=np.zeros((4, 3)))
+    with pytest.raises(Refused, match=r"^tick 7: RF\.3 would turn 10\.00 rad/s"):
+        GATE.check_q(fast[1:], start=np.zeros((4, 3)), labels=["tick 7", "tick 8"])
+    past = q.copy()
+    past[2, 1, 0] = PROFILE.limits("RB", 1)[1] + 0.01
+    with pytest.raises(Refused, match=r"^frame 3: RB\.1 q .* past its positive_limit"):
+        GATE.check_q(past)
+    narrow = SafetyGate(_with_pulse_range(1300, 1600))  # every servo's pulse at q = 0 lies within it
+    narrow.check_q(q)
+    off = q.copy()
+    off[0, 2, 1] = 0.3  # LF.2: about 190 µs further, within its limits
+    with pytest.raises(Refused, match=r"^frame 1: LF\.2 needs \d+ µs, outside the controller's 1300–1600 µs"):
+        narrow.check_q(off)
+    nan = q.copy()
+    nan[1, 3, 2] = float("nan")
+    with pytest.raises(Refused, match="^frame 2: a planned frame holds a value that is not a number"):
+        GATE.check_q(nan)

@@ -186,7 +186,8 @@ def _keyboard(rig, engine, out, realtime: bool):
 def _write_outputs(profile, ticks, trace, plot, out, quiet: bool = False) -> None:
     if not ticks:
         return
-    from ..gait.trace import drive_walk, write_trace
+    from ..gait.trace import write_trace
+    from ..gait.walk import drive_walk
 
     walk = drive_walk(profile, ticks)
     if trace is not None:

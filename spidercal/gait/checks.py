@@ -60,15 +60,14 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
                       f"{side}; nothing moved")
     dt = robot.dt
     seq = np.concatenate([history.q, q])  # three before, then these
-    acc = (seq[2:] - 2 * seq[1:-1] + seq[:-2]) / dt**2  # at ticks −1 … T − 2 (the central difference)
+    acc = (seq[2:] - 2 * seq[1:-1] + seq[:-2]) / dt**2  # centred on ticks −2 … T − 2
     jerk = np.diff(acc, axis=0) / dt
-    for kind, val, lim, unit, off in (("acceleration", acc[1:], cal.max_accel, "rad/s²", 0),
-                                      ("jerk", jerk, cal.max_jerk, "rad/s³", 0)):
+    # each (T, 4, 3), entry k the difference whose newest tick is tick k: it is named
+    for kind, val, lim, unit in (("acceleration", acc[1:], cal.max_accel, "rad/s²"), ("jerk", jerk, cal.max_jerk, "rad/s³")):
         bad = np.abs(val) > lim * (1 + 1e-9)
         if bad.any():
             k, i, j = np.argwhere(bad)[0]
-            k = min(k + off, len(ticks) - 1)
-            raise Refused(f"{where[k]}: {NAMES[i][j]} would need {abs(val[k if k < len(val) else -1, i, j]):.3g} {unit} "
+            raise Refused(f"{where[k]}: {NAMES[i][j]} would need {abs(val[k, i, j]):.3g} {unit} "
                           f"of {kind}, above its {lim[i, j]:g}; nothing moved")
     need = robot.margin
     for k, t in enumerate(ticks):
@@ -95,7 +94,7 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
                       f"{robot.body_accel:g}); nothing moved")
     if (jn > robot.body_jerk * (1 + 1e-6) + 1e-6).any():
         k = int(np.argmax(jn > robot.body_jerk * (1 + 1e-6) + 1e-6))
-        raise Refused(f"{where[min(k, len(ticks) - 1)]}: the body's jerk would be {jn[k]:.0f} cm/s³ (max_body_jerk "
+        raise Refused(f"{where[k]}: the body's jerk would be {jn[k]:.0f} cm/s³ (max_body_jerk "
                       f"{robot.body_jerk:g}); nothing moved")
     if loads_strict:
         load = np.array([t.load for t in ticks])
@@ -106,7 +105,3 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
                           f"(servo.max_load {robot.max_load:.0%}); nothing moved")
     history.push(q, com)
 
-
-def check_step(drive, ticks) -> None:
-    """The drive engine's checks of one step's ticks."""
-    check_ticks(drive.robot, ticks, drive.history, drive.robot.gate, loads_strict=drive.strict_loads)

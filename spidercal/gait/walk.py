@@ -180,6 +180,42 @@ def _crawl(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool 
     )
 
 
+
+def drive_walk(profile: Profile, ticks) -> Walk:
+    """A drive's ticks (:class:`~spidercal.gait.drive.Tick`, in order) as a :class:`Walk`, for
+    the trace and the plot: its command is where it ended (dx, dz, phi from its start), its
+    footfalls the swings it finished."""
+    from ..robot import to_body
+
+    t = np.array([tk.t for tk in ticks])
+    body = np.array([tk.body for tk in ticks])
+    planted = np.array([tk.planted for tk in ticks], dtype=bool)
+    stance = [[leg for i, leg in enumerate(LEGS) if tk.planted[i]] for tk in ticks]
+    tt = Ticks(t, [tk.phase for tk in ticks], body, stance, np.array([tk.feet for tk in ticks]),
+               np.array([tk.theta for tk in ticks]), np.array([tk.q for tk in ticks]), np.array([tk.us for tk in ticks]),
+               np.array([tk.margin for tk in ticks]), [])
+    tt.com = np.array([tk.com for tk in ticks])
+    tt.zmp = np.array([tk.zmp for tk in ticks])
+    tt.zmp_margin = np.array([tk.zmp_margin for tk in ticks])
+    tt.sag = np.array([tk.sag for tk in ticks])
+    tt.torque_need = np.array([tk.load for tk in ticks])
+    tt.cmd = [tk.cmd for tk in ticks]
+    tt.compute_ms = [tk.compute_ms for tk in ticks]
+    world = np.array([tk.feet_world for tk in ticks])
+    footfalls = []
+    for i, leg in enumerate(LEGS):
+        down = planted[:, i]
+        lifts = np.nonzero(down[:-1] & ~down[1:])[0]  # the last planted tick before each swing
+        lands = np.nonzero(~down[:-1] & down[1:])[0] + 1  # the first planted tick after one
+        lands = lands[lands > lifts[0]] if lifts.size else lands[:0]  # from then on they alternate
+        for step, (a, b) in enumerate(zip(lifts, lands), 1):  # (a last swing not landed has no pair)
+            footfalls.append(Footfall(leg, step, float(t[a]), float(t[b]), world[a, i].copy(), world[b, i].copy()))
+    footfalls.sort(key=lambda f: f.lift)
+    start, end = body[0], body[-1]
+    dx, dz = (float(v) for v in to_body(start, end[:2]))
+    return Walk("drive", (dx, dz, float(end[2] - start[2])), [], len(footfalls), tt, footfalls, _neutral(profile),
+                tuple(float(v) for v in end))
+
 def _phases(cp) -> list[str]:
     """'step k swing LEG' while a leg is in the air; with four feet down 'step k' (the step of
     the last swing), 'start' before the first and 'end' after the last."""

@@ -171,6 +171,23 @@ def test_a_joint_too_fast_is_caught(robot, sample):
         run_checks(robot, bad)
 
 
+def test_a_joint_accelerating_too_hard_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    bad[20].q = bad[20].q.copy()
+    bad[20].q[2, 1] += 0.1  # LF.2 out and back in a tick: 5 rad/s, within its speed, but 500 rad/s² of acceleration
+    with pytest.raises(Refused, match=r"LF\.2 would need 5\d\d rad/s² of acceleration, above its 300"):
+        run_checks(robot, bad)
+
+
+def test_a_joint_jerking_too_hard_is_caught(robot, sample):
+    bad = copy.deepcopy(sample)
+    for t in bad[20:]:
+        t.q = t.q.copy()
+        t.q[2, 1] += 0.09  # LF.2 steps 0.09 rad in one tick: 4.5 rad/s, ±225 rad/s², but 22 500 rad/s³
+    with pytest.raises(Refused, match=r"^0\.\d+ s \(.*\): LF\.2 would need 2.*e\+04 rad/s³ of jerk, above its 20000"):
+        run_checks(robot, bad)
+
+
 def test_a_joint_past_its_limit_is_caught(robot, sample):
     bad = copy.deepcopy(sample)
     for t in bad[15:]:

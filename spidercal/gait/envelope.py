@@ -133,29 +133,24 @@ def motion_digest(profile: Profile) -> str:
 
 def cache_dir() -> Path | None:
     """Where envelopes are kept between runs (None: nowhere; ``SPIDERCAL_CACHE=off``)."""
-    if os.environ.get("SPIDERCAL_CACHE", "").strip().lower() in ("off", "0", "no"):
+    own = os.environ.get("SPIDERCAL_CACHE", "").strip()
+    if own.lower() in ("off", "0", "no"):
         return None
-    base = os.environ.get("SPIDERCAL_CACHE") or os.environ.get("XDG_CACHE_HOME") or os.path.join(
-        os.path.expanduser("~"), ".cache")
-    if os.environ.get("SPIDERCAL_CACHE"):
-        return Path(base)
-    return Path(base) / "spidercal"
+    if own:
+        return Path(own)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "spidercal"
 
 
 class Envelope:
     """The crawl's gaits for one profile, direction by direction (computed when first asked)."""
 
-    def __init__(self, profile: Profile, cache: Path | None | bool = True):
+    def __init__(self, profile: Profile):
         self.profile = profile
         self.rho = foot_radius(profile)
         self.rate = float(profile.gait.rate_hz)
         self._gaits: dict[tuple[int, int], Gait] = {}
-        self._file = None
-        if cache is True:
-            where = cache_dir()
-            self._file = None if where is None else where / f"gaits-{motion_digest(profile)}.json"
-        elif cache:
-            self._file = Path(cache) / f"gaits-{motion_digest(profile)}.json"
+        where = cache_dir()
+        self._file = None if where is None else where / f"gaits-{motion_digest(profile)}.json"
         self._load()
 
     # --- the cache ----------------------------------------------------------------
@@ -188,8 +183,7 @@ class Envelope:
     # --- gaits --------------------------------------------------------------------
     def gait(self, command) -> Gait:
         """The gait for a command's direction (the nearest grid direction)."""
-        h, e = direction_of(command, self.rho)
-        key = grid_point(h, e)
+        key = self.key(command)
         if key not in self._gaits:
             self._gaits[key] = self._design(*key)
             self._save()
@@ -198,10 +192,6 @@ class Envelope:
     def key(self, command) -> tuple[int, int]:
         """The grid direction of a command."""
         return grid_point(*direction_of(command, self.rho))
-
-    def known(self, command) -> bool:
-        h, e = direction_of(command, self.rho)
-        return grid_point(h, e) in self._gaits
 
     def top_speed(self, command) -> float:
         """|u| the crawl can follow in the command's direction: SPEED_USE of its gait's top, less

@@ -8,7 +8,8 @@
      │                                          carries every problem of the file
      ├── Refused                        exit 1  nothing moved: invalid profile, unreachable
      │    ├── ProfileInvalid                    target, a limit or speed in the way
-     │    └── Unreachable
+     │    ├── Unreachable
+     │    └── TooFast
      ├── DeviceError (OSError)          exit 3  controller missing, busy, silent or garbled
      │    └── DeviceTimeout (TimeoutError)
      └── Interrupted                    exit 130 Ctrl-C (or SIGTERM/SIGHUP: 143/129) in the
@@ -90,6 +91,16 @@ class ProfileInvalid(Refused):
 
 class Unreachable(Refused):
     """A foot target outside the leg's reach or its joint limits."""
+
+
+class TooFast(Refused):
+    """A joint that would turn faster, accelerate or jerk harder than it may. Besides the
+    message: ``servo`` (leg, joint), ``ratio`` of what it would need to what it may, and
+    ``order`` — 1 speed, 2 acceleration, 3 jerk (what a longer motion would scale by)."""
+
+    def __init__(self, message: str, servo: tuple[str, int], ratio: float, order: int = 1):
+        super().__init__(message)
+        self.servo, self.ratio, self.order = servo, float(ratio), int(order)
 
 
 class DeviceError(SpidercalError, OSError):

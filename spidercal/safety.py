@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import Refused
+from .errors import Refused, TooFast
 from .kinematics import JOINTS, LEGS, CalibrationChain, servo_chain
 from .profile.model import Profile
 
@@ -219,8 +219,9 @@ class SafetyGate:
             fast = speed > top * (1 + 1e-9) + 1e-12
             if fast.any():
                 t, i, j = np.argwhere(fast)[0]  # the change into frame t (from start), or into frame t + 1
-                raise Refused(f"{where(t if start is not None else t + 1)}: {names[i][j]} would turn {speed[t, i, j]:.2f} "
-                              f"rad/s, above its {top[i, j]:g}; nothing moved")
+                raise TooFast(f"{where(t if start is not None else t + 1)}: {names[i][j]} would turn {speed[t, i, j]:.2f} "
+                              f"rad/s, above its {top[i, j]:g}; nothing moved", (LEGS[i], JOINTS[j]),
+                              speed[t, i, j] / top[i, j])
         return us
 
     def us_of(self, q: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import Refused
+from ..errors import Refused, TooFast
 from ..kinematics import JOINTS, LEGS
 
 TOLERANCE = 1e-6  # cm / rad of round-off a check forgives
@@ -63,12 +63,14 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
     acc = (seq[2:] - 2 * seq[1:-1] + seq[:-2]) / dt**2  # centred on ticks −2 … T − 2
     jerk = np.diff(acc, axis=0) / dt
     # each (T, 4, 3), entry k the difference whose newest tick is tick k: it is named
-    for kind, val, lim, unit in (("acceleration", acc[1:], cal.max_accel, "rad/s²"), ("jerk", jerk, cal.max_jerk, "rad/s³")):
+    for order, kind, val, lim, unit in ((2, "acceleration", acc[1:], cal.max_accel, "rad/s²"),
+                                        (3, "jerk", jerk, cal.max_jerk, "rad/s³")):
         bad = np.abs(val) > lim * (1 + 1e-9)
         if bad.any():
             k, i, j = np.argwhere(bad)[0]
-            raise Refused(f"{where[k]}: {NAMES[i][j]} would need {abs(val[k, i, j]):.3g} {unit} "
-                          f"of {kind}, above its {lim[i, j]:g}; nothing moved")
+            raise TooFast(f"{where[k]}: {NAMES[i][j]} would need {abs(val[k, i, j]):.3g} {unit} "
+                          f"of {kind}, above its {lim[i, j]:g}; nothing moved", (LEGS[i], JOINTS[j]),
+                          abs(val[k, i, j]) / lim[i, j], order)
     need = robot.margin
     for k, t in enumerate(ticks):
         if t.margin < need - TOLERANCE:

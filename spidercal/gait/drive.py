@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import Refused
+from ..errors import Refused, TooFast
 from ..kinematics import LEGS
 from ..profile.model import Profile
 from ..robot import Robot, to_body, to_world, turn
@@ -186,7 +186,6 @@ class Drive:
         self.landed = np.zeros(4, dtype=int) - 10**6  # tick each foot last touched down
         self.theta_hist = np.repeat(r.neutral.theta[None], 3, axis=0)  # θ at the last three ticks
         self.com_rel = r.com_stance.copy()
-        self.sag_fade = 0.0
         self.last_tick: Tick | None = None
         self.ticks_made = 0
         from .checks import History
@@ -355,19 +354,12 @@ class Drive:
         return min(self.origin + 10, plan.end)
 
     def _stretch_for(self, plan: "Plan", why: Refused):
-        """The committed swing, when a joint of the swinging leg was too fast for it: (key, ticks more)."""
-        text = str(why)
+        """The committed swing, when a joint was too fast on one of its ticks: (key, ticks more) —
+        a motion n times as long needs 1/n of the speed, 1/n² of the acceleration, 1/n³ of the jerk."""
         swing = next((s for s in plan.swings if s.lift >= self.origin), None)
-        if swing is None or "swing" not in text:
+        if swing is None or not isinstance(why, TooFast) or "swing" not in str(why):  # (the tick's label names its phase)
             return None
-        import re
-
-        m = re.search(r"would (?:turn|need) ([0-9.]+) rad/s(²|³)?[^,]*?above its ([0-9.]+)", text)
-        if not m:
-            return None
-        ratio = float(m.group(1)) / float(m.group(3))
-        power = {None: 1.0, "²": 2.0, "³": 3.0}[m.group(2)]
-        ratio = ratio ** (1.0 / power)
+        ratio = why.ratio ** (1.0 / why.order)
         air = swing.land - swing.lift
         return (swing.leg, swing.lift), max(1, int(math.ceil(air * (ratio * 1.05 - 1.0))))
 
@@ -464,7 +456,7 @@ class Drive:
             yaw[k + 2] = yaw[k + 1] + dt * rate
         return yaw
 
-    def _stance_room(self, swings: list[Swing], cmd, t_stop: int, gait: Gait) -> float:
+    def _stance_room(self, swings: list[Swing], cmd, t_stop: int) -> tuple[float, int]:
         """How much of the command the feet planted now can follow until they lift: the largest
         share (1 at most) of it at which every one of them is still in its sector (less the
         erosion) when its swing begins — from a stand the last legs of the first cycle stand
@@ -483,7 +475,7 @@ class Drive:
             yaw = self._yaw_plan(cmd[2], max(t_stop, 1), share)
             c_ref, _ = self._reference(cmd, yaw, 0, share=share)
             rows = lifts + 1
-            pose = np.concatenate([c_ref[rows] - turn(yaw[rows], r.com_stance)[..., :], yaw[rows, None]], axis=1)
+            pose = np.concatenate([c_ref[rows] - turn(yaw[rows], r.com_stance), yaw[rows, None]], axis=1)
             fb = to_body(pose, feet)
             room = r.sector_set.room(fb[None])[0]
             return bool(np.all(room >= EROSION))
@@ -562,7 +554,7 @@ class Drive:
         swings = self._schedule(gait, moving, stretch) if (moving or settle) else []
         t_stop = (swings[-1].land - o) if swings else 0
         # the reference: the command, held back while the feet standing now cannot follow it
-        scale, free = self._stance_room(swings, cmd, t_stop, gait) if moving else (1.0, 0)
+        scale, free = self._stance_room(swings, cmd, t_stop) if moving else (1.0, 0)
         share = self._share(scale, free, cmd) if moving else None
         still = (0.0, 0.0, 0.0)
         yaw_ref = self._yaw_plan(cmd[2] if moving else 0.0, max(t_stop, 1) if moving else 0, share)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from spidercal.errors import Refused
+from spidercal.errors import Refused, TooFast
 from spidercal.gait import balance, checks
 from spidercal.gait.drive import Drive
 from spidercal.kinematics import LEGS
@@ -167,16 +167,18 @@ def test_a_joint_too_fast_is_caught(robot, sample):
     bad = copy.deepcopy(sample)
     bad[20].q = bad[20].q.copy()
     bad[20].q[0, 2] += 0.2  # one tick: 10 rad/s
-    with pytest.raises(Refused, match="RF.3 would turn"):
+    with pytest.raises(TooFast, match="RF.3 would turn") as why:
         run_checks(robot, bad)
+    assert why.value.servo == ("RF", 3) and why.value.order == 1 and why.value.ratio > 1.2
 
 
 def test_a_joint_accelerating_too_hard_is_caught(robot, sample):
     bad = copy.deepcopy(sample)
     bad[20].q = bad[20].q.copy()
     bad[20].q[2, 1] += 0.1  # LF.2 out and back in a tick: 5 rad/s, within its speed, but 500 rad/s² of acceleration
-    with pytest.raises(Refused, match=r"LF\.2 would need 5\d\d rad/s² of acceleration, above its 300"):
+    with pytest.raises(TooFast, match=r"LF\.2 would need 5\d\d rad/s² of acceleration, above its 300") as why:
         run_checks(robot, bad)
+    assert why.value.servo == ("LF", 2) and why.value.order == 2 and why.value.ratio > 1.6
 
 
 def test_a_joint_jerking_too_hard_is_caught(robot, sample):
@@ -184,8 +186,9 @@ def test_a_joint_jerking_too_hard_is_caught(robot, sample):
     for t in bad[20:]:
         t.q = t.q.copy()
         t.q[2, 1] += 0.09  # LF.2 steps 0.09 rad in one tick: 4.5 rad/s, ±225 rad/s², but 22 500 rad/s³
-    with pytest.raises(Refused, match=r"^0\.\d+ s \(.*\): LF\.2 would need 2.*e\+04 rad/s³ of jerk, above its 20000"):
+    with pytest.raises(TooFast, match=r"^0\.\d+ s \(.*\): LF\.2 would need 2.*e\+04 rad/s³ of jerk, above its 20000") as why:
         run_checks(robot, bad)
+    assert why.value.servo == ("LF", 2) and why.value.order == 3 and why.value.ratio > 1.05
 
 
 def test_a_joint_past_its_limit_is_caught(robot, sample):

@@ -30,6 +30,7 @@ every tick (:mod:`.checks`).
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections import deque
@@ -41,9 +42,10 @@ from ..errors import Refused, TooFast
 from ..kinematics import LEGS
 from ..profile.model import Profile
 from ..robot import Robot, to_body, to_world, turn
-from . import balance
+from . import balance, checks, loads
 from .envelope import Envelope, Gait, twist_norm
 from .swing import swing_joints
+from .zmp import G
 
 #: the window: ticks planned ahead at every touchdown, and the jerk blocks (ticks)
 WINDOW, BLOCK = 120, 5
@@ -188,9 +190,7 @@ class Drive:
         self.com_rel = r.com_stance.copy()
         self.last_tick: Tick | None = None
         self.ticks_made = 0
-        from .checks import History
-
-        self.history = History(r.neutral.q, com0)
+        self.history = checks.History(r.neutral.q, com0)
         self.strict_loads = False
 
     # --- commands --------------------------------------------------------------------
@@ -848,10 +848,6 @@ class Drive:
     def _make_ticks(self, plan: Plan, end: int):
         """The ticks origin + 1 … end of ``plan``, checked (:class:`Refused` at the first that
         fails); returns them and what the engine's state becomes (nothing changes here)."""
-        import copy
-
-        from . import checks, loads
-
         r = self.robot
         o = self.origin
         ks = np.arange(o + 1, end + 1)
@@ -890,14 +886,13 @@ class Drive:
         com3 = r.com(theta)
         com = to_world(body, com3[:, [0, 2]])
         height = r.height + com3[:, 1]
-        zmp = c - (height / 981.0)[:, None] * a
+        zmp = c - (height / G)[:, None] * a
         # loads: the planted feet carry the weight, its centre at the ZMP; each servo aims past its sag
         weights = self._load_weights(ks, planted, plan, swing)
         ld = loads.tick_loads(self.profile, r, theta, body, tips_world, planted, weights, zmp, a,
                               np.concatenate([self.theta_hist, theta]), r.dt)
-        fade = np.clip((self.ticks_made + np.arange(1, T + 1)) * r.dt / loads.SAG_FADE, 0.0, 1.0)
-        fade = fade * fade * (3 - 2 * fade)
-        sag = ld.sag * fade[:, None, None]
+        fade = loads._smooth(np.clip((self.ticks_made + np.arange(1, T + 1)) * r.dt / loads.SAG_FADE, 0.0, 1.0))
+        sag = ld.sag * fade[:, None, None]  # the sag's aim-off comes in over SAG_FADE from the start, as a walk's
         # the aim past the sag never takes a servo past its limit (where the leg stands at a
         # limit — a sector's edge is joint 1's — it is sent to the limit and gives a little)
         q = np.clip(r.q(theta) - sag, r.cal.lower, r.cal.upper)
@@ -941,8 +936,7 @@ class Drive:
         dt = r.dt
         v_world = (plan.c_ref[nxt] - plan.c_ref[e - 1]) / ((nxt - e + 1) * dt)
         yaw_e = float(plan.yaw[e])
-        v_body = np.array([math.cos(yaw_e) * v_world[0] - math.sin(yaw_e) * v_world[1],
-                           math.sin(yaw_e) * v_world[0] + math.cos(yaw_e) * v_world[1]])
+        v_body = turn(-yaw_e, v_world)
         self.ref_v = np.array([v_body[0], v_body[1], (plan.yaw[nxt] - plan.yaw[e - 1]) / ((nxt - e + 1) * dt)])
         # the reference moves on at the command; a robot that fell behind (or stands) takes it up where it is
         self.ref_c = plan.c_ref[e].copy()
@@ -1001,9 +995,6 @@ class Drive:
         step = np.where(planted[..., None], step, 0.0)
         if swing is not None:  # the landing tick starts a new stance: nothing has rolled yet
             step[ks == swing.land, swing.leg] = 0.0
-            before = ks < swing.land
-            step[before & (ks <= swing.lift), swing.leg] = step[before & (ks <= swing.lift), swing.leg]
-        out = roll0.copy()
         acc = np.cumsum(step, axis=0)
         out = roll0 + acc
         if swing is not None:
@@ -1014,10 +1005,8 @@ class Drive:
         return out
 
     def _load_weights(self, ks, planted, plan: Plan, swing: Swing | None) -> np.ndarray:
-        """(T, 4) each planted foot's share weight: fading in over LOAD_RAMP after touchdown and
+        """(T, 4) each planted foot's share weight: fading in over :data:`~.loads.LOAD_RAMP` after touchdown and
         out before lift-off (the plan's next lift of that leg), 1 in mid-stance."""
-        from .loads import LOAD_RAMP, _EPS
-
         dt = self.robot.dt
         landed = np.repeat(self.landed[None], len(ks), axis=0).astype(float)
         if swing is not None:
@@ -1029,12 +1018,11 @@ class Drive:
                 nxt[m, s.leg] = s.lift
         since = (ks[:, None] - landed) * dt
         until = (nxt - ks[:, None]) * dt
-        smooth = lambda x: x * x * (3 - 2 * x)  # noqa: E731
-        up = np.where(self.landed[None] < -10**5, 1.0, smooth(np.clip(since / LOAD_RAMP, 0.0, 1.0)))
+        up = np.where(self.landed[None] < -10**5, 1.0, loads._smooth(np.clip(since / loads.LOAD_RAMP, 0.0, 1.0)))
         if swing is not None:
-            up[ks >= swing.land, swing.leg] = smooth(np.clip(since[ks >= swing.land, swing.leg] / LOAD_RAMP, 0.0, 1.0))
-        down = np.where(np.isfinite(until), smooth(np.clip(until / LOAD_RAMP, 0.0, 1.0)), 1.0)
-        return np.where(planted, np.maximum(np.minimum(up, down), _EPS), 0.0)
+            up[ks >= swing.land, swing.leg] = loads._smooth(np.clip(since[ks >= swing.land, swing.leg] / loads.LOAD_RAMP, 0.0, 1.0))
+        down = np.where(np.isfinite(until), loads._smooth(np.clip(until / loads.LOAD_RAMP, 0.0, 1.0)), 1.0)
+        return np.where(planted, np.maximum(np.minimum(up, down), loads._EPS), 0.0)
 
     def _labels(self, ks, plan: Plan, swing: Swing | None) -> list[str]:
         out = []

@@ -32,9 +32,9 @@ foothold may move only within its trust radius of the estimate.
 ``PRUNE`` cm of room at the estimate. The exact check covers them, and the engine
 solves again with them in (``Problem.keep_all``) when one turns out to be violated.
 
-The programme is dense and small (~40–80 variables, a few hundred rows): the
-dual active-set solver of Goldfarb and Idnani (``quadprog``) solves it in about a
-millisecond.
+The programme is dense and small (~85 variables: 24 jerk blocks each of x, z and yaw,
+and the footholds; 1 200–3 000 rows), and the dual active-set solver of Goldfarb and
+Idnani (``quadprog``) solves it in 10–25 ms on this machine (median 15 ms walking forward).
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kinematics import LEGS
+from ..robot import turn
 from .support import hull_halfplanes, margins
 from .zmp import G as GRAVITY
 
@@ -136,7 +137,6 @@ class Problem:
     erosion: float  # cm of sector kept free
     accel: float  # cm/s²
     jerk: float  # cm/s³
-    end: np.ndarray | None = None  # (2,) where the CoM must come to rest, or None: anywhere
     #: the body's yaw, planned with the CoM: its state at the origin (ψ at ticks −1 and 0, ψ'' at 0),
     #: the turn rate the command asks at each tick (rad/s), how much that weighs, and its bounds
     yaw_state: np.ndarray | None = None
@@ -145,7 +145,6 @@ class Problem:
     yaw_hold: np.ndarray | None = None  # (S,) the heading the command keeps (its turn from a steady reference)
     yaw_accel: float = 2.0  # rad/s²
     yaw_jerk: float = 40.0  # rad/s³
-    yaw_end: float | None = None  # rad the body must come to rest at, or None: anywhere
     joints: list = field(default_factory=list)  # JointBox: joints of planted feet kept in boxes
     rates: list = field(default_factory=list)  # JointRate: planted joints' speeds
     old_erosion: np.ndarray | None = None  # (4,) cm for the feet planted before the window (their room now, if less)
@@ -179,20 +178,9 @@ WEIGHTS = {
 }
 
 
-def _rot_body(yaw: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """World vectors ``v`` (..., 2) seen in the body frame turned by ``yaw``."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
-
-
-def _rot_world(yaw: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Body-frame vectors ``v`` (..., 2) seen in the world (the inverse of :func:`_rot_body`)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
-
-
 class _Rows:
-    """Rows ``A·x ≤ b`` of the programme, built in blocks (each with what it is, for diagnoses)."""
+    """Rows ``A·x ≤ b`` of the programme, built in blocks, each with what it bounds and at which
+    ticks (for a diagnosis, :func:`_elastic`)."""
 
     def __init__(self, n: int, n_blocks: int):
         self.n, self.nb = n, n_blocks
@@ -200,7 +188,7 @@ class _Rows:
         self.b: list[np.ndarray] = []
         self.what: list[tuple] = []
 
-    def add(self, A: np.ndarray, b: np.ndarray, what=None, ticks=None) -> None:
+    def add(self, A: np.ndarray, b: np.ndarray, what: str, ticks) -> None:
         if len(b):
             self.A.append(A)
             self.b.append(b)
@@ -313,10 +301,7 @@ def _elastic(H, f, A, b, Aeq, beq, rows: _Rows) -> list[tuple[float, str, int]]:
     sol = clarabel.DefaultSolver(sp.triu(P, format="csc"), q, G, h,
                                  [clarabel.ZeroConeT(len(beq)), clarabel.NonnegativeConeT(2 * m)], st).solve()
     slack = np.array(sol.x)[n:]
-    labels = []
-    for what, ticks in rows.what:
-        k = len(ticks) if ticks is not None else None
-        labels.extend([(what, int(t)) for t in ticks] if k else [(what, -1)] * 0)
+    labels = [(what, int(t)) for what, ticks in rows.what for t in ticks]
     out = []
     if len(labels) == m:
         for r in np.argsort(-slack)[:12]:
@@ -353,9 +338,7 @@ def _polygon_rows(prob: Problem, rows: _Rows, mp, on_c, on_foot, cx, ax, kappa) 
         unit = edge / L[:, None]
         perp_e = np.stack([-edge[:, 1], edge[:, 0]], axis=1)
         for zmp_row in (False, True):
-            sel = np.ones(len(k), dtype=bool) if not zmp_row else k <= N + 1
-            if zmp_row:
-                sel = k < N + 2
+            sel = k < N + 2 if zmp_row else np.ones(len(k), dtype=bool)  # the ZMP at ticks 1 … N
             kk, a_, b_ = k[sel], ia[sel], ib[sel]
             p0 = prob.c_lin[kk] - (kappa[kk, None] * prob.a_lin[kk] if zmp_row else 0.0)
             v0 = p0 - Fa[sel]
@@ -398,8 +381,8 @@ def _fb_form(prob: Problem, on_c, on_foot, on_yaw, cx, kk, legs, nrm):
     ``∂fb/∂ψ = ⊥(fb − com_rel)`` with ``⊥u = (−u_z, u_x)``; so ``A·x + k = w·c − w·F − g·Δψ``
     with ``w = R·nrm`` and ``g = nrm·⊥(fb₀ − com_rel)``."""
     yaw = prob.yaw[kk]
-    fb = _rot_body(yaw, prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
-    w = _rot_world(yaw, nrm)
+    fb = turn(-yaw, prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
+    w = turn(yaw, nrm)
     lever = fb - prob.com_rel[kk]
     g = nrm[:, 0] * -lever[:, 1] + nrm[:, 1] * lever[:, 0]
     A, const = on_c(kk, w, prob.window.maps(prob.origin)["Gc"], cx)
@@ -461,7 +444,7 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
         # a foot planted since before the window keeps the room it has, if that is less
         e = np.where(prob.foot_var[k, i] < 0, prob.old_erosion[i], prob.erosion) if prob.old_erosion is not None \
             else np.full(len(k), prob.erosion)
-        fb = _rot_body(prob.yaw[k], prob.feet[k, i] - prob.c_lin[k]) + prob.com_rel[k]
+        fb = turn(-prob.yaw[k], prob.feet[k, i] - prob.c_lin[k]) + prob.com_rel[k]
         rel = fb - ss.hip[i]
         dist = np.maximum(np.linalg.norm(rel, axis=1), 1e-9)
         u = rel / dist[:, None]
@@ -508,7 +491,7 @@ def _joint_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
     grad = np.concatenate([b.grad for b in prob.joints])
     lo = np.concatenate([b.lo for b in prob.joints])
     hi = np.concatenate([b.hi for b in prob.joints])
-    fb0 = _rot_body(prob.yaw[kk], prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
+    fb0 = turn(-prob.yaw[kk], prob.feet[kk, legs] - prob.c_lin[kk]) + prob.com_rel[kk]
     K = np.repeat(kk, 3)
     L = np.repeat(legs, 3)
     G = grad.reshape(-1, 2)  # (M·3, 2): joint j of entry m at m·3 + j
@@ -561,14 +544,11 @@ def _objective(prob: Problem, mp, nb, n, f0, cx, ax, yx, ya):
 
 
 def _rest_at_end(prob: Problem, mp, nb, n, cx, ax, yx, ya):
-    """At the window's last tick: no acceleration, no velocity, no turning (and, for a goal, the
-    CoM and the heading on it)."""
+    """At the window's last tick: no acceleration, no velocity, no turning."""
     N = prob.window.N
     Aeq, beq = [], []
-    axes = [(slice(0, nb), cx[:, 0], ax[:, 0], None if prob.end is None else prob.end[0]),
-            (slice(nb, 2 * nb), cx[:, 1], ax[:, 1], None if prob.end is None else prob.end[1]),
-            (slice(2 * nb, 3 * nb), yx, ya, prob.yaw_end)]
-    for sl, free, acc, end in axes:
+    axes = [(slice(0, nb), cx[:, 0], ax[:, 0]), (slice(nb, 2 * nb), cx[:, 1], ax[:, 1]), (slice(2 * nb, 3 * nb), yx, ya)]
+    for sl, free, acc in axes:
         row = np.zeros(n)
         row[sl] = mp["Ga"][N + 1]
         Aeq.append(row)
@@ -577,11 +557,6 @@ def _rest_at_end(prob: Problem, mp, nb, n, cx, ax, yx, ya):
         row[sl] = mp["Gc"][N + 1] - mp["Gc"][N]
         Aeq.append(row)
         beq.append(-(free[N + 1] - free[N]))
-        if end is not None:
-            row = np.zeros(n)
-            row[sl] = mp["Gc"][N + 1]
-            Aeq.append(row)
-            beq.append(end - free[N + 1])
     return np.array(Aeq), np.array(beq)
 
 

@@ -19,11 +19,13 @@ feet.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
 from . import clock as clocks
-from .kinematics import LEGS
+from .errors import Refused
+from .gait.commands import DEADMAN
 
 
 @dataclass
@@ -54,20 +56,18 @@ class Notices:
         if engine.clipped and requested != self._clip_for:
             self._clip_for = requested
             f = engine.followed
-            self._emit(f"command vx {requested[0]:g} vz {requested[1]:g} cm/s, wz {_deg(requested[2]):g}°/s is beyond "
+            self.emit(f"command vx {requested[0]:g} vz {requested[1]:g} cm/s, wz {_deg(requested[2]):g}°/s is beyond "
                        f"the crawl in that direction: following vx {f[0]:.1f} vz {f[1]:.1f} cm/s, wz {_deg(f[2]):.1f}°/s")
         elif not engine.clipped:
             self._clip_for = None
 
-    def _emit(self, text: str) -> None:
+    def emit(self, text: str) -> None:
         self.said.append(text)
         if self.say is not None:
             self.say(text)
 
 
 def _deg(rad: float) -> float:
-    import math
-
     return round(math.degrees(rad), 3)
 
 
@@ -101,24 +101,23 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         cmd, ended, quiet = source.poll(t)
         if cmd is not None:
             requested = tuple(cmd)
-        if (ended or (stop is not None and stop())) and not ending:
+        stopping = stop is not None and stop()
+        if (ended or stopping) and not ending:
             ending = True
-            result.how = "quit" if stop is not None and stop() else "input ended"
+            result.how = "quit" if stopping else "input ended"
         want = (0.0, 0.0, 0.0) if (ending or quiet) else requested
         if quiet and not quiet_before and not ending:
-            notices._emit(f"no command for {source_deadman(source):g} s: slowing to a stop until the next one")
+            notices.emit(f"no command for {DEADMAN:g} s: slowing to a stop until the next one")
         quiet_before = quiet
         if want != engine.requested:
             engine.command(*want)
         notices.clipped(engine, want)
         for text in _drain(getattr(engine, "notices", None)):
-            notices._emit(text)
+            notices.emit(text)
         if ending and engine.at_rest:
             break
         tick = engine.next_tick()
         if tick is None:
-            from .errors import Refused
-
             raise Refused(f"the planner fell behind: no tick ready at {t:.2f} s")
         tick.cmd = tuple(engine.followed)  # the command in force now (the gait takes it up at the next touchdown)
         if realtime:
@@ -147,19 +146,6 @@ def _drain(items) -> list:
     return out
 
 
-def source_deadman(source) -> float:
-    from .gait.commands import DEADMAN
-
-    return getattr(source, "deadman", DEADMAN)
-
-
-class Still:
-    """A source that asks for nothing (stand, then end)."""
-
-    def poll(self, t: float):
-        return None, True, False
-
-
 class Fixed:
     """A source from a list of commands (:class:`~spidercal.gait.commands.Script`)."""
 
@@ -176,11 +162,8 @@ class Stream:
 
     def __init__(self, reader):
         self.reader = reader
-        self.deadman = __import__("spidercal.gait.commands", fromlist=["DEADMAN"]).DEADMAN
 
     def poll(self, t: float):
         cmd, ended, quiet = self.reader.due(t)
         return (None if cmd is None else cmd.velocity), ended, quiet
 
-
-__all__ = ["DriveResult", "run_drive", "Still", "Fixed", "Stream", "LEGS"]

@@ -4,9 +4,12 @@ The engine plans a step in tens of milliseconds (:mod:`.balance`) — longer tha
 period, and a solver in the control process would stall it (SPEC §7.4: a thread does not
 help, the interpreter's lock is shared). :class:`LiveDrive` runs :class:`~.drive.Drive` in
 a child process that keeps :data:`AHEAD` ticks ready beyond the last one the control loop
-took; the loop only passes commands on and takes ticks, and nothing it does waits on the
-planner: a tick that is not ready yet is waited for at most until its time, then the loop
-goes on without it (``None``) and the caller decides (the drive holds the servos and stops).
+took; the loop only passes commands on and takes ticks. Should the planner still fall
+behind, a tick not ready yet is waited for (at most ``wait``, a second by default) while
+the servos hold the last one — every tick keeps the CoM ``stability_margin`` inside the
+feet, so holding is safe — and the ticks after it keep a period apart: the motion slips,
+it never catches up (:func:`spidercal.driving.run_drive`). A tick not ready even then is
+``None``, and the drive stops, refused.
 
 The same methods as :class:`~.drive.Drive` (``command``, ``next_tick``, ``at_rest``,
 ``requested``, ``followed``, ``clipped``), so :func:`spidercal.driving.run_drive` takes either.

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..kinematics import LEGS
+from ..robot import turn
 from .jog_view import split_keys
 
 KEYS_HELP = ("↑/↓ forward/back   ←/→ sideways   , . (a d) turn   space stop   + − speed step   q stop and quit")
@@ -105,8 +107,6 @@ class DriveState:
             self.min_margin = tick.margin if self.min_margin is None else min(self.min_margin, tick.margin)
         i, j = np.unravel_index(int(np.argmax(tick.load)), tick.load.shape)
         self.load = float(tick.load[i, j])
-        from ..kinematics import LEGS
-
         self.load_joint = f"{LEGS[i]}.{j + 1}"
         f = engine.followed
         self.followed = (f[0], f[1], math.degrees(f[2]))
@@ -114,10 +114,8 @@ class DriveState:
             t0, x0, z0, y0 = self.history[0]
             t1, x1, z1, y1 = self.history[-1]
             dt = max(t1 - t0, 1e-9)
-            c, s = math.cos(y1), math.sin(y1)
-            vxw, vzw = (x1 - x0) / dt, (z1 - z0) / dt
-            # the world velocity seen in the body frame (the inverse of the body's turn)
-            self.actual = (c * vxw - s * vzw, s * vxw + c * vzw, math.degrees((y1 - y0) / dt))
+            vx, vz = turn(-y1, np.array([x1 - x0, z1 - z0]) / dt)  # the world velocity seen in the body frame
+            self.actual = (float(vx), float(vz), math.degrees((y1 - y0) / dt))
         if self.compute:
             self.p99_ms = float(np.percentile(np.asarray(self.compute), 99))
 

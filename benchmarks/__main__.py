@@ -283,6 +283,7 @@ def drive_row(profile, robot, name, asked, target, seconds):
     """One command held from a stand for ``seconds``: what the body did over the last 3 s, and what
     each tick took to compute (the engine in this process: a tick that plans a step carries it)."""
     from spidercal.gait.drive import Drive
+    from spidercal.robot import turn
 
     d = Drive(profile, robot)
     d.command(asked[0], asked[1], math.radians(asked[2]))
@@ -292,10 +293,7 @@ def drive_row(profile, robot, name, asked, target, seconds):
     wall = time.perf_counter() - started
     n = int(3.0 * robot.rate)
     a, b = ticks[-n - 1].body, ticks[-1].body
-    yaw = 0.5 * (a[2] + b[2])
-    c, si = math.cos(yaw), math.sin(yaw)
-    rel = b[:2] - a[:2]
-    vx, vz = (c * rel[0] - si * rel[1]) / 3.0, (si * rel[0] + c * rel[1]) / 3.0
+    vx, vz = (float(v) for v in turn(-0.5 * (a[2] + b[2]), b[:2] - a[:2]) / 3.0)  # in the body frame, mid-way
     wz = math.degrees(b[2] - a[2]) / 3.0
     ms = np.array([t.compute_ms for t in ticks])
     three = [t.margin for t in ticks if int(np.count_nonzero(t.planted)) == 3]

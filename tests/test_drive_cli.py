@@ -3,6 +3,7 @@ view (in a pty), the trace it writes, and the bad input it refuses before anythi
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from spidercal.cli.drive_view import DriveState, build_view
+from spidercal.kinematics import JOINTS, LEGS
 
 
 @pytest.fixture
@@ -126,9 +128,56 @@ def test_the_keys_change_the_command_a_step_at_a_time():
     assert s.quit
 
 
+def test_the_keyboard_drives_in_process_on_a_fake_clock(fake_clock, tmp_path):
+    """The keyboard's path without a terminal: keys as the ticks come, the real loop on the
+    dry-run rig (standing up on the fake clock), the view's state taken from every tick."""
+    from rich.console import Console
+
+    from spidercal.backends.dryrun import DryRunBackend
+    from spidercal.cli.drive_view import KeyboardSource
+    from spidercal.driving import run_drive
+    from spidercal.gait.drive import Drive
+    from spidercal.profile import load
+    from spidercal.rig import Rig
+
+    profile = load()
+    engine = Drive(profile)
+
+    class Keys:  # ↑ twice at once, q after 4 s
+        def __init__(self):
+            self.calls = 0
+
+        def read(self):
+            self.calls += 1
+            return {1: ["up", "up"], 200: ["q"]}.get(self.calls, [])
+
+    state = DriveState()
+    seen = []
+
+    def on_tick(tick, eng):
+        state.observe(tick, eng)
+        if len(seen) < 200:
+            seen.append(state.actual)
+
+    rig = Rig(profile, DryRunBackend(channels=12, persist=False), realtime=True)
+    with rig:
+        q0 = engine.robot.neutral.q
+        rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS})
+        # unpaced, as --fast (the engine in this process plans a step in more than a tick: in real
+        # time the CLI runs it a step ahead in a process of its own, tested in a pty below)
+        result = run_drive(rig, engine, KeyboardSource(state, Keys()), realtime=False, on_tick=on_tick,
+                           stop=lambda: state.quit)  # as the CLI runs it: q is a quit, not the input's end
+    assert result.how == "quit" and engine.at_rest
+    assert max(v[1] for v in seen) > 2.0  # the body really went forward, seen in its own frame
+    assert state.followed == (0.0, 0.0, 0.0) and state.message.startswith("stopping on four feet")
+    assert {t.cmd for t in result.ticks[5:150]} == {(0.0, 4.0, 0.0)}
+    buf = io.StringIO()
+    Console(file=buf, width=80, force_terminal=False, color_system=None).print(build_view(state))
+    assert "vz  +0.0" in buf.getvalue() and "least on 3 feet +1." in buf.getvalue()
+
+
 def test_the_view_fits_80_columns_and_24_rows():
     from rich.console import Console
-    import io
 
     s = DriveState(vx=2, vz=8, wz=-15, followed=(2, 8, -15), actual=(1.9, 7.6, -14.2), com_margin=3.21,
                    zmp_margin=2.5, min_margin=1.12, load=0.87, load_joint="RF.2", p99_ms=1.4, t=12.34,

@@ -178,7 +178,7 @@ def _keyboard(rig, engine, out, realtime: bool):
         def say(text: str) -> None:
             state.message = text
 
-        result = run_drive(rig, engine, source, realtime=realtime, on_tick=on_tick, say=say)
+        result = run_drive(rig, engine, source, realtime=realtime, on_tick=on_tick, say=say, stop=lambda: state.quit)
         screen.show(build_view(state), time.monotonic(), force=True)
     return result, state
 

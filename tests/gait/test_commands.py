@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import time
 
 import pytest
@@ -89,9 +90,7 @@ def test_a_stream_takes_lines_as_read_and_ends_with_the_input():
 
 def test_a_quiet_stream_trips_the_deadman_and_the_next_line_goes_on():
     clock = Clock()
-    r_fd, w_fd = __import__("os").pipe()
-    import os
-
+    r_fd, w_fd = os.pipe()
     stream = os.fdopen(r_fd, "rb")
     reader = commands.StreamReader(stream, clock)
     os.write(w_fd, b'{"vz": 4}\n')

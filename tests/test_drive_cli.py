@@ -207,3 +207,24 @@ def test_the_live_view_in_a_terminal_drives_and_quits(tmp_path):
         view.close()
     _, frames, _ = frames_of(tmp_path / "keys.jsonl")
     assert any(f["cmd"]["vz"] == 4.0 for f in frames) and frames[-1]["cmd"]["vz"] == 0.0
+
+
+def test_ctrl_c_in_the_live_view_stops_at_once_and_keeps_the_trace(tmp_path):
+    from tests.test_jog_view import LiveJog, flat
+
+    trace = tmp_path / "cut.jsonl"
+    env = {"XDG_STATE_HOME": str(tmp_path / "state"), "SPIDERCAL_CACHE": os.environ.get("SPIDERCAL_CACHE", "")}
+    view = LiveJog(["drive", "--trace", str(trace)], env)
+    try:
+        view.wait_for("spidercal drive", "asked")
+        view.press("\x1b[A", "vz +2.0")
+        time.sleep(1.0)
+        view.mark = len(view.raw)
+        os.write(view.master, b"\x03")
+        assert view.exit_code() == 130
+        out = flat(view.after_exit())
+    finally:
+        view.close()
+    assert "drive stopped at" in out and "the servos hold where they are" in out and "Traceback" not in out
+    _, frames, _ = frames_of(trace)  # the ticks sent up to the interrupt, written after it
+    assert len(frames) > 20 and frames[-1]["cmd"]["vz"] == 2.0

@@ -98,8 +98,7 @@ def drive(
         engine = Drive(p, robot)
     rig = open_rig(p, rig_options, realtime=realtime)
     result = None
-    state = None
-    sent: list = []
+    sent: list = []  # every tick sent so far: what a trace holds when the drive is cut short
     try:
         with rig:
             from .bringup_cmd import print_notes, say_power_up
@@ -119,7 +118,7 @@ def drive(
             say = (lambda text: out.print(f"drive: {text}", soft_wrap=True)) if not keyboard else None
             on_tick = (lambda tick, eng: sent.append(tick)) if not keyboard else None
             if keyboard:
-                result, state = _keyboard(rig, engine, out, realtime)
+                result = _keyboard(rig, engine, out, realtime, sent)
             else:
                 out.print(f"drive: standing on {rig.identity}; driving (Ctrl-C stops at once)", soft_wrap=True)
                 out.file.flush()
@@ -163,7 +162,7 @@ def _say_first(out, engine, first) -> None:
               soft_wrap=True)
 
 
-def _keyboard(rig, engine, out, realtime: bool):
+def _keyboard(rig, engine, out, realtime: bool, sent: list):
     from ..driving import run_drive
     from .drive_view import DriveState, KeyboardSource, ScreenWriter, TerminalKeys, build_view
 
@@ -172,6 +171,7 @@ def _keyboard(rig, engine, out, realtime: bool):
         source = KeyboardSource(state, keys)
 
         def on_tick(tick, eng) -> None:
+            sent.append(tick)
             state.observe(tick, eng)
             screen.show(build_view(state), time.monotonic())
 
@@ -180,7 +180,7 @@ def _keyboard(rig, engine, out, realtime: bool):
 
         result = run_drive(rig, engine, source, realtime=realtime, on_tick=on_tick, say=say, stop=lambda: state.quit)
         screen.show(build_view(state), time.monotonic(), force=True)
-    return result, state
+    return result
 
 
 def _write_outputs(profile, ticks, trace, plot, out, quiet: bool = False) -> None:

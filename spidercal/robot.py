@@ -11,7 +11,6 @@ Nothing here reads the profile again.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -75,10 +74,8 @@ class Robot:
         return robot_com(self.profile, theta)
 
     def q(self, theta: np.ndarray) -> np.ndarray:
+        """q (..., 4, 3) the servos are told for θ (..., 4, 3): the calibration chain's first link."""
         return self.cal.q(theta)
-
-    def theta(self, q: np.ndarray) -> np.ndarray:
-        return self.cal.theta(q)
 
 
 def to_world(pose: np.ndarray, xz: np.ndarray) -> np.ndarray:
@@ -102,7 +99,3 @@ def turn(yaw, v: np.ndarray) -> np.ndarray:
     """Body-frame vectors ``v`` (..., 2) as world vectors at ``yaw`` (no translation)."""
     c, s = np.cos(yaw), np.sin(yaw)
     return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
-
-
-def wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi

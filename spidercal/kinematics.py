@@ -150,57 +150,70 @@ def inverse(
     foot = np.asarray(foot, dtype=float)
     shape = foot.shape[:-1]
     rel = (foot - leg.mount_array).reshape(-1, 3)
-    px, py, pz = rel[:, 0], rel[:, 1], rel[:, 2]
+    lo, hi = hip_range if hip_range is not None else (hip_zero - np.pi / 2, hip_zero + np.pi / 2)
+    theta, cos3, inside = _closed_form(rel, leg.d1, leg.d2, leg.d3, leg.d3x, hip_zero, lo, hi)
+    reason = np.zeros(len(rel), dtype=np.int8)
+    reason[cos3 > 1.0 + _EPS] = REACH_TOO_FAR
+    reason[cos3 < -1.0 - _EPS] = REACH_TOO_CLOSE
+    reason[inside] = REACH_INSIDE_D3X
+    reachable = reason == REACH_OK
+    theta[~reachable] = np.nan
+    return IKSolution(theta=theta.reshape(shape + (3,)), reachable=reachable.reshape(shape), reason=reason.reshape(shape))
 
-    radial2 = px * px + pz * pz - leg.d3x * leg.d3x
+
+#: rounding tolerated right at full extension and full fold (on cos θ3)
+_EPS = 1e-12
+
+
+def _planar_ok(cos3: np.ndarray) -> np.ndarray:
+    return (cos3 <= 1.0 + _EPS) & (cos3 >= -1.0 - _EPS)
+
+
+def _closed_form(rel, d1, d2, d3, d3x, zero, lo, hi):
+    """:func:`inverse`'s closed form for targets ``rel`` (N, 3) from the leg's mount: θ (N, 3),
+    cos θ3 (N,) and whether each is inside the tip offset's circle (N,). The lengths, the hip's
+    zero and its range (lo, hi) are one leg's floats, or (N,) arrays — each target's own leg."""
+
+    def at(a, s):
+        return a if np.ndim(a) == 0 else a[s]
+
+    px, py, pz = rel[:, 0], rel[:, 1], rel[:, 2]
+    radial2 = px * px + pz * pz - d3x * d3x
     inside = radial2 < 0.0
     root = np.sqrt(np.maximum(radial2, 0.0))
     bearing = np.arctan2(px, pz)
     down = -py
 
-    def branch(radial, bearing, down):
-        theta1 = bearing - np.arctan2(leg.d3x, radial)
-        theta1 = hip_zero + np.mod(theta1 - hip_zero + np.pi, 2.0 * np.pi) - np.pi
-        u = radial - leg.d1
-        cos3 = (u * u + down * down - leg.d2**2 - leg.d3**2) / (2.0 * leg.d2 * leg.d3)
+    def branch(radial, bearing, down, s):
+        z, l1, l2, l3 = at(zero, s), at(d1, s), at(d2, s), at(d3, s)
+        theta1 = bearing - np.arctan2(at(d3x, s), radial)
+        theta1 = z + np.mod(theta1 - z + np.pi, 2.0 * np.pi) - np.pi
+        u = radial - l1
+        cos3 = (u * u + down * down - l2**2 - l3**2) / (2.0 * l2 * l3)
         theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
-        theta2 = np.arctan2(down, u) - np.arctan2(leg.d3 * np.sin(theta3), leg.d2 + leg.d3 * np.cos(theta3))
+        theta2 = np.arctan2(down, u) - np.arctan2(l3 * np.sin(theta3), l2 + l3 * np.cos(theta3))
         return np.stack([theta1, theta2, theta3], axis=-1), cos3
 
-    # Tolerate rounding right at full extension / full fold.
-    eps = 1e-12
-
-    def planar_ok(cos3):
-        return (cos3 <= 1.0 + eps) & (cos3 >= -1.0 - eps)
-
-    lo, hi = hip_range if hip_range is not None else (hip_zero - np.pi / 2, hip_zero + np.pi / 2)
-
-    def outside(theta1):
+    def outside(theta1, s):
         # a hair's tolerance: a foot on the sector edge sits exactly on the limit
-        return np.maximum(lo - theta1 - 1e-9, 0.0) + np.maximum(theta1 - hi - 1e-9, 0.0)
+        return np.maximum(at(lo, s) - theta1 - 1e-9, 0.0) + np.maximum(theta1 - at(hi, s) - 1e-9, 0.0)
 
-    theta, cos3 = branch(root, bearing, down)
+    every = slice(None)
+    theta, cos3 = branch(root, bearing, down, every)
     # The leg plane toward the foot wins wherever it reaches within joint 1's range;
     # only the other targets need the folded-back plane, and joint 1's range decides
     # between the two (reachability only between two in-range planes).
-    out_ahead = outside(theta[:, 0])
-    undecided = np.nonzero(~((out_ahead == 0.0) & planar_ok(cos3)))[0]
+    out_ahead = outside(theta[:, 0], every)
+    undecided = np.nonzero(~((out_ahead == 0.0) & _planar_ok(cos3)))[0]
     if undecided.size:
-        alt, alt_cos3 = branch(-root[undecided], bearing[undecided], down[undecided])
-        out_a, out_b = out_ahead[undecided], outside(alt[:, 0])
-        ok_a, ok_b = planar_ok(cos3[undecided]), planar_ok(alt_cos3)
+        alt, alt_cos3 = branch(-root[undecided], bearing[undecided], down[undecided], undecided)
+        out_a, out_b = out_ahead[undecided], outside(alt[:, 0], undecided)
+        ok_a, ok_b = _planar_ok(cos3[undecided]), _planar_ok(alt_cos3)
         use_behind = ~((out_a < out_b) | ((out_a == out_b) & (ok_a | ~ok_b)))
         pick = undecided[use_behind]
         theta[pick] = alt[use_behind]
         cos3[pick] = alt_cos3[use_behind]
-
-    reason = np.zeros(px.shape, dtype=np.int8)
-    reason[cos3 > 1.0 + eps] = REACH_TOO_FAR
-    reason[cos3 < -1.0 - eps] = REACH_TOO_CLOSE
-    reason[inside] = REACH_INSIDE_D3X
-    reachable = reason == REACH_OK
-    theta[~reachable] = np.nan
-    return IKSolution(theta=theta.reshape(shape + (3,)), reachable=reachable.reshape(shape), reason=reason.reshape(shape))
+    return theta, cos3, inside
 
 
 @dataclass(frozen=True)
@@ -230,48 +243,11 @@ def inverse_legs(legs: Legs, foot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     closed form, branch choice and tolerances, in one pass of numpy instead of one per leg."""
     foot = np.asarray(foot, dtype=float)
     shape = foot.shape[:-1]
-    n_legs = len(legs.d1)
     rel = (foot - legs.mount).reshape(-1, 3)
-    which = np.broadcast_to(np.arange(n_legs), shape).reshape(-1)
-    d1, d2, d3, d3x = legs.d1[which], legs.d2[which], legs.d3[which], legs.d3x[which]
-    zero, lo, hi = legs.hip_zero[which], legs.hip_lo[which], legs.hip_hi[which]
-    px, py, pz = rel[:, 0], rel[:, 1], rel[:, 2]
-    radial2 = px * px + pz * pz - d3x * d3x
-    inside = radial2 < 0.0
-    root = np.sqrt(np.maximum(radial2, 0.0))
-    bearing = np.arctan2(px, pz)
-    down = -py
-
-    def branch(radial, bearing, down, s):
-        theta1 = bearing - np.arctan2(d3x[s], radial)
-        theta1 = zero[s] + np.mod(theta1 - zero[s] + np.pi, 2.0 * np.pi) - np.pi
-        u = radial - d1[s]
-        cos3 = (u * u + down * down - d2[s] ** 2 - d3[s] ** 2) / (2.0 * d2[s] * d3[s])
-        theta3 = np.arccos(np.clip(cos3, -1.0, 1.0))
-        theta2 = np.arctan2(down, u) - np.arctan2(d3[s] * np.sin(theta3), d2[s] + d3[s] * np.cos(theta3))
-        return np.stack([theta1, theta2, theta3], axis=-1), cos3
-
-    eps = 1e-12
-    every = slice(None)
-    theta, cos3 = branch(root, bearing, down, every)
-
-    def outside(theta1, s):
-        return np.maximum(lo[s] - theta1 - 1e-9, 0.0) + np.maximum(theta1 - hi[s] - 1e-9, 0.0)
-
-    def planar_ok(c):
-        return (c <= 1.0 + eps) & (c >= -1.0 - eps)
-
-    out_ahead = outside(theta[:, 0], every)
-    undecided = np.nonzero(~((out_ahead == 0.0) & planar_ok(cos3)))[0]
-    if undecided.size:
-        alt, alt_cos3 = branch(-root[undecided], bearing[undecided], down[undecided], undecided)
-        out_a, out_b = out_ahead[undecided], outside(alt[:, 0], undecided)
-        ok_a, ok_b = planar_ok(cos3[undecided]), planar_ok(alt_cos3)
-        use_behind = ~((out_a < out_b) | ((out_a == out_b) & (ok_a | ~ok_b)))
-        pick = undecided[use_behind]
-        theta[pick] = alt[use_behind]
-        cos3[pick] = alt_cos3[use_behind]
-    reachable = ~inside & planar_ok(cos3)
+    which = np.broadcast_to(np.arange(len(legs.d1)), shape).reshape(-1)  # each target's leg
+    theta, cos3, inside = _closed_form(rel, legs.d1[which], legs.d2[which], legs.d3[which], legs.d3x[which],
+                                       legs.hip_zero[which], legs.hip_lo[which], legs.hip_hi[which])
+    reachable = ~inside & _planar_ok(cos3)
     theta[~reachable] = np.nan
     return theta.reshape(shape + (3,)), reachable.reshape(shape)
 

@@ -210,3 +210,25 @@ def test_calibration_chain_matches_spec_convention():
     assert cal.upper[3, 2] == pytest.approx(0.34 * math.pi - 0.2)
     # left out of the file: the servo's edge, assembly_offset − 0.34π
     assert cal.lower[0, 1] == pytest.approx(0.02 - 0.34 * math.pi)
+
+
+def test_all_four_legs_at_once_agree_with_each_leg_alone():
+    """The drive's one-pass IK and FK of every leg (Robot.ik/fk) are :func:`inverse` and
+    :func:`forward` leg by leg: the same angles, the same reachability, the same feet."""
+    from spidercal.robot import Robot
+
+    profile = load()
+    robot = Robot(profile)
+    rng = np.random.default_rng(7)
+    feet = rng.uniform(-28.0, 28.0, size=(3000, 4, 3))
+    feet[:, :, 1] = rng.uniform(-14.0, 2.0, size=(3000, 4))  # mostly below the hips: reachable and not
+    theta, ok = robot.ik(feet)
+    assert 0.1 < ok.mean() < 0.9  # both kinds in the sample
+    for i, leg in enumerate(LEGS):
+        geo = profile.legs[leg].geometry
+        sol = inverse(geo, feet[:, i], float(profile.joint(leg, 1).offset), profile.hip_range(leg))
+        assert np.array_equal(ok[:, i], sol.reachable)
+        assert np.array_equal(theta[:, i], sol.theta, equal_nan=True)
+        reach = theta[ok[:, i], i]
+        assert np.array_equal(robot.fk(theta)[ok[:, i], i], forward(geo, reach))
+        assert np.allclose(forward(geo, reach), feet[ok[:, i], i], atol=1e-9)

@@ -45,7 +45,8 @@ servo:                             # defaults for every joint; a joint may overr
   max_speed: 6.54                  # rad/s
   max_accel: 300                   # rad/s², what the gait may ask of a joint
   max_jerk: 20000                  # rad/s³
-  torque: 0.304                    # N·m at stall (physics simulator)
+  torque: 0.304                    # N·m at stall
+  max_load: 0.95                   # share of the stall torque a plan may ask of a joint
   stiffness: 8.0                   # N·m/rad of position error (physics simulator)
   rotor_inertia: 2e-4              # kg·m², motor and gears at the output (physics simulator)
   spline_teeth: 25                 # teeth on the output spline (re-seating steps)

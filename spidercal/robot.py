@@ -41,7 +41,6 @@ class Robot:
         self.dt = 1.0 / self.rate
         self.body_accel = float(profile.gait.max_body_accel)
         self.body_jerk = float(profile.gait.max_body_jerk)
-        self.max_load = float(getattr(profile.servo, "max_load", None) or 0.95)
         self.neutral = neutral_stance(profile)
         self.has_masses = profile.has_masses
         com = robot_com(profile, self.neutral.theta)
@@ -52,6 +51,11 @@ class Robot:
         from .safety import SafetyGate
 
         self.gate = SafetyGate(profile)  # the joint rules every frame passes
+
+    @property
+    def max_load(self) -> np.ndarray:
+        """(4, 3) the share of its stall torque no tick may ask of each joint (``servo.max_load``)."""
+        return self.servo("max_load")
 
     def servo(self, name: str) -> np.ndarray:
         """(4, 3) one servo property (``torque``, ``stiffness``, ``max_speed``…) for every joint."""

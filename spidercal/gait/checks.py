@@ -100,10 +100,11 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
                       f"{robot.body_jerk:g}); nothing moved")
     if loads_strict:
         load = np.array([t.load for t in ticks])
-        over = load > robot.max_load + 1e-9
+        cap = robot.max_load
+        over = load > cap + 1e-9
         if over.any():
             k, i, jj = np.argwhere(over)[0]
             raise Refused(f"{where[k]}: {NAMES[i][jj]} would need {load[k, i, jj]:.0%} of its stall torque "
-                          f"(servo.max_load {robot.max_load:.0%}); nothing moved")
+                          f"(servo.max_load {cap[i, jj]:.0%}); nothing moved")
     history.push(q, com)
 

@@ -262,6 +262,7 @@ def parse_profile(text: str, filename: str) -> Profile:
         "max_accel": (w(number, 0, 1e5, "rad/s²", "servo acceleration", True), ServoSpec.max_accel),
         "max_jerk": (w(number, 0, 1e8, "rad/s³", "servo jerk", True), ServoSpec.max_jerk),
         "torque": (w(number, 0, 100, "N·m", "servo torque", True), ServoSpec.torque),
+        "max_load": (w(number, 0, 1, "", "share of the stall torque a plan may ask", True), ServoSpec.max_load),
         "stiffness": (w(number, 0, 1e4, "N·m/rad", "servo stiffness", True), ServoSpec.stiffness),
         "rotor_inertia": (w(number, 0, 1, "kg·m²", "rotor inertia", True), ServoSpec.rotor_inertia),
         "spline_teeth": (w(r.integer, 4, 100, "teeth", "spline"), ServoSpec.spline_teeth),

@@ -50,6 +50,7 @@ SERVO_KEYS = (
     "max_accel",
     "max_jerk",
     "torque",
+    "max_load",
     "stiffness",
     "rotor_inertia",
     "spline_teeth",
@@ -65,8 +66,12 @@ class ServoSpec:
     sheet (145° for the SH-0255MG) — past ±travel/2 the servo hits its stop.
 
     What the gait may ask of the joint: ``max_speed`` (rad/s), ``max_accel``
-    (rad/s²) and ``max_jerk`` (rad/s³). What the servo is, for the physics
-    simulator: ``torque`` at stall (N·m; 3.1 kg·cm = 0.304 N·m), ``stiffness``
+    (rad/s²), ``max_jerk`` (rad/s³) and ``max_load``, the share of its stall
+    ``torque`` (N·m; 3.1 kg·cm = 0.304 N·m) a plan may ask of it on a tick (≤ 1;
+    the weight it carries through the leg's lever, the ground forces centred on
+    the zero-moment point, with the back-EMF of turning on top; the checks hold
+    a drive to it when loads are enforced, walks report it). What the servo is,
+    for the physics simulator: ``stiffness``
     of its position loop (N·m/rad: the torque per radian of error before it
     saturates) and ``rotor_inertia``, the motor and gears seen at the output
     shaft (kg·m²).
@@ -81,6 +86,7 @@ class ServoSpec:
     max_accel: float = 300.0
     max_jerk: float = 20000.0
     torque: float = 0.304
+    max_load: float = 0.95
     stiffness: float = 8.0
     rotor_inertia: float = Expr(2e-4, "2e-4")
     spline_teeth: int = 25

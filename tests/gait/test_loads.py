@@ -135,3 +135,45 @@ def test_cruise_broadcasts(turn):
                np.array([[0.3], [0.4]]), 300.0, 20000.0)
     assert p.shape == (5, 2, 3)
     np.testing.assert_allclose(p[0], turn) and np.testing.assert_allclose(p[-1], 1.0)
+
+
+# --- servo.max_load: read, checked, per joint ----------------------------------------------
+
+
+def test_max_load_is_read_and_checked_with_its_line(reference_text):
+    from spidercal.errors import ProfileError
+    from spidercal.profile import parse_profile
+
+    from ..conftest import edit, line_of
+
+    text = edit(reference_text, "  max_load: 0.95 ", "  max_load: 1.5  ")
+    with pytest.raises(ProfileError) as exc:
+        parse_profile(text, "robot.yaml")
+    prob = exc.value.problems[0]
+    assert prob.path == "servo.max_load" and prob.line == line_of(text, "max_load: 1.5")
+    assert "1.5 is not a plausible share of the stall torque a plan may ask" in prob.message
+    bare = parse_profile(edit(reference_text, "  max_load: 0.95 ", "  # max_load "), "robot.yaml")
+    assert bare.servo.max_load == 0.95  # absent: the default
+
+
+def test_a_joint_may_have_its_own_max_load_and_the_check_holds_it(reference_text):
+    from spidercal.errors import Refused
+    from spidercal.gait import checks
+    from spidercal.gait.drive import Drive
+    from spidercal.profile import parse_profile
+    from spidercal.robot import Robot
+
+    from ..conftest import edit
+
+    text = edit(reference_text, "        positive_limit: 0.34pi-0.2\n",
+                "        positive_limit: 0.34pi-0.2\n        max_load: 0.1\n")
+    p = parse_profile(text, "robot.yaml")
+    robot = Robot(p)
+    cap = robot.max_load
+    assert cap.shape == (4, 3) and cap[3, 2] == 0.1 and (cap == 0.95).sum() == 11
+    d = Drive(p, robot)
+    ticks = [d.next_tick() for _ in range(5)]  # standing: LB's knee carries more than 10 % of its stall
+    assert max(t.load[3, 2] for t in ticks) > 0.1
+    hist = checks.History(robot.neutral.q, ticks[0].com)
+    with pytest.raises(Refused, match=r"LB\.3 would need \d+% of its stall torque \(servo.max_load 10%\)"):
+        checks.check_ticks(robot, ticks, hist, robot.gate, loads_strict=True)

@@ -12,10 +12,14 @@ description: |
   Chosen here, because the thesis gives no numbers (check: spidercal reach):
   - body height 6 cm and step height 2 cm: a 2 cm lift clears small obstacles
     and keeps the knees away from their limits over the whole swing.
-  - sector r 9 to 18 cm (r_off 9, r_reach 9): at that height and lift all four
-    legs serve r from 7.80 to 19.22 cm within their limits (LB's inner edge,
-    with its tighter knee limit, and LF's outer edge bound it); 9-18 leaves
-    about 1.2 cm on both sides for body shifts and calibration drift.
+  - sector r 8.8 to 15.8 cm (r_off 8.8, r_reach 7.0): at that height and lift
+    all four legs serve r from 7.80 to 19.22 cm within their limits (LB's inner
+    edge, with its tighter knee limit, and LF's outer edge bound it), but the
+    outer part costs torque: a planted foot at r carries its share of the
+    weight on a femur lever of about r - 3.2 cm. With the sector at 9-18 cm
+    walks asked the femurs for 106-118 % of their stall torque; at 8.8-15.8
+    every walk plans under max_load 95 %, and the inner edge keeps LB's knee
+    5 degrees from its limit for calibration drift.
   - centre of mass (0, 3, -1.5): the battery sits behind the middle (thesis
     §2.3, §7); 1.5 cm back and 3 cm above the belly is an estimate - weigh
     your robot and measure it (balance it on a ruler along x and along z).
@@ -33,7 +37,8 @@ description: |
     per joint (the servo's stall torque over its rotor inertia allows about
     1500 rad/s2 unloaded: a fifth keeps torque in reserve), the body 1.5 m/s2
     and 30 m/s3 (well inside friction 1, so planted feet do not slide).
-    torque 0.304 N m is the data sheet's 3.1 kg cm; stiffness and rotor
+    torque 0.304 N m is the data sheet's 3.1 kg cm at 4.8 V, and no plan asks
+    a joint for more than 95 % of it (max_load); stiffness and rotor
     inertia are typical of a digital micro servo (used by the physics
     simulator only).
 servo:                             # defaults for every joint; a joint may override any of them
@@ -62,8 +67,8 @@ body:
   mass: 300                        # g: the trunk with what it carries
 gait:
   step_height: 2.0                 # h: foot lift during a swing, cm
-  r_off: 9.0                       # inner radius of the reach sector, cm
-  r_reach: 9.0                     # radial depth of the sector, cm
+  r_off: 8.8                       # inner radius of the reach sector, cm
+  r_reach: 7.0                     # radial depth of the sector, cm
   phi_op: 90deg                    # angular width of the sector
   stability_margin: 1.0            # CoM and ZMP this far inside the support polygon, cm
   rate_hz: 50.0                    # control ticks per second

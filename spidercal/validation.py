@@ -19,7 +19,10 @@ Checks, in order (later ones need the earlier ones to pass):
                swing, reachable by IK within the joint limits
 ``stance``     the neutral stance (all feet at their sector centres) holds the
                centre of mass ``stability_margin`` inside every three-leg
-               support triangle (a warning: the gait shifts the body)
+               support triangle (a warning: the gait shifts the body); with
+               masses, standing on three feet (shifted for the margin) asks no
+               servo for more than ``servo.max_load`` of its stall torque (an
+               error: no walk could lift that leg)
 """
 
 from __future__ import annotations
@@ -58,6 +61,8 @@ class StanceLift:
     margin: float  # cm, signed: negative = the CoM is outside the triangle
     shift: tuple[float, float] | None  # body shift (x, z) cm that gives the required margin
     shift_in_sectors: bool  # the three standing feet stay in their sectors after that shift
+    load: float | None = None  # the largest share of its stall torque a standing servo needs (after the shift)
+    load_servo: str | None = None  # … and which servo
 
 
 @dataclass
@@ -402,9 +407,14 @@ class _Checker:
                 # feet stay put in the world; in the body frame they move by −shift
                 in_sectors = all(bool(secs[leg].contains(feet[leg] - shift)) for leg in standing)
             lift = StanceLift(lifted, margin, None if shift is None else (float(shift[0]), float(shift[1])), in_sectors)
+            short_of = margin < need - 1e-9
+            if p.has_masses and (in_sectors or not short_of):  # (a lift no shift within the sectors makes possible: no load)
+                lift.load, lift.load_servo = self._standing_load(lifted, feet, lifted_com[lifted],
+                                                                 shift if short_of else None)
             self.report.stance.append(lift)
             if margin < need - 1e-9:
                 short.append(lift)
+        self._loads_within_cap()
         if not short:
             return
         worst = min(short, key=lambda s: s.margin)
@@ -425,6 +435,57 @@ class _Checker:
             f"{need:g} cm inside the support triangle (worst: lifting {worst.lifted}, {abs(worst.margin):.2f} cm "
             f"{side}); {fix}",
         )
+
+
+    def _standing_load(self, lifted: str, feet: dict, com: np.ndarray, shift) -> tuple[float | None, str | None]:
+        """Standing on three feet with ``lifted`` up (the body shifted by ``shift`` for the margin, if
+        given): the largest share of its stall torque a servo needs, and which. The weight stands on the
+        three feet with its centre at the CoM (at rest the ZMP is the CoM); each joint carries its foot's
+        force through the leg's lever, and the links' weight (:func:`~.gait.loads.joint_torques`)."""
+        from .gait.loads import G, joint_torques, robot_mass, servo_array
+        from .reach import sectors
+        from .stance import foot_angles
+
+        p = self.p
+        secs = sectors(p)
+        off = np.zeros(2) if shift is None else np.asarray(shift, dtype=float)
+        pts = np.array([[*(feet[leg] - (0.0 if leg == lifted else off))] for leg in LEGS])  # body frame (x, z)
+        y = np.array([secs[leg].ground_y + (p.gait.step_height if leg == lifted else 0.0) for leg in LEGS])
+        feet3 = np.stack([pts[:, 0], y, pts[:, 1]], axis=-1)[None]
+        try:
+            theta = foot_angles(p, feet3, lambda k: f"the neutral stance with {lifted} lifted")
+        except Refused:
+            return None, None
+        standing = [i for i, leg in enumerate(LEGS) if leg != lifted]
+        A = np.vstack([np.ones(3), pts[standing, 0], pts[standing, 1]])
+        try:
+            f = np.linalg.solve(A, robot_mass(p) * G * np.array([1.0, com[0], com[1]]))
+        except np.linalg.LinAlgError:
+            return None, None
+        if (f < 0).any():  # the CoM outside the three feet: it would tip, not load them
+            return None, None
+        forces = np.zeros((1, 4, 3))
+        forces[0, standing, 1] = f
+        need = np.abs(joint_torques(p, theta, forces)[0]) / servo_array(p, "torque")
+        i, j = np.unravel_index(int(np.argmax(need)), need.shape)
+        return float(need[i, j]), f"{LEGS[i]}.{j + 1}"
+
+    def _loads_within_cap(self) -> None:
+        """An error for a lift whose standing servos already need more than ``servo.max_load``: no walk
+        can lift that leg (a foot nearer the hip carries the weight on a shorter lever)."""
+        cap = {f"{leg}.{j}": float(self.p.servo_for(leg, j).max_load) for leg in LEGS for j in JOINTS}
+        over = [s for s in self.report.stance if s.load is not None and s.load > cap[s.load_servo] + 1e-9]
+        if not over:
+            return
+        worst = max(over, key=lambda s: s.load - cap[s.load_servo])
+        leg, j = worst.load_servo.split(".")
+        where = ("servo", "max_load") if self.p.servo_for(leg, int(j)).max_load == self.p.servo.max_load else (
+            "legs", leg, "joints", int(j) - 1, "max_load")
+        self.error("stance", where,
+                   f"standing on three feet with {worst.lifted} lifted (the neutral stance, the body shifted for the "
+                   f"margin), {worst.load_servo} needs {worst.load:.0%} of its stall torque, above its servo.max_load "
+                   f"{cap[worst.load_servo]:.0%}: no walk can lift {worst.lifted}; feet nearer the hips (a smaller "
+                   "gait.r_off + r_reach) load the femurs less")
 
 
 def _quadrant_of(x: float, z: float) -> str | None:

@@ -112,7 +112,7 @@ def test_validate_folder_worst_exit_code_wins(cli, tmp_path, reference_text):
 
 
 def test_validate_json_document(cli, write_profile, reference_text):
-    bad = write_profile(edit(reference_text, "r_reach: 9.0", "r_reach: 11.0"), "big.yaml")
+    bad = write_profile(edit(reference_text, "r_reach: 7.0", "r_reach: 12.0"), "big.yaml")
     r = cli("validate", "--format", "json", str(bad), "komaromi-2022.yaml", cwd=None)
     assert r.returncode == 2  # the second path does not exist here
     doc = json.loads(r.stdout)
@@ -225,7 +225,7 @@ def test_debug_shows_the_traceback(cli, tmp_path):
 def test_reach_reports_the_largest_sector(cli):
     r = cli("reach")
     assert r.returncode == 0, r.stderr
-    assert "the profile asks for r 9–18 cm" in r.stdout
+    assert "the profile asks for r 8.8–15.8 cm" in r.stdout
     assert "all four legs serve r_off 7.80" in r.stdout
     assert len(re.findall(r"yes, \d+\.\d+ in / \d+\.\d+ out", r.stdout)) == 4
 

@@ -134,7 +134,7 @@ def test_validate_prints_the_com(reference_path):
 
     runner = CliRunner()
     text = runner.invoke(app, ["validate", str(reference_path)], env={"COLUMNS": "200"})
-    assert "centre of mass: (+0.00, +2.37, -0.82) cm, the whole robot's, 548 g" in text.output
+    assert "centre of mass: (+0.00, +2.41, -0.82) cm, the whole robot's, 548 g" in text.output
     out = runner.invoke(app, ["validate", str(reference_path), "--format", "json"])
     com = json.loads(out.output)["profiles"][0]["com"]
     assert com["whole_robot"] is True and com["mass_g"] == pytest.approx(548)

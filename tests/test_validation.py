@@ -1,6 +1,7 @@
 """The validator's verdicts: the reference robot passes; each kind of mistake fails, naming where."""
 
 import math
+import re
 
 import pytest
 
@@ -134,7 +135,7 @@ def test_channel_beyond_the_controller(reference_text):
 
 
 def test_sector_too_large_is_not_reachable(reference_text):
-    report = check(edit(reference_text, "r_reach: 9.0", "r_reach: 11.0"))
+    report = check(edit(reference_text, "r_reach: 7.0", "r_reach: 12.0"))
     assert report.status() == "invalid"
     reach = [f for f in report.errors if f.check == "reach"]
     assert {f.message.split()[0] for f in reach} == {"RF", "RB", "LF", "LB"}
@@ -235,3 +236,29 @@ def test_a_foot_tip_offset_as_long_as_the_shin_is_caught(reference_text):
     report = check(edit(reference_text, "d3x: -0.45", "d3x: -12"))
     (message,) = messages(report, "error", "structure")
     assert message.startswith("RF d3x -12 cm is more than half of d3 (10.7593 cm)")
+
+
+def test_the_stance_reports_what_the_standing_servos_carry(reference_text):
+    report = check(reference_text)
+    loads = {s.lifted: (s.load, s.load_servo) for s in report.stance}
+    # on three feet the femurs beside the lifted leg's diagonal carry the most: about three quarters of stall
+    assert all(0.6 < load < 0.9 and servo.endswith(".2") for load, servo in loads.values()), loads
+    assert report.status() == "valid"
+
+
+def test_a_stance_that_needs_more_torque_than_max_load_is_invalid(reference_text):
+    text = edit(reference_text, "  max_load: 0.95 ", "  max_load: 0.7  ")
+    report = check(text)
+    assert report.status() == "invalid"
+    [err] = [f for f in report.errors if f.check == "stance"]
+    assert err.path == "servo.max_load" and err.line == line_of(text, "max_load: 0.7")
+    assert re.search(r"standing on three feet with (RF|RB|LF|LB) lifted .*, (RF|RB|LF|LB)\.2 needs 7\d% of its stall "
+                     r"torque, above its servo\.max_load 70%: no walk can lift", err.message), err.message
+
+
+def test_a_joint_s_own_max_load_is_named_where_it_is_written(reference_text):
+    # RB.2 (channel 4) carries the most when RF is lifted: a cap of its own, below what it needs
+    text = edit(reference_text, "      - channel: 4 ", "      - max_load: 0.6\n        channel: 4 ")
+    report = check(text)
+    [err] = [f for f in report.errors if f.check == "stance"]
+    assert err.path == "legs.RB.joints[1].max_load" and "RB.2 needs" in err.message and "servo.max_load 60%" in err.message

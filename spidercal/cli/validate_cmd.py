@@ -158,6 +158,8 @@ def to_json(reports, strict: bool, code: int) -> dict:
                         "margin": s.margin,
                         "shift": None if s.shift is None else list(s.shift),
                         "shift_in_sectors": s.shift_in_sectors,
+                        "load": s.load,
+                        "load_servo": s.load_servo,
                     }
                     for s in r.stance
                 ],
@@ -283,10 +285,16 @@ def render_report(report, strict: bool = False):
         table.add_column("  lifted")
         table.add_column("CoM margin", justify="right")
         table.add_column(f"body shift for {report.required_margin:g} cm", justify="right")
+        loads = any(s.load is not None for s in report.stance)
+        if loads:
+            table.add_column("peak load", justify="right")
         for s in report.stance:
             ok = s.margin >= (report.required_margin or 0) - 1e-9
             shift = "none needed" if ok else ("impossible" if s.shift is None else f"{math.hypot(*s.shift):.2f} cm" + ("" if s.shift_in_sectors else " (leaves a sector)"))
-            table.add_row(f"  {s.lifted}", Text(f"{s.margin:+.2f} cm", style="green" if ok else "yellow"), shift)
+            row = [f"  {s.lifted}", Text(f"{s.margin:+.2f} cm", style="green" if ok else "yellow"), shift]
+            if loads:
+                row.append("—" if s.load is None else f"{s.load:.0%} {s.load_servo}")
+            table.add_row(*row)
         parts.append(Text("  stance: feet at their sector centres, one leg lifted", style="dim"))
         if report.com is not None:
             x, y, z = report.com

@@ -104,7 +104,7 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
         over = load > cap + 1e-9
         if over.any():
             k, i, jj = np.argwhere(over)[0]
-            raise Refused(f"{where[k]}: {NAMES[i][jj]} would need {load[k, i, jj]:.0%} of its stall torque "
+            raise Refused(f"{where[k]}: {NAMES[i][jj]} would need {load[k, i, jj]:.1%} of its stall torque "
                           f"(servo.max_load {cap[i, jj]:.0%}); nothing moved")
     history.push(q, com)
 

@@ -1,8 +1,8 @@
 """The continuous crawl: the body never stops, the ZMP never leaves the feet.
 
-The command is a relative move ``(dx, dz)`` cm and turn ``phi`` rad, walked as
-in the first generation along a straight line in the world with the heading
-turning evenly along it (:class:`Motion`). What is new is how the body moves.
+The command is a relative move ``(dx, dz)`` cm and turn ``phi`` rad, walked
+along a straight line in the world with the heading turning evenly along it
+(:class:`Motion`), the body moving all the while.
 
 **Timing.** Each leg swings once per cycle in a fixed order (:func:`choose_order`:
 the fastest family for the direction, e.g. the lateral sequence walking
@@ -48,7 +48,7 @@ from ..profile.model import Profile
 from ..reach import SectorSet, sectors
 from ..robot import to_body, to_world
 from . import bodypath, support, zmp
-from .loads import Loads, walk_loads
+from .loads import Loads, servo_array, walk_loads
 from .swing import SWING_BUDGET, swing_joints
 from .timelaw import cruise, quintic, raised_cosine_progress
 
@@ -303,6 +303,7 @@ class _Designer:
         self.need = float(profile.gait.stability_margin)
         self.accel = float(profile.gait.max_body_accel)
         self.jerk = float(profile.gait.max_body_jerk)
+        self.max_load = servo_array(profile, "max_load")  # (4, 3) share of stall torque a joint may be asked
         self.secs = sectors(profile)
         self.ss = SectorSet(self.secs)
         self.cal = profile.calibration()
@@ -715,9 +716,12 @@ def _labels(plan: CrawlPlan) -> list[str]:
 # --- checks ------------------------------------------------------------------------
 
 
+LOAD_SPARE = 0.01  # of stall torque a plan keeps below servo.max_load: whether it passes never hinges on round-off at the cap
+
+
 @dataclass
 class Failure:
-    kind: str  # reach | sector | limit | joint_speed | joint_accel | joint_jerk | zmp | com | body_accel | body_jerk
+    kind: str  # reach | sector | limit | joint_speed | joint_accel | joint_jerk | zmp | com | body_accel | body_jerk | load
     ticks: np.ndarray  # every failing tick
     message: str  # about the first
 
@@ -729,7 +733,8 @@ def check_plan(d: _Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -
     reachable and within its joints' limits, speed, acceleration and jerk (from
     rest at the neutral stance, to rest at the end); the ZMP and the CoM stay
     ``stability_margin`` inside the planted feet; the body's acceleration and jerk
-    stay within ``max_body_accel`` and ``max_body_jerk``.
+    stay within ``max_body_accel`` and ``max_body_jerk``; no joint needs more than
+    ``servo.max_load`` of its stall torque (its load and the back-EMF of its speed).
     """
     out: list[Failure] = []
     names = [f"{leg}.{j}" for leg in LEGS for j in (1, 2, 3)]
@@ -775,6 +780,13 @@ def check_plan(d: _Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -
     cm = support.margins(plan.support, plan.com)
     fail(zm < need - 1e-6, "zmp", lambda i: f"{plan.label[i[0]]}: the ZMP is {zm[i]:+.2f} cm inside the support polygon (stability_margin {need:g})")
     fail(cm < need - 1e-6, "com", lambda i: f"{plan.label[i[0]]}: the centre of mass is {cm[i]:+.2f} cm inside the support polygon (stability_margin {need:g})")
+    if plan.loads is not None:
+        # planned with LOAD_SPARE to spare: a 1e-3 change in the plan never flips it across the cap
+        load = plan.loads.need
+        fail(load > d.max_load - LOAD_SPARE, "load", lambda i: (
+            f"{plan.label[i[0]]}: {names[i[1] * 3 + i[2]]} would need {load[i]:.1%} of its stall torque (a plan keeps "
+            f"{LOAD_SPARE:.0%} below servo.max_load {d.max_load[i[1], i[2]]:.0%}; footholds nearer the hips, a smaller "
+            "gait.r_off + r_reach, ask less of the femur)"))
     a = np.linalg.norm(zmp.accel(plan.com, d.dt), axis=1)
     j = np.linalg.norm(zmp.jerk(plan.com, d.dt), axis=1)
     fail(a > d.accel * (1 + 1e-9), "body_accel", lambda i: f"{plan.label[i[0]]}: the body would accelerate at {a[i]:.0f} cm/s² (max_body_accel {d.accel:g})")
@@ -1090,6 +1102,23 @@ def _repair(d: _Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: 
         for k, r in grow.items():
             if 0 <= k < len(events):
                 stretch[k] = stretch.get(k, 1.0) * r * 1.03
+    if "load" in kinds:
+        budget = d.max_load - LOAD_SPARE
+        over = plan.loads.need / budget  # (T, 4, 3): above 1 where a joint is short of torque
+        swinging = ~plan.planted
+        # a swinging leg short of torque is turning too fast (its motor's back-EMF eats the torque):
+        # its swing gets the time that brings it within the cap, as for speed
+        air = np.where(swinging[..., None], over, 0.0).max(axis=(1, 2))
+        which = _swing_at(events, plan.t)
+        for k, r in zip(which.tolist(), air.tolist()):
+            if r > 1.0 and 0 <= k < len(events):
+                stretch[k] = max(stretch.get(k, 1.0), tm.stretch.get(k, 1.0) * r * 1.02)
+        if (np.where(swinging[..., None], 0.0, over) > 1.0).any():
+            # a planted leg short of torque carries too much weight too far out: the ZMP further
+            # inside (the feet opposite take more) and the feet further from their sectors' edges
+            # (the outer edge is the femur's longest lever)
+            margin += 0.1
+            erosion += 0.2
     if kinds & {"zmp", "com", "body_accel", "body_jerk"}:
         margin += 0.1  # between the programme's samples the margin dipped: keep more
     if "sector" in kinds:

@@ -224,7 +224,7 @@ def test_a_servo_past_its_load_is_caught_when_loads_are_enforced(robot, sample):
     bad[10].load = bad[10].load.copy()
     bad[10].load[0, 1] = 1.2
     run_checks(robot, bad)  # reported only
-    with pytest.raises(Refused, match="RF.2 would need 120% of its stall torque"):
+    with pytest.raises(Refused, match="RF.2 would need 120.0% of its stall torque"):
         run_checks(robot, bad, strict=True)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -156,7 +157,7 @@ def test_max_load_is_read_and_checked_with_its_line(reference_text):
     assert bare.servo.max_load == 0.95  # absent: the default
 
 
-def test_a_joint_may_have_its_own_max_load_and_the_check_holds_it(reference_text):
+def test_a_joint_may_have_its_own_max_load_and_the_drive_holds_it(reference_text):
     from spidercal.errors import Refused
     from spidercal.gait import checks
     from spidercal.gait.drive import Drive
@@ -171,9 +172,40 @@ def test_a_joint_may_have_its_own_max_load_and_the_check_holds_it(reference_text
     robot = Robot(p)
     cap = robot.max_load
     assert cap.shape == (4, 3) and cap[3, 2] == 0.1 and (cap == 0.95).sum() == 11
+    # standing, LB's knee already carries more than 10 % of its stall: the drive refuses its first tick
     d = Drive(p, robot)
-    ticks = [d.next_tick() for _ in range(5)]  # standing: LB's knee carries more than 10 % of its stall
+    with pytest.raises(Refused, match=r"\(stand\): LB\.3 would need 1\d\.\d% of its stall torque \(servo.max_load 10%\)"):
+        d.next_tick()
+    # and the check itself, on the same ticks made without it
+    d = Drive(p, robot)
+    d.strict_loads = False
+    ticks = [d.next_tick() for _ in range(5)]
     assert max(t.load[3, 2] for t in ticks) > 0.1
     hist = checks.History(robot.neutral.q, ticks[0].com)
-    with pytest.raises(Refused, match=r"LB\.3 would need \d+% of its stall torque \(servo.max_load 10%\)"):
+    with pytest.raises(Refused, match=r"LB\.3 would need 1\d\.\d% of its stall torque \(servo.max_load 10%\)"):
         checks.check_ticks(robot, ticks, hist, robot.gate, loads_strict=True)
+
+
+def test_a_walk_plans_under_max_load_with_its_spare():
+    from spidercal.gait.crawl import LOAD_SPARE, plan_crawl
+
+    plan = plan_crawl(PROFILE, 0.0, 20.0, 0.0)
+    assert plan.loads.need.max() <= 0.95 - LOAD_SPARE
+
+
+def test_a_walk_that_needs_more_torque_than_max_load_is_refused_naming_the_servo_and_the_phase(reference_text):
+    """The same walk passes with the cap at 100 %, asking some servo for more than 60 %; at 60 % it is refused."""
+    from spidercal.errors import Refused
+    from spidercal.gait.crawl import plan_crawl
+    from spidercal.profile import parse_profile
+
+    from ..conftest import edit
+
+    loose = parse_profile(edit(reference_text, "  max_load: 0.95 ", "  max_load: 1.0  "), "robot.yaml")
+    assert plan_crawl(loose, 0.0, 20.0, 0.0).loads.need.max() > 0.6
+    tight = parse_profile(edit(reference_text, "  max_load: 0.95 ", "  max_load: 0.6  "), "robot.yaml")
+    with pytest.raises(Refused) as exc:
+        plan_crawl(tight, 0.0, 20.0, 0.0)
+    msg = str(exc.value)
+    assert re.search(r"(walk|step \d+ swing [RL][FB]): [RL][FB]\.[123] would need \d+\.\d% of its stall torque", msg), msg
+    assert "servo.max_load 60%" in msg and msg.endswith("nothing moved")

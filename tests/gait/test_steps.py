@@ -27,13 +27,14 @@ SECTORS = sectors(PROFILE)
 
 
 def test_forward_crossings_of_rf_by_hand():
-    # RF's centre: r 13.5 at 45°, tip 0.45 cm aside: 9.2277 right and 9.8641 ahead of the hip.
+    # RF's centre: r 12.3 at 45°, tip 0.45 cm aside: 8.3792 right and 9.0156 ahead of the hip.
     rf = SECTORS["RF"]
     rel = rf.centre - rf.hip
-    assert rel == pytest.approx([13.5 * math.sqrt(0.5) - 0.45 * math.sqrt(0.5), 13.5 * math.sqrt(0.5) + 0.45 * math.sqrt(0.5)])
-    # forward it meets the outer arc (radius √(18² + 0.45²)); backward the +x edge, 0.45 cm off the axis
-    ahead = math.sqrt(18**2 + 0.45**2 - rel[0] ** 2) - rel[1]
-    behind = rel[1] - 0.45
+    assert rel == pytest.approx([12.3 * math.sqrt(0.5) - 0.45 * math.sqrt(0.5), 12.3 * math.sqrt(0.5) + 0.45 * math.sqrt(0.5)])
+    # forward it meets the outer arc (radius √(15.8² + 0.45²)); backward the inner arc (radius
+    # √(8.8² + 0.45²)), 2.73 cm ahead of the hip, before the +x edge 0.45 cm off the axis
+    ahead = math.sqrt(15.8**2 + 0.45**2 - rel[0] ** 2) - rel[1]
+    behind = rel[1] - math.sqrt(8.8**2 + 0.45**2 - rel[0] ** 2)
     assert boundary_crossings(rf, rf.centre, (0, 1)) == pytest.approx([-behind, ahead])
     assert step_limits(rf, (0, 1)) == pytest.approx((ahead, behind))
 

@@ -54,6 +54,8 @@ LEAD = 12  # ticks with four feet down before the first lift from a stand
 REF_ACCEL = 40.0  # cm/s²: how fast the command's reference speeds up and slows down
 YAW_RATE_GAIN = 6.0  # 1/s: how fast the planned turn rate follows the command's (a critically damped filter)
 TRUST_KEPT, TRUST_NEW = 1.5, 3.0  # cm a foothold may move from its last plan, and from the first guess
+PART_WAY = (0.5, 0.25, 0.1)  # of the way from the last plan's command to a new one, tried when no plan reaches it
+TRUST_SETTLE = 6.0  # cm a settling foot may move from its place under the body at rest
 MARGIN_BUFFER = 0.15  # cm the programme keeps beyond stability_margin (checked at the margin itself)
 EROSION = 0.35  # cm of sector the programme keeps free
 OLD_EROSION = 0.1  # cm kept free, while the feet step back to their places, for the ones not yet moved
@@ -136,6 +138,7 @@ class Stats:
     plans: int = 0
     rounds: int = 0
     fallbacks: int = 0
+    part_way: int = 0  # steps planned for a command part of the way to a new one no plan reached
     slow_swings: int = 0
     stops: int = 0
     settles: int = 0
@@ -191,7 +194,7 @@ class Drive:
         self.last_tick: Tick | None = None
         self.ticks_made = 0
         self.history = checks.History(r.neutral.q, com0)
-        self.strict_loads = False
+        self.strict_loads = True  # no tick asks a servo for more than servo.max_load of its stall torque
 
     # --- commands --------------------------------------------------------------------
     def command(self, vx: float, vz: float, wz: float) -> None:
@@ -232,6 +235,10 @@ class Drive:
         if not self.queue:
             self._step()
         tick = self.queue.popleft()
+        # the command in force at this tick, which the gait steers toward: the latest one given
+        # (a step made before it came, or the last plan's step taken while no new one passed,
+        # still moves as planned; the next step takes it up)
+        tick.cmd = self.followed
         tick.compute_ms += (time.perf_counter() - started) * 1e3
         self.last_tick = tick
         return tick
@@ -265,6 +272,8 @@ class Drive:
                     break
                 key, extra = grow
                 stretch[key] = stretch.get(key, 0) + extra
+        if self._part_way():
+            return
         self.stats.fallbacks += 1
         self._distrust(FALLBACK_STEP)  # this direction at this speed was too much: a little less
         plan = self.plan
@@ -283,6 +292,8 @@ class Drive:
             return
         try:
             self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+            # the last plan's step taken: the body moved on, so a stop begun now stands elsewhere
+            self.settle_pose, self.to_settle = None, set()
             return
         except Refused as why:
             last = why
@@ -297,6 +308,35 @@ class Drive:
             self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
         finally:
             self.followed = held
+
+    def _part_way(self) -> bool:
+        """A new command no plan reaches from here (a stop, a turn or a reversal at speed): a step
+        toward it instead — planned for a command part of the way from the last plan's to the new one
+        (half, a quarter, a tenth), so that the body changes its pace gradually rather than carrying on
+        at the old one. The ticks still say the new command: it is what the gait steers toward. True
+        when such a step was taken."""
+        prev = self.plan
+        if prev is None or self.resting:
+            return False
+        old, new = np.asarray(prev.command, dtype=float), np.asarray(self.followed, dtype=float)
+        if np.allclose(old, new):
+            return False
+        held = self.followed
+        try:
+            for share in PART_WAY:
+                self.followed = tuple(float(v) for v in old + share * (new - old))
+                plan = self._new_plan({})
+                if plan is None:
+                    continue
+                try:
+                    self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+                except Refused:
+                    continue
+                self.stats.part_way += 1
+                return True
+        finally:
+            self.followed = held
+        return False
 
     def _any_first_leg(self, make):
         """From a stand, a plan that lifts another leg first (a foot near its sector's edge on the
@@ -374,6 +414,10 @@ class Drive:
         out: list[Swing] = []
         last = self.last_leg
         speed = twist_norm(self.followed, self.envelope.rho)
+        if not moving and self.plan is not None:
+            # a stop begun while walking: the next foot lifts when the walk would have lifted it
+            # (its stance was planned for that pace: later, it would run out of its sector)
+            speed = twist_norm(self.plan.command, self.envelope.rho)
         if last is None or self.resting:
             t = o + LEAD  # from a stand: the centre of mass moves over the first triangle first
         else:
@@ -615,7 +659,10 @@ class Drive:
         r = self.robot
         o = self.origin
         prev = self.plan
-        kept = {(s.leg, s.lift): s.foothold for s in prev.swings if s.foothold is not None} if prev is not None else {}
+        # the last plan's footholds are where this one starts from — when it followed the same command
+        # (for another, they were chosen for a path the body no longer takes)
+        same = prev is not None and tuple(prev.command) == tuple(self.followed)
+        kept = {(s.leg, s.lift): s.foothold for s in prev.swings if s.foothold is not None} if same else {}
         anchors = gait.anchor_array
         extra = len(c_ref_ext) - len(yaw)
         yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1])])
@@ -629,9 +676,12 @@ class Drive:
                 m = min(s.land - o + stance // 2 + 1, len(c_ref_ext) - 1)
                 c_mid = c_ref_ext[m] - turn(yaw_ext[m], r.com_stance)
                 pull = to_world(np.array([*c_mid, yaw_ext[m]]), anchors[s.leg])
+            # a settling foot's place is new (a moving plan's foothold for the same lift is not it), and only
+            # a guess at where the body comes to rest: it may move further
+            keep = key in kept and s.foothold is None
             pulls.append(pull)
-            centres.append(kept[key] if key in kept else pull)
-            trust.append(TRUST_KEPT if key in kept else TRUST_NEW)
+            centres.append(kept[key] if keep else pull)
+            trust.append(TRUST_KEPT if keep else TRUST_SETTLE if s.foothold is not None else TRUST_NEW)
         return np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float)
 
     def _swing_time(self, swings: list[Swing], footholds: np.ndarray, c: np.ndarray, yaw: np.ndarray,

@@ -87,24 +87,23 @@ def bench_ik(quick: bool) -> list[dict]:
 
 
 def bench_planning(quick: bool) -> dict:
-    """Plan + ticks + checks for the 2 m + 180° walk, both gaits (the crawl's time includes its
+    """Plan + ticks + checks for the 2 m + 180° walk by the crawl (its time includes its
     quadratic programmes, the loads, the roll and every check)."""
     from spidercal.gait.walk import plan_walk
     from spidercal.profile import load
 
     p = load()
     out = {"walk": "2 m forward with a 180° turn at 50 Hz"}
-    for gait in ("crawl", "static"):
-        result = {}
+    result = {}
 
-        def run():
-            w = plan_walk(p, 0.0, 200.0, math.pi, gait=gait)
-            result["ticks"] = len(w.ticks.t)
-            result["attempts"] = w.attempts
+    def run():
+        w = plan_walk(p, 0.0, 200.0, math.pi, gait="crawl")
+        result["ticks"] = len(w.ticks.t)
+        result["attempts"] = w.attempts
 
-        seconds = median_time(run, 1 if quick else (3 if gait == "crawl" else 5))
-        out[gait] = {"ticks": result["ticks"], "seconds": seconds, "ticks_per_s": result["ticks"] / seconds,
-                     "attempts": result["attempts"]}
+    seconds = median_time(run, 1 if quick else 3)
+    out["crawl"] = {"ticks": result["ticks"], "seconds": seconds, "ticks_per_s": result["ticks"] / seconds,
+                    "attempts": result["attempts"]}
     return out
 
 
@@ -192,7 +191,7 @@ def bench_streaming(quick: bool) -> dict:
     }
 
 
-# --- 5. gait speed: the crawl beside the first generation ------------------------------
+# --- 5. gait speed: how fast the crawl walks -------------------------------------------
 
 WALKS = {
     "forward": (0.0, 100.0, 0.0),
@@ -207,7 +206,7 @@ QUICK_WALKS = {"forward": (0.0, 30.0, 0.0), "turn 90°": (0.0, 0.0, math.pi / 2)
 
 
 def bench_gait(quick: bool = False) -> list[dict]:
-    """Each walk planned by both gaits on the dry-run: speed (or turn rate), margins, the body's
+    """Each walk planned by the crawl on the dry-run: speed (or turn rate), margins, the body's
     acceleration, the servos' torque share."""
     from spidercal.gait.walk import plan_walk
     from spidercal.profile import load
@@ -216,13 +215,11 @@ def bench_gait(quick: bool = False) -> list[dict]:
     rows = []
     for name, (dx, dz, phi) in (QUICK_WALKS if quick else WALKS).items():
         row = {"walk": name, "command": [dx, dz, phi]}
-        for gait in ("crawl", "static"):
-            w = plan_walk(p, dx, dz, phi, gait=gait)
-            row[gait] = {"seconds": w.duration, "cm_per_s": w.speed, "deg_per_s": math.degrees(w.turn_rate),
-                         "min_margin": w.ticks.min_margin, "min_zmp_margin": w.ticks.min_zmp_margin,
-                         "max_body_accel": w.ticks.max_body_accel, "max_torque_share": w.ticks.max_torque_share,
-                         "steps": w.steps, "plan_seconds": w.plan_seconds}
-        row["ratio"] = row["static"]["seconds"] / row["crawl"]["seconds"]  # how much sooner the crawl arrives
+        w = plan_walk(p, dx, dz, phi, gait="crawl")
+        row["crawl"] = {"seconds": w.duration, "cm_per_s": w.speed, "deg_per_s": math.degrees(w.turn_rate),
+                        "min_margin": w.ticks.min_margin, "min_zmp_margin": w.ticks.min_zmp_margin,
+                        "max_body_accel": w.ticks.max_body_accel, "max_torque_share": w.ticks.max_torque_share,
+                        "steps": w.steps, "plan_seconds": w.plan_seconds}
         rows.append(row)
     return rows
 
@@ -232,8 +229,7 @@ def bench_gait(quick: bool = False) -> list[dict]:
 
 def bench_sim(quick: bool = False) -> list[dict]:
     """Each walk streamed at its own timing through the Rig into the MuJoCo model of the robot:
-    the crawl (servos aimed past their sag), and the first generation beside it (as it was:
-    the plan sent as it is)."""
+    the crawl, its servos aimed past their sag."""
     try:
         from spidercal.sim import SimBackend
     except ImportError:  # pragma: no cover - mujoco is in the test extra
@@ -250,20 +246,18 @@ def bench_sim(quick: bool = False) -> list[dict]:
     for name, (dx, dz, phi) in (QUICK_WALKS if quick else WALKS).items():
         row = {"walk": name, "command": [dx, dz, phi],
                "tolerance_cm": 1.0 + 0.02 * math.hypot(dx, dz), "tolerance_deg": 2.0 + 0.05 * math.degrees(abs(phi))}
-        for gait in ("crawl", "static"):
-            w = plan_walk(p, dx, dz, phi, gait=gait, sag=gait == "crawl")  # the first generation as it was
-            backend = SimBackend(profile=p)
-            rig = Rig(p, backend, realtime=False)
-            t0 = time.perf_counter()
-            with rig:
-                rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
-                backend.reset_metrics()
-                rig.stream(w.ticks.q)
-                r = backend.report(expected=w.final_pose)
-            row[gait] = {"max_slip_cm": r.max_slip, "end_error_cm": r.position_error, "yaw_error_deg": r.yaw_error,
-                         "max_tilt_deg": max(r.max_roll, r.max_pitch), "body_contacts": r.body_contacts,
-                         "seconds": w.duration, "wall_seconds": time.perf_counter() - t0}
-        c = row["crawl"]
+        w = plan_walk(p, dx, dz, phi, gait="crawl")
+        backend = SimBackend(profile=p)
+        rig = Rig(p, backend, realtime=False)
+        t0 = time.perf_counter()
+        with rig:
+            rig.move({(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}, speed_limit=1.0)
+            backend.reset_metrics()
+            rig.stream(w.ticks.q)
+            r = backend.report(expected=w.final_pose)
+        row["crawl"] = c = {"max_slip_cm": r.max_slip, "end_error_cm": r.position_error, "yaw_error_deg": r.yaw_error,
+                            "max_tilt_deg": max(r.max_roll, r.max_pitch), "body_contacts": r.body_contacts,
+                            "seconds": w.duration, "wall_seconds": time.perf_counter() - t0}
         row["crawl_within_targets"] = bool(c["max_slip_cm"] <= 0.5 and c["end_error_cm"] <= row["tolerance_cm"]
                                            and abs(c["yaw_error_deg"]) <= row["tolerance_deg"] and c["max_tilt_deg"] <= 5.0
                                            and c["body_contacts"] == 0)
@@ -375,9 +369,8 @@ def main() -> int:
         else:
             print(f"  ikpy: {row['ikpy']}")
     pl = results["planning"]
-    for gait in ("crawl", "static"):
-        g = pl[gait]
-        print(f"planning ({gait}): {pl['walk']}: {g['ticks']} ticks in {g['seconds'] * 1000:.0f} ms = {g['ticks_per_s']:,.0f} ticks/s")
+    g = pl["crawl"]
+    print(f"planning (crawl): {pl['walk']}: {g['ticks']} ticks in {g['seconds'] * 1000:.0f} ms = {g['ticks_per_s']:,.0f} ticks/s")
     print("command latency (median)")
     for row in results["latency"]:
         target = (f"; target +{row['target_over_python_ms']:.0f} ms: {'met' if row['met'] else 'MISSED'}"
@@ -388,22 +381,21 @@ def main() -> int:
           f"({st['achieved_hz']:.1f} Hz); lateness p50 {st['lateness_ms']['p50']:.2f} ms, p99 {st['lateness_ms']['p99']:.2f} ms, "
           f"max {st['lateness_ms']['max']:.2f} ms; {st['frames_received']} frames received, {st['bytes_per_frame']:.0f} bytes each, "
           f"{st['link_use']:.0%} of a 115200-baud link")
-    print("gait (dry-run plans, bundled robot): crawl | first generation")
+    print("gait (the crawl's dry-run plans, bundled robot)")
     for row in results["gait"]:
-        c, o = row["crawl"], row["static"]
+        c = row["crawl"]
         moves = math.hypot(*row["command"][:2]) > 0
-        rate = (lambda g: f"{g['cm_per_s']:5.2f} cm/s") if moves else (lambda g: f"{g['deg_per_s']:5.1f} °/s ")
-        print(f"  {row['walk']:<11} {rate(c)}, ZMP {c['min_zmp_margin']:+.2f} cm, body {c['max_body_accel'] / 100:4.2f} m/s²"
-              f"  |  {rate(o)}, ZMP {o['min_zmp_margin']:+.2f} cm, body {o['max_body_accel'] / 100:5.2f} m/s²  ({row['ratio']:.2f}x sooner)")
-    print("in the physics simulator, at the walks' own timing: crawl | first generation")
+        rate = f"{c['cm_per_s']:5.2f} cm/s" if moves else f"{c['deg_per_s']:5.1f} °/s "
+        torque = "" if c["max_torque_share"] is None else f", servos up to {c['max_torque_share']:.0%} of their stall torque"
+        print(f"  {row['walk']:<11} {rate}, ZMP {c['min_zmp_margin']:+.2f} cm, body {c['max_body_accel'] / 100:4.2f} m/s²{torque}")
+    print("in the physics simulator, at the walks' own timing (the crawl)")
     for row in results["sim"]:
         if "walk" not in row:
             print(f"  {row['sim']}")
             continue
-        c, o = row["crawl"], row["static"]
+        c = row["crawl"]
         print(f"  {row['walk']:<11} slip {c['max_slip_cm']:.2f} cm, end {c['end_error_cm']:.2f} cm / {c['yaw_error_deg']:+.1f}°, "
-              f"tilt {c['max_tilt_deg']:.1f}°{'' if row['crawl_within_targets'] else ' (OUTSIDE the targets)'}"
-              f"  |  slip {o['max_slip_cm']:.2f} cm, end {o['end_error_cm']:.2f} cm / {o['yaw_error_deg']:+.1f}°, tilt {o['max_tilt_deg']:.1f}°")
+              f"tilt {c['max_tilt_deg']:.1f}°{'' if row['crawl_within_targets'] else ' (OUTSIDE the targets)'}")
     if "drive" in results:
         dr = results["drive"]
         print("drive (the live engine, bundled robot, each command held from a stand; the last 3 s)")

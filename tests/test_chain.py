@@ -106,8 +106,8 @@ def test_the_gate_and_the_gait_ticks_send_the_chains_pulses(profile_path):
             for x in q[:, i, j - 1]:
                 assert gate.check_target((leg, j), float(x)) == chain.us(float(x))
                 assert gate.joints[(leg, j)].q_from_us(chain.us(float(x))) == chain.q_from_us(chain.us(float(x)))
-    for gait in ("static", "crawl"):
-        ticks = plan_walk(p, 4.0, 2.0, 0.1, gait=gait).ticks
+    for sag in (True, False):  # the crawl aimed past its sag, and sent as planned (--no-sag)
+        ticks = plan_walk(p, 4.0, 2.0, 0.1, sag=sag).ticks
         cal = p.calibration()
         assert np.array_equal(ticks.us, cal.us(ticks.q))
         sag = getattr(ticks, "sag", None)

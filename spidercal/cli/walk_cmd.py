@@ -20,13 +20,13 @@ WALK_HELP = """\
 Walk: a relative move (--dx right, --dz forward, in cm) and turn (--phi, degrees,
 + = right turn) in the body frame at the start, as a crawl that holds up in physics.
 
-The default gait (--gait crawl) keeps the body moving while the legs swing: its
-footholds and the body's path are solved together so that on every tick the
-centre of mass and the zero-moment point stay gait.stability_margin inside the
-planted feet, every planted foot stays in its reach sector, and the body's and
-the joints' speed, acceleration and jerk stay within the profile's limits.
---gait static is the first generation: the body shifts with four feet down,
-then stands still while a leg swings.
+The crawl (--gait crawl, the default and the only gait) keeps the body moving
+while the legs swing: its footholds and the body's path are solved together so
+that on every tick the centre of mass and the zero-moment point stay
+gait.stability_margin inside the planted feet, every planted foot stays in its
+reach sector, and the body's and the joints' speed, acceleration and jerk stay
+within the profile's limits. (--gait static, the first generation, was retired:
+it balanced only the trunk's centre of mass and slid its feet.)
 
 The plan is printed first (steps, swing order, expected duration and speed,
 the smallest CoM and ZMP margins, how hard the servos work); nothing moves if
@@ -66,7 +66,8 @@ def walk(
         None, "--pose", help="Instead of --dx/--dz/--phi: a geometry_msgs/Pose as rostopic pub takes it "
         "('position: {x: 0.2, y: 0, z: 0}, orientation: {x: 0, y: 0, z: 0.38, w: 0.92}'; ROS axes, metres)."
     ),
-    gait: str = typer.Option("crawl", "--gait", help="crawl (continuous, ZMP-stable; the default) or static (the first generation)."),
+    gait: str = typer.Option("crawl", "--gait", help="crawl (continuous, ZMP-stable; the default and the only one: "
+                              "static, the first generation, was retired)."),
     order: str = typer.Option("auto", "--order", help="Swing order: auto (the fastest for the direction), thesis (SPEC §2.7), or four legs, e.g. RF,LB,LF,RB."),
     plan_only: bool = typer.Option(False, "--plan", help="Print the plan and exit: nothing connects, nothing moves."),
     as_json: bool = typer.Option(False, "--json", help="Print the plan (and the walk's result) as JSON."),

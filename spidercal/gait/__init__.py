@@ -1,2 +1,2 @@
-"""The gaits: the continuous crawl (:mod:`.crawl`) and the first generation (:mod:`.static`),
-both planned into a :class:`~.walk.Walk` (ticks, footfalls, summary) by :func:`.walk.plan_walk`."""
+"""The gait: the continuous crawl (:mod:`.crawl`), planned into a :class:`~.walk.Walk` (ticks,
+footfalls, summary) by :func:`.walk.plan_walk` (the first generation, ``static``, was retired)."""

@@ -1,17 +1,15 @@
-"""A walk, whichever gait planned it: ticks, footfalls, margins, and a summary.
+"""A walk: ticks, footfalls, margins, and a summary.
 
-Two gaits plan a walk command:
-
-- ``crawl`` (the default, :mod:`.crawl`): the continuous crawl — the body keeps
-  moving, the zero-moment point stays ``stability_margin`` inside the planted
-  feet on every tick;
-- ``static`` (:mod:`.static`, :mod:`.ticks`): the first generation — the body shifts
-  with all four feet down before every lift and stands still while a leg swings.
+One gait plans a walk command: ``crawl`` (the default, :mod:`.crawl`), the continuous
+crawl — the body keeps moving, and the centre of mass and the zero-moment point stay
+``stability_margin`` inside the planted feet on every tick. The first generation
+(``static``: the body shifted with four feet down, then stood still while a leg swung)
+was retired: it balanced only the trunk's centre of mass, not the whole robot's, and
+slid its ball tips instead of rolling them; ``--gait static`` says so.
 
 :func:`plan_walk` returns a :class:`Walk`; the CLI, the trace, the plot and the
 benchmarks use nothing else. Every tick carries the robot's centre of mass and
-its ZMP (SPEC §6: ``c − (h/g)·a``), and both margins over the support polygon —
-for either gait, so that they can be compared.
+its ZMP (SPEC §6: ``c − (h/g)·a``), and both margins over the support polygon.
 """
 
 from __future__ import annotations
@@ -23,12 +21,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..kinematics import LEGS
-from ..mass import robot_com
 from ..profile.model import Profile
-from . import support, zmp
+from . import support
 from .ticks import Ticks
 
-GAITS = ("crawl", "static")
+GAITS = ("crawl",)
 
 
 @dataclass
@@ -115,13 +112,14 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
     """
     from ..errors import BadInput
 
-    if gait not in GAITS:
-        raise BadInput(f"--gait: {gait!r} is not a gait (crawl or static)")
-    started = time.perf_counter()
     if gait == "static":
-        walk = _static(profile, dx, dz, phi, order, sag)
-    else:
-        walk = _crawl(profile, dx, dz, phi, order, sag)
+        raise BadInput("--gait static: the first generation was retired (it balanced only the trunk's centre of "
+                       "mass and slid its feet); the crawl, the default, keeps the whole robot's ZMP inside the "
+                       "feet: leave --gait out")
+    if gait not in GAITS:
+        raise BadInput(f"--gait: {gait!r} is not a gait ({', '.join(GAITS)})")
+    started = time.perf_counter()
+    walk = _crawl(profile, dx, dz, phi, order, sag)
     walk.plan_seconds = time.perf_counter() - started
     return walk
 
@@ -162,7 +160,7 @@ def _crawl(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool 
     stance = [[leg for i, leg in enumerate(LEGS) if cp.planted[k, i]] for k in range(len(cp.t))]
     ticks = Ticks(
         cp.t.copy(), _phases(cp), cp.body.copy(), stance, cp.feet.copy(), cp.theta.copy(), q, us,
-        support.margins(cp.support, cp.com), durations=[],
+        support.margins(cp.support, cp.com),
     )
     ticks.com = cp.com.copy()
     ticks.zmp = cp.zmp.copy()
@@ -193,7 +191,7 @@ def drive_walk(profile: Profile, ticks) -> Walk:
     stance = [[leg for i, leg in enumerate(LEGS) if tk.planted[i]] for tk in ticks]
     tt = Ticks(t, [tk.phase for tk in ticks], body, stance, np.array([tk.feet for tk in ticks]),
                np.array([tk.theta for tk in ticks]), np.array([tk.q for tk in ticks]), np.array([tk.us for tk in ticks]),
-               np.array([tk.margin for tk in ticks]), [])
+               np.array([tk.margin for tk in ticks]))
     tt.com = np.array([tk.com for tk in ticks])
     tt.zmp = np.array([tk.zmp for tk in ticks])
     tt.zmp_margin = np.array([tk.zmp_margin for tk in ticks])
@@ -244,89 +242,7 @@ def _neutral(profile: Profile) -> dict[str, np.ndarray]:
 
 def _empty(profile: Profile, gait: str, command, order) -> Walk:
     z = np.zeros((0, 4, 3))
-    ticks = Ticks(np.zeros(0), [], np.zeros((0, 3)), [], z, z, z, z, np.zeros(0), [])
+    ticks = Ticks(np.zeros(0), [], np.zeros((0, 3)), [], z, z, z, z, np.zeros(0))
     ticks.com, ticks.zmp, ticks.zmp_margin = np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
     return Walk(gait, command, list(order), 0, ticks, [], _neutral(profile), (0.0, 0.0, 0.0))
 
-
-def _static(profile: Profile, dx: float, dz: float, phi: float, order, sag: bool = True) -> Walk:
-    """The first generation, with the same per-tick CoM and ZMP figures as the crawl."""
-    from .static import plan_walk as plan_static
-    from .ticks import build_ticks
-
-    plan = plan_static(profile, dx, dz, phi)
-    legs = _parse_order(profile, dx, dz, order)
-    if legs is not None and legs != list(plan.order):
-        from ..errors import BadInput
-
-        raise BadInput("--order: the static gait keeps the thesis's order; use --gait crawl to choose one")
-    ticks = build_ticks(profile, plan)
-    if not len(ticks.t):
-        return _empty(profile, "static", (dx, dz, phi), plan.order)
-    feet_w = _static_feet(plan, ticks)
-    annotate(profile, ticks, plan_feet=feet_w)
-    _aim_off(profile, ticks, feet_w, sag)
-    footfalls = []
-    t_now = 0.0
-    k = 0
-    for phase, dur in zip(plan.phases, ticks.durations):
-        if phase.kind == "swing" and dur > 0:
-            footfalls.append(Footfall(phase.leg, phase.step, t_now, t_now + dur, phase.feet_start[phase.leg].copy(),
-                                      phase.feet_end[phase.leg].copy()))
-        t_now += dur
-        k += 1
-    end = plan.final_pose
-    return Walk("static", (dx, dz, phi), list(plan.order), plan.steps, ticks, footfalls, _neutral(profile),
-                (end.x, end.z, end.yaw))
-
-
-def _aim_off(profile: Profile, ticks: Ticks, feet_w: np.ndarray, sag: bool = True) -> None:
-    """The static gait's loads; with ``sag`` its servos aimed past the plan by their sag, and the
-    commanded ticks checked again."""
-    from .loads import walk_loads
-    from .ticks import check_ticks, stance_q
-
-    planted = np.array([[leg in st for leg in LEGS] for st in ticks.stance])
-    # the walk starts at rest at the neutral stance: one tick of it before the first
-    t = np.concatenate([[ticks.t[0] - (ticks.t[1] - ticks.t[0]) if len(ticks.t) > 1 else 0.0], ticks.t])
-    cal = profile.calibration()
-    theta0 = cal.theta(stance_q(profile))[None]
-    body0 = np.array([[0.0, 0.0, 0.0]])
-    loads = walk_loads(profile, np.concatenate([theta0, ticks.theta]), np.concatenate([body0, ticks.body]),
-                       np.concatenate([feet_w[:1], feet_w]), np.concatenate([np.ones((1, 4), dtype=bool), planted]),
-                       np.concatenate([ticks.com[:1], ticks.com]), np.concatenate([ticks.com[:1], ticks.zmp]), t)
-    ticks.sag = loads.sag[1:] if sag else np.zeros_like(ticks.theta)
-    ticks.torque_need = loads.need[1:]
-    if not sag:
-        return
-    ticks.q = cal.q(ticks.theta) - ticks.sag
-    ticks.us = cal.us(ticks.q)
-    check_ticks(profile, ticks, start_q=stance_q(profile))
-
-
-def _static_feet(plan, ticks: Ticks) -> np.ndarray:
-    """World (x, z) of every foot on every tick, from the body pose and the feet in the body frame."""
-    c, s = np.cos(ticks.body[:, 2]), np.sin(ticks.body[:, 2])
-    x, z = ticks.feet[..., 0], ticks.feet[..., 2]
-    return np.stack([ticks.body[:, None, 0] + c[:, None] * x + s[:, None] * z,
-                     ticks.body[:, None, 1] - s[:, None] * x + c[:, None] * z], axis=-1)
-
-
-def annotate(profile: Profile, ticks: Ticks, plan_feet: np.ndarray) -> None:
-    """Add the robot's CoM, its ZMP and both margins to ticks (the static gait's, which has none)."""
-    theta = ticks.theta
-    com3 = robot_com(profile, theta)
-    yaw = ticks.body[:, 2]
-    c, s = np.cos(yaw), np.sin(yaw)
-    com = np.stack([ticks.body[:, 0] + c * com3[:, 0] + s * com3[:, 2], ticks.body[:, 1] - s * com3[:, 0] + c * com3[:, 2]], axis=-1)
-    height = float(profile.body.height) + com3[:, 1]
-    dt = float(ticks.t[1] - ticks.t[0]) if len(ticks.t) > 1 else 1.0 / float(profile.gait.rate_hz)
-    # the walk starts and ends at rest: the CoM before the first tick is where it stood
-    path = np.concatenate([com[:1], com])
-    z = zmp.zmp(path, np.concatenate([height[:1], height]), dt)[1:]
-    planted = np.array([[leg in st for leg in LEGS] for st in ticks.stance])
-    hp = support.hull_halfplanes(plan_feet, planted)
-    ticks.com = com
-    ticks.zmp = z
-    ticks.margin = support.margins(hp, com)
-    ticks.zmp_margin = support.margins(hp, z)

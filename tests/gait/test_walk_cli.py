@@ -52,9 +52,29 @@ def test_a_walk_reports_its_result_as_json(tmp_path):
     assert doc["result"]["duration"] == pytest.approx(doc["plan"]["duration"])
 
 
-def test_the_static_gait_and_a_chosen_order(tmp_path):
-    r = run("--dz", "10", "--gait", "static", "--plan", state=tmp_path / "s.json")
-    assert r.exit_code == 0 and r.output.startswith("plan: static gait")
+RETIRED = ("--gait static: the first generation was retired (it balanced only the trunk's centre of mass and "
+           "slid its feet); the crawl, the default, keeps the whole robot's ZMP inside the feet: leave --gait out")
+
+
+@pytest.mark.parametrize("plan", [[], ["--plan"]])
+def test_the_static_gait_was_retired(tmp_path, capsys, monkeypatch, plan):
+    from spidercal.cli import main
+    from spidercal.gait import crawl
+
+    def planned(*args, **kw):
+        raise AssertionError("--gait static planned a walk")
+
+    monkeypatch.setattr(crawl, "plan_crawl", planned)
+    state = tmp_path / "s.json"
+    code = main(["walk", "--dz", "10", "--fast", "--gait", "static", *plan, "--state", str(state)])
+    captured = capsys.readouterr()
+    assert code == 2, captured.err
+    assert captured.err == f"spidercal: error: {RETIRED}\n"  # the whole reason, on one line
+    assert captured.out == ""  # no plan printed
+    assert not state.exists()  # nothing connected, nothing moved
+
+
+def test_a_chosen_order(tmp_path):
     r = run("--dz", "10", "--order", "RF,LB,LF,RB", "--plan", "--json", state=tmp_path / "s.json")
     assert r.exit_code == 0 and json.loads(r.output)["plan"]["order"] == ["RF", "LB", "LF", "RB"]
     r = run("--dz", "10", "--order", "thesis", "--plan", state=tmp_path / "s.json")
@@ -62,11 +82,11 @@ def test_the_static_gait_and_a_chosen_order(tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--gait", "trot"], "--gait: 'trot' is not a gait"),
+    (["--gait", "trot"], "--gait: 'trot' is not a gait (crawl)"),
     (["--order", "RF,RF,LB,LF"], "--order"),
     (["--order", "RF,LB", "--gait", "crawl"], "--order"),
     (["--phi", "361"], "split it into commands of at most ±360°"),
-    (["--gait", "static", "--order", "LB,LF,RB,RF"], "the static gait keeps the thesis's order"),
+    (["--gait", "static", "--order", "LB,LF,RB,RF"], "--gait static: the first generation was retired"),
 ])
 def test_bad_walk_options_exit_2_with_one_line(tmp_path, capsys, args, words):
     from spidercal.cli import main

@@ -46,12 +46,11 @@ class Walked:
     backend: SimBackend
 
 
-def walk(dx: float, dz: float, phi: float, profile=None, robot=None, gait: str = "crawl", sag: bool = True,
-         **sim) -> Walked:
-    """A walk (plan_walk, the crawl unless ``gait`` says otherwise), streamed through the Rig and
-    its safety gate into the simulator at the walk's own timing, then held 0.5 s."""
+def walk(dx: float, dz: float, phi: float, profile=None, robot=None, sag: bool = True, **sim) -> Walked:
+    """A walk (plan_walk: the crawl), streamed through the Rig and its safety gate into the
+    simulator at the walk's own timing, then held 0.5 s."""
     profile = profile or load()
-    planned = plan_walk(profile, dx, dz, phi, gait=gait, sag=sag)
+    planned = plan_walk(profile, dx, dz, phi, sag=sag)
     backend = SimBackend(profile=profile, robot=robot, **sim)
     rig = Rig(profile, backend, realtime=False)
     rig.connect()

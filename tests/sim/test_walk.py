@@ -3,8 +3,8 @@
 Short walks at the trace's own timing: a good robot ends where the plan says, with its
 planted feet holding (issue 8: slide ≤ 0.5 cm, end within 1 cm + 2 %, tilt under 5°), and
 each way a robot or a plan can go wrong — a servo mounted the other way round, a floor
-with no grip, servos left to sag under their loads, the old gait's haste — shows in the
-metric that should catch it.
+with no grip, servos left to sag under their loads — shows in the metric that should
+catch it.
 """
 
 from __future__ import annotations
@@ -80,8 +80,3 @@ def test_servos_left_to_sag_let_the_feet_slide(forward):
     sagging = walk(*FORWARD, sag=False).report
     assert sagging.max_slip > 1.8 * forward.report.max_slip, sagging.lines()
     assert sagging.position_error > forward.report.position_error
-
-
-def test_the_old_gait_slides_more_than_the_crawl(forward):
-    old = walk(*FORWARD, gait="static", sag=False).report
-    assert old.max_slip > forward.report.max_slip, old.lines()

@@ -436,10 +436,9 @@ class _Checker:
             f"{side}); {fix}",
         )
 
-
     def _standing_load(self, lifted: str, feet: dict, com: np.ndarray, shift) -> tuple[float | None, str | None]:
         """Standing on three feet with ``lifted`` up (the body shifted by ``shift`` for the margin, if
-        given): the largest share of its stall torque a servo needs, and which. The weight stands on the
+        given): the share of its stall torque the servo nearest its ``max_load`` needs, and which. The weight stands on the
         three feet with its centre at the CoM (at rest the ZMP is the CoM); each joint carries its foot's
         force through the leg's lever, and the links' weight (:func:`~.gait.loads.joint_torques`)."""
         from .gait.loads import G, joint_torques, robot_mass, servo_array
@@ -467,7 +466,7 @@ class _Checker:
         forces = np.zeros((1, 4, 3))
         forces[0, standing, 1] = f
         need = np.abs(joint_torques(p, theta, forces)[0]) / servo_array(p, "torque")
-        i, j = np.unravel_index(int(np.argmax(need)), need.shape)
+        i, j = np.unravel_index(int(np.argmax(need / servo_array(p, "max_load"))), need.shape)
         return float(need[i, j]), f"{LEGS[i]}.{j + 1}"
 
     def _loads_within_cap(self) -> None:

@@ -69,9 +69,9 @@ class ServoSpec:
     (rad/s²), ``max_jerk`` (rad/s³) and ``max_load``, the share of its stall
     ``torque`` (N·m; 3.1 kg·cm = 0.304 N·m) a plan may ask of it on a tick (≤ 1;
     the weight it carries through the leg's lever, the ground forces centred on
-    the zero-moment point, with the back-EMF of turning on top; the checks hold
-    a drive to it when loads are enforced, walks report it). What the servo is,
-    for the physics simulator: ``stiffness``
+    the zero-moment point, with the back-EMF of turning on top: no tick of a
+    walk or a drive asks more). What the servo is, for the physics simulator:
+    ``stiffness``
     of its position loop (N·m/rad: the torque per radian of error before it
     saturates) and ``rotor_inertia``, the motor and gears seen at the output
     shaft (kg·m²).

@@ -9,7 +9,8 @@
      ├── Refused                        exit 1  nothing moved: invalid profile, unreachable
      │    ├── ProfileInvalid                    target, a limit or speed in the way
      │    ├── Unreachable
-     │    └── TooFast
+     │    ├── TooFast
+     │    └── Overloaded
      ├── DeviceError (OSError)          exit 3  controller missing, busy, silent or garbled
      │    └── DeviceTimeout (TimeoutError)
      └── Interrupted                    exit 130 Ctrl-C (or SIGTERM/SIGHUP: 143/129) in the
@@ -101,6 +102,15 @@ class TooFast(Refused):
     def __init__(self, message: str, servo: tuple[str, int], ratio: float, order: int = 1):
         super().__init__(message)
         self.servo, self.ratio, self.order = servo, float(ratio), int(order)
+
+
+class Overloaded(Refused):
+    """A servo that would be asked for more than ``servo.max_load`` of its stall torque; ``servo``
+    (leg, joint) and ``share``, what it would need."""
+
+    def __init__(self, message: str, servo: tuple[str, int], share: float):
+        super().__init__(message)
+        self.servo, self.share = servo, float(share)
 
 
 class DeviceError(SpidercalError, OSError):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import Refused, TooFast
+from ..errors import Overloaded, Refused, TooFast
 from ..kinematics import JOINTS, LEGS
 
 TOLERANCE = 1e-6  # cm / rad of round-off a check forgives
@@ -104,7 +104,8 @@ def check_ticks(robot, ticks, history: History, gate, loads_strict: bool = True)
         over = load > cap + 1e-9
         if over.any():
             k, i, jj = np.argwhere(over)[0]
-            raise Refused(f"{where[k]}: {NAMES[i][jj]} would need {load[k, i, jj]:.1%} of its stall torque "
-                          f"(servo.max_load {cap[i, jj]:.0%}); nothing moved")
+            raise Overloaded(f"{where[k]}: {NAMES[i][jj]} would need {load[k, i, jj]:.1%} of its stall torque "
+                             f"(servo.max_load {cap[i, jj]:.0%}); nothing moved", (LEGS[i], JOINTS[jj]),
+                             load[k, i, jj])
     history.push(q, com)
 

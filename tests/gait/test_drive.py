@@ -172,18 +172,26 @@ def test_a_joint_too_fast_is_caught(robot, sample):
     assert why.value.servo == ("RF", 3) and why.value.order == 1 and why.value.ratio > 1.2
 
 
+def quiet_tick(robot, ticks, leg=2, joint=1):
+    """A tick (past the first few) around which the joint turns slowly: what a test adds is what is caught."""
+    q = np.array([t.q[leg, joint] for t in ticks])
+    speed = np.abs(np.diff(q)) * robot.rate
+    return next(k for k in range(5, len(ticks) - 2) if speed[k - 3:k + 2].max() < 1.0)
+
+
 def test_a_joint_accelerating_too_hard_is_caught(robot, sample):
     bad = copy.deepcopy(sample)
-    bad[20].q = bad[20].q.copy()
-    bad[20].q[2, 1] += 0.1  # LF.2 out and back in a tick: 5 rad/s, within its speed, but 500 rad/s² of acceleration
-    with pytest.raises(TooFast, match=r"LF\.2 would need 5\d\d rad/s² of acceleration, above its 300") as why:
+    k = quiet_tick(robot, sample)
+    bad[k].q = bad[k].q.copy()
+    bad[k].q[2, 1] += 0.1  # LF.2 out and back in a tick: 5 rad/s, within its speed, but 500 rad/s² of acceleration
+    with pytest.raises(TooFast, match=r"LF\.2 would need (4[5-9]|5\d)\d rad/s² of acceleration, above its 300") as why:
         run_checks(robot, bad)
     assert why.value.servo == ("LF", 2) and why.value.order == 2 and why.value.ratio > 1.6
 
 
 def test_a_joint_jerking_too_hard_is_caught(robot, sample):
     bad = copy.deepcopy(sample)
-    for t in bad[20:]:
+    for t in bad[quiet_tick(robot, sample):]:
         t.q = t.q.copy()
         t.q[2, 1] += 0.09  # LF.2 steps 0.09 rad in one tick: 4.5 rad/s, ±225 rad/s², but 22 500 rad/s³
     with pytest.raises(TooFast, match=r"^0\.\d+ s \(.*\): LF\.2 would need 2.*e\+04 rad/s³ of jerk, above its 20000") as why:

@@ -158,7 +158,7 @@ def test_max_load_is_read_and_checked_with_its_line(reference_text):
 
 
 def test_a_joint_may_have_its_own_max_load_and_the_drive_holds_it(reference_text):
-    from spidercal.errors import Refused
+    from spidercal.errors import Overloaded, Refused
     from spidercal.gait import checks
     from spidercal.gait.drive import Drive
     from spidercal.profile import parse_profile
@@ -174,8 +174,9 @@ def test_a_joint_may_have_its_own_max_load_and_the_drive_holds_it(reference_text
     assert cap.shape == (4, 3) and cap[3, 2] == 0.1 and (cap == 0.95).sum() == 11
     # standing, LB's knee already carries more than 10 % of its stall: the drive refuses its first tick
     d = Drive(p, robot)
-    with pytest.raises(Refused, match=r"\(stand\): LB\.3 would need 1\d\.\d% of its stall torque \(servo.max_load 10%\)"):
+    with pytest.raises(Overloaded, match=r"\(stand\): LB\.3 would need 1\d\.\d% of its stall torque \(servo.max_load 10%\)") as why:
         d.next_tick()
+    assert why.value.servo == ("LB", 3) and 0.1 < why.value.share < 0.2 and isinstance(why.value, Refused)
     # and the check itself, on the same ticks made without it
     d = Drive(p, robot)
     d.strict_loads = False

@@ -19,7 +19,10 @@ Drive the robot live: the crawl follows a velocity — from the keyboard, a comm
 or another program — keeping on every tick what walk keeps: the centre of mass and the
 zero-moment point gait.stability_margin inside the planted feet, every planted foot in
 its reach sector, the joints within their limits and speeds, the body's acceleration
-and jerk bounded. A change of command is taken up at the next touchdown.
+and jerk bounded, and no servo asked for more than servo.max_load of its stall torque.
+A change of command is taken up at the next touchdown (a stop, a turn or a reversal at
+speed, part of the way at a time). When no step keeps all of that, the drive stops
+with the servos holding the last tick sent, which kept the robot balanced (exit 1).
 
 Without --input, a live view: ↑/↓ forward and backward, ←/→ sideways, , and . (or a and
 d) turn left and right, space stop, + and − the speed step, q stop on four feet and quit.

@@ -24,8 +24,10 @@ The crawl (--gait crawl, the default and the only gait) keeps the body moving
 while the legs swing: its footholds and the body's path are solved together so
 that on every tick the centre of mass and the zero-moment point stay
 gait.stability_margin inside the planted feet, every planted foot stays in its
-reach sector, and the body's and the joints' speed, acceleration and jerk stay
-within the profile's limits. (--gait static, the first generation, was retired:
+reach sector, the body's and the joints' speed, acceleration and jerk stay
+within the profile's limits, and no servo is asked for more than servo.max_load
+of its stall torque (a walk that would is refused, naming the servo and the
+phase). (--gait static, the first generation, was retired:
 it balanced only the trunk's centre of mass and slid its feet.)
 
 The plan is printed first (steps, swing order, expected duration and speed,

@@ -415,9 +415,13 @@ class Drive:
         last = self.last_leg
         speed = twist_norm(self.followed, self.envelope.rho)
         if not moving and self.plan is not None:
-            # a stop begun while walking: the next foot lifts when the walk would have lifted it
-            # (its stance was planned for that pace: later, it would run out of its sector)
-            speed = twist_norm(self.plan.command, self.envelope.rho)
+            # a stop begun while walking: the next foot lifts when the walk would have lifted it (its
+            # stance was planned for that pace: later, it would run out of its sector). Not after a turn
+            # on the spot: there the standing pace's longer gap moves the body first, so that the foot
+            # that just landed does not take its whole share at once (a 40°/s turn's stop found no step
+            # under servo.max_load at the walk's pace)
+            vx, vz, _ = self.plan.command
+            speed = twist_norm((vx, vz, 0.0), self.envelope.rho)
         if last is None or self.resting:
             t = o + LEAD  # from a stand: the centre of mass moves over the first triangle first
         else:

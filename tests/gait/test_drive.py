@@ -278,3 +278,14 @@ def test_the_programme_says_when_no_body_path_holds_the_margin(robot):
     prob = standing_problem(robot, lift_at=1)
     assert balance.solve(prob, diagnose=True) is None
     assert prob.why and prob.why[0][1] in ("CoM margin", "ZMP margin")
+
+
+def test_a_fast_turn_stops_on_four_feet_with_every_servo_under_its_cap(profile, robot):
+    """Turning on the spot at 40 °/s, then told to stop: the stop lifts its feet at the standing pace
+    (at the walk's, the foot that had just landed took its share at once and RB.2 would have needed
+    96.9 % of its stall torque: no step passed and the drive gave up)."""
+    d, ticks = drive(profile, robot, [(0.0, (0.0, 0.0, math.radians(40))), (5.0, (0.0, 0.0, 0.0))], 8.0)
+    after = [t for t in ticks if t.t > 5.0]
+    assert after[-1].planted.all() and np.abs(after[-1].body - after[-20].body).max() < 0.05  # at rest
+    assert max(float(t.load.max()) for t in ticks) <= 0.95
+    recheck(robot, profile, ticks)

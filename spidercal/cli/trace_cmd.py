@@ -21,7 +21,7 @@ def convert(
     source: Path = typer.Argument(..., metavar="IN", help="A JSON Lines trace (spidercal walk --trace FILE.jsonl)."),
     target: Path = typer.Argument(..., metavar="OUT", help="The MCAP file to write (.mcap)."),
 ) -> None:
-    """Write a JSON Lines trace (SPEC §3.3) as MCAP, exactly as walk --trace FILE.mcap
+    """Write a JSON Lines trace (walk --trace FILE.jsonl) as MCAP, exactly as walk --trace FILE.mcap
     writes it: per tick a sensor_msgs/JointState on /joint_states (the joints RF_1 …
     LB_3 of the URDF, θ in rad and dθ/dt), a world → base_link transform on /tf and
     the support (phase, stance, CoM and ZMP margins) on /spidercal/support; the header

@@ -43,7 +43,7 @@ standing at the target. With --backend sim the walk runs in a physics
 simulator (pip install 'spidercal[sim]') and its report follows: tilt, how far
 planted feet slid, where the robot really ended.
 
---trace writes every tick: JSON Lines (SPEC §3.3), or, when the file ends in
+--trace writes every tick: JSON Lines (the README's Walking section), or, when the file ends in
 .mcap, ROS 2 messages (/joint_states, /tf, /spidercal/support) in MCAP, which
 Foxglove opens and ros2 bag play plays (spidercal trace convert turns a JSON
 Lines trace into one).
@@ -70,13 +70,13 @@ def walk(
     ),
     gait: str = typer.Option("crawl", "--gait", help="crawl (continuous, ZMP-stable; the default and the only one: "
                               "static, the first generation, was retired)."),
-    order: str = typer.Option("auto", "--order", help="Swing order: auto (the fastest for the direction), thesis (SPEC §2.7), or four legs, e.g. RF,LB,LF,RB."),
+    order: str = typer.Option("auto", "--order", help="Swing order: auto (the fastest for the direction), thesis (the thesis's rule: the leg the move heads toward, then its diagonal), or four legs, e.g. RF,LB,LF,RB."),
     plan_only: bool = typer.Option(False, "--plan", help="Print the plan and exit: nothing connects, nothing moves."),
     as_json: bool = typer.Option(False, "--json", help="Print the plan (and the walk's result) as JSON."),
     sag: bool = typer.Option(True, "--sag/--no-sag", help="Aim each loaded servo past its planned angle by what it "
                              "gives under the load (torque / servo.stiffness), so the legs reach the plan "
                              "(the default); --no-sag sends the plan as it is."),
-    trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (SPEC §3.3), or, "
+    trace: Optional[Path] = typer.Option(None, "--trace", help="Write every control tick as JSON Lines (the README's Walking section), or, "
                                          "for a FILE ending in .mcap, as ROS 2 messages in MCAP for Foxglove and "
                                          "ros2 bag play (pip install 'spidercal[ros]')."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Draw the walk from above into a .png or .svg (needs matplotlib)."),

@@ -4,8 +4,8 @@ spidercal: 1                       # file-format version
 name: komaromi-2022
 description: |
   The thesis robot: Komáromi Sándor, "ROS alapú pókszerű robot fejlesztése",
-  BME VIK 2022. Geometry (table 1, with the RB and LF rows in their own
-  quadrants, SPEC §1.2), joint zeros (table 3), directions (table 4), assembly
+  BME VIK 2022. Geometry (table 1, with the RB and LF rows moved into their
+  own quadrants), joint zeros (table 3), directions (table 4), assembly
   offsets (table 5) and limits (table 6) exactly as the thesis writes them; a
   limit left out is the servo's usable edge, q = assembly_offset ± 0.34pi.
 

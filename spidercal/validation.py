@@ -409,7 +409,7 @@ class _Checker:
             lift = StanceLift(lifted, margin, None if shift is None else (float(shift[0]), float(shift[1])), in_sectors)
             short_of = margin < need - 1e-9
             if p.has_masses and (in_sectors or not short_of):  # (a lift no shift within the sectors makes possible: no load)
-                lift.load, lift.load_servo = self._standing_load(lifted, feet, lifted_com[lifted],
+                lift.load, lift.load_servo = self._standing_load(secs, lifted, feet, lifted_com[lifted],
                                                                  shift if short_of else None)
             self.report.stance.append(lift)
             if margin < need - 1e-9:
@@ -436,35 +436,27 @@ class _Checker:
             f"{side}); {fix}",
         )
 
-    def _standing_load(self, lifted: str, feet: dict, com: np.ndarray, shift) -> tuple[float | None, str | None]:
+    def _standing_load(self, secs, lifted: str, feet: dict, com: np.ndarray, shift) -> tuple[float | None, str | None]:
         """Standing on three feet with ``lifted`` up (the body shifted by ``shift`` for the margin, if
-        given): the share of its stall torque the servo nearest its ``max_load`` needs, and which. The weight stands on the
-        three feet with its centre at the CoM (at rest the ZMP is the CoM); each joint carries its foot's
-        force through the leg's lever, and the links' weight (:func:`~.gait.loads.joint_torques`)."""
-        from .gait.loads import G, joint_torques, robot_mass, servo_array
-        from .reach import sectors
+        given; the CoM is then inside the three): the share of its stall torque the servo nearest its
+        ``max_load`` needs, and which. At rest the ZMP is the CoM: the weight stands on the three feet
+        centred there (:func:`~.gait.loads.foot_forces`), each joint carrying its foot's force through
+        the leg's lever and the links' weight (:func:`~.gait.loads.joint_torques`)."""
+        from .gait.loads import foot_forces, joint_torques, servo_array
         from .stance import foot_angles
 
         p = self.p
-        secs = sectors(p)
         off = np.zeros(2) if shift is None else np.asarray(shift, dtype=float)
-        pts = np.array([[*(feet[leg] - (0.0 if leg == lifted else off))] for leg in LEGS])  # body frame (x, z)
+        pts = np.array([feet[leg] - (0.0 if leg == lifted else off) for leg in LEGS])  # body frame (x, z)
         y = np.array([secs[leg].ground_y + (p.gait.step_height if leg == lifted else 0.0) for leg in LEGS])
-        feet3 = np.stack([pts[:, 0], y, pts[:, 1]], axis=-1)[None]
         try:
-            theta = foot_angles(p, feet3, lambda k: f"the neutral stance with {lifted} lifted")
+            theta = foot_angles(p, np.stack([pts[:, 0], y, pts[:, 1]], axis=-1)[None],
+                                lambda k: f"the neutral stance with {lifted} lifted")
         except Refused:
             return None, None
-        standing = [i for i, leg in enumerate(LEGS) if leg != lifted]
-        A = np.vstack([np.ones(3), pts[standing, 0], pts[standing, 1]])
-        try:
-            f = np.linalg.solve(A, robot_mass(p) * G * np.array([1.0, com[0], com[1]]))
-        except np.linalg.LinAlgError:
-            return None, None
-        if (f < 0).any():  # the CoM outside the three feet: it would tip, not load them
-            return None, None
-        forces = np.zeros((1, 4, 3))
-        forces[0, standing, 1] = f
+        planted = np.array([[leg != lifted for leg in LEGS]])
+        forces = foot_forces(p, pts[None], planted, np.asarray(com, dtype=float)[None], np.zeros((1, 2)), None,
+                             weights=planted.astype(float))
         need = np.abs(joint_torques(p, theta, forces)[0]) / servo_array(p, "torque")
         i, j = np.unravel_index(int(np.argmax(need / servo_array(p, "max_load"))), need.shape)
         return float(need[i, j]), f"{LEGS[i]}.{j + 1}"

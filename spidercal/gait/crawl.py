@@ -1068,8 +1068,13 @@ def _stretch_needed(d: _Designer, plan: CrawlPlan) -> dict[int, float]:
     acc = np.abs(zmp.accel(seq, d.dt)[1:]) / d.cal.max_accel.reshape(12)
     jer = np.abs(np.concatenate([zmp.jerk(seq, d.dt), np.zeros((0, 12))]))[: len(q)] / d.cal.max_jerk.reshape(12)
     ratio = np.maximum(np.maximum(vel.max(axis=1), np.sqrt(acc.max(axis=1))), np.cbrt(jer.max(axis=1)))
-    events = plan.timing.events()
-    which = _swing_at(events, plan.t)
+    return _over_by_swing(plan, ratio)
+
+
+def _over_by_swing(plan: CrawlPlan, ratio: np.ndarray) -> dict[int, float]:
+    """Per swing (index in time order, :func:`_swing_at`): the largest ``ratio`` (T,) of its ticks,
+    where that is above 1."""
+    which = _swing_at(plan.timing.events(), plan.t)
     out: dict[int, float] = {}
     for k, r in zip(which.tolist(), ratio.tolist()):
         if r > 1.0:
@@ -1109,9 +1114,8 @@ def _repair(d: _Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: 
         # a swinging leg short of torque is turning too fast (its motor's back-EMF eats the torque):
         # its swing gets the time that brings it within the cap, as for speed
         air = np.where(swinging[..., None], over, 0.0).max(axis=(1, 2))
-        which = _swing_at(events, plan.t)
-        for k, r in zip(which.tolist(), air.tolist()):
-            if r > 1.0 and 0 <= k < len(events):
+        for k, r in _over_by_swing(plan, air).items():
+            if 0 <= k < len(events):
                 stretch[k] = max(stretch.get(k, 1.0), tm.stretch.get(k, 1.0) * r * 1.02)
         if (np.where(swinging[..., None], 0.0, over) > 1.0).any():
             # a planted leg short of torque carries too much weight too far out: the ZMP further

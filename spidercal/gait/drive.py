@@ -247,7 +247,8 @@ class Drive:
         """Plan from the current origin and make the step's ticks. When no new plan passes (the
         programme, its exact check, or the ticks' checks), the last plan goes on; when its next
         step does not pass either, the robot stops where it stands — every step ends on four
-        feet — and the engine follows the command more gently in that direction for a while
+        feet; where the body cannot come to rest over them, stepping them to where they stand
+        better — and the engine follows the command more gently in that direction for a while
         (:attr:`caution`). Only when even stopping fails does it give up
         (:class:`~spidercal.errors.Refused`: the servos hold the last tick, every one of which
         kept the robot balanced)."""
@@ -297,17 +298,25 @@ class Drive:
             return
         except Refused as why:
             last = why
-        # stop here, on the four feet the robot stands on
+        # stop: on the four feet the robot stands on, or else stepping feet to where they stand better
         self.stats.stops += 1
         self._distrust()
         held, self.followed = self.followed, (0.0, 0.0, 0.0)
         try:
-            plan = self._new_plan({}, settle=False)
-            if plan is None:
-                raise last
-            self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+            for settle in (False, True):
+                plan = self._new_plan({}, settle=settle)
+                if plan is None:
+                    continue
+                try:
+                    self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+                    return
+                except Refused as why:
+                    last = why
         finally:
             self.followed = held
+        # the engine's ticks so far all passed every check: the servos can hold the last one
+        reason = str(last).removesuffix("; nothing moved")
+        raise Refused(f"no step from here passes its checks, not even a stop ({reason})") from last
 
     def _part_way(self) -> bool:
         """A new command no plan reaches from here (a stop, a turn or a reversal at speed): a step

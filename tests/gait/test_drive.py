@@ -289,3 +289,57 @@ def test_a_fast_turn_stops_on_four_feet_with_every_servo_under_its_cap(profile, 
     assert after[-1].planted.all() and np.abs(after[-1].body - after[-20].body).max() < 0.05  # at rest
     assert max(float(t.load.max()) for t in ticks) <= 0.95
     recheck(robot, profile, ticks)
+
+
+def _walking(profile, robot, speed=6.0, ticks=70):
+    """Walking forward at ``speed``, at the first touchdown after ``ticks`` (the engine plans there).
+    At 6 cm/s the body cannot stop over the feet it stands on there, but can stepping them."""
+    d = Drive(profile, robot)
+    d.command(0.0, speed, 0.0)
+    while d.queue or d.origin < ticks:
+        d.next_tick()
+    return d
+
+
+def _no_step_passes(d, monkeypatch, stop_on_four_feet_passes=False, stepping_stop_passes=False):
+    """Every plan refused except, if told, a stop: on the feet standing, or stepping them."""
+    real = d._new_plan
+
+    def new_plan(stretch=None, settle=True):
+        stopping = not any(d.followed)
+        if stopping and ((settle and stepping_stop_passes) or (not settle and stop_on_four_feet_passes)):
+            return real(stretch, settle)
+        return None
+
+    monkeypatch.setattr(d, "_new_plan", new_plan)
+    monkeypatch.setattr(d, "_part_way", lambda: False)
+
+    def last_step_refused(plan, end):
+        raise Refused("1.00 s (step 9 swing RF): RF.2 would need 97.0% of its stall torque; nothing moved")
+
+    real_ticks = d._make_ticks
+    monkeypatch.setattr(d, "_make_ticks", lambda plan, end: real_ticks(plan, end) if plan is not d.plan
+                        else last_step_refused(plan, end))
+
+
+def test_a_stop_the_feet_standing_cannot_hold_steps_the_feet(profile, robot, monkeypatch):
+    """No step of the walk passes and the body cannot stop over the feet it stands on: the stop
+    steps them to where they stand better, rather than giving up (a 9.8 cm/s, 15 °/s arc gave up
+    so before)."""
+    d = _walking(profile, robot)
+    _no_step_passes(d, monkeypatch, stepping_stop_passes=True)
+    ticks = [d.next_tick() for _ in range(int(3 * robot.rate))]
+    assert d.stats.stops >= 1  # (each step: the walk's plans are all refused here)
+    assert not all(t.planted.all() for t in ticks)  # it stepped
+    assert ticks[-1].planted.all()
+
+
+def test_when_not_even_a_stop_passes_the_drive_says_so(profile, robot, monkeypatch):
+    """Nothing passes, not even a stop: a refusal that says so, not "nothing moved" (the robot walked)."""
+    d = _walking(profile, robot)
+    _no_step_passes(d, monkeypatch)
+    with pytest.raises(Refused, match="not even a stop") as why:
+        for _ in range(int(3 * robot.rate)):
+            d.next_tick()
+    assert "nothing moved" not in str(why.value)
+    assert "RF.2 would need 97.0%" in str(why.value)

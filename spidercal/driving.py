@@ -67,6 +67,20 @@ class Notices:
             self.say(text)
 
 
+class Errand:
+    """The source of a relative move (``walk --engine drive``): no commands — the engine steers
+    itself to the goal (:meth:`~spidercal.gait.drive.Drive.go`) — and the end when it stands there."""
+
+    steers = True
+
+    def __init__(self, engine, dx: float, dz: float, phi: float):
+        self.engine = engine
+        engine.go(dx, dz, phi)
+
+    def poll(self, t: float):
+        return None, self.engine.errand_done, False
+
+
 def _deg(rad: float) -> float:
     return round(math.degrees(rad), 3)
 
@@ -90,6 +104,7 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
     notices = Notices(say)
     result.notices = notices.said
     rig.begin_live()
+    steers = getattr(source, "steers", False)  # the engine steers itself (a relative move): no commands to pass on
     requested = (0.0, 0.0, 0.0)
     ending = False
     quiet_before = False
@@ -106,12 +121,13 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
             ending = True
             result.how = "quit" if stopping else "input ended"
         want = (0.0, 0.0, 0.0) if (ending or quiet) else requested
-        if quiet and not quiet_before and not ending:
+        if quiet and not quiet_before and not ending and not steers:
             notices.emit(f"no command for {DEADMAN:g} s: slowing to a stop until the next one")
         quiet_before = quiet
-        if want != engine.requested:
+        if not steers and want != engine.requested:
             engine.command(*want)
-        notices.clipped(engine, want)
+        if not steers:
+            notices.clipped(engine, want)
         for text in _drain(getattr(engine, "notices", None)):
             notices.emit(text)
         if ending and engine.at_rest:
@@ -119,7 +135,8 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         tick = engine.next_tick()
         if tick is None:
             raise Refused(f"the planner fell behind: no tick ready at {t:.2f} s")
-        tick.cmd = tuple(engine.followed)  # the command in force now (the gait takes it up at the next touchdown)
+        if not steers:
+            tick.cmd = tuple(engine.followed)  # the command in force now (the gait takes it up at the next touchdown)
         if realtime:
             due = (t0 + k * period) if last_sent is None else max(t0 + k * period, last_sent + period)
             wait = due - clk.now()

@@ -83,6 +83,8 @@ def walk(
     animate: Optional[Path] = typer.Option(None, "--animate", help="Animate the legs moving (top and side view) into a "
                                            ".gif, or an .mp4 with ffmpeg (needs matplotlib)."),
     fast: bool = typer.Option(False, "--fast", help="dry-run and sim: no real-time pacing."),
+    engine: str = typer.Option("crawl", "--engine", help="crawl: the whole walk planned, then walked (the default); "
+                                "drive: the live engine, moving at once, a step at a time (trace and plot after the walk)."),
     profile: Optional[str] = profile_option(),
     rig_options: RigOptions = RigOptions(),
 ) -> None:
@@ -110,6 +112,14 @@ def walk(
         raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
+    from ..gait.walk import ENGINES
+
+    if engine not in ENGINES:
+        raise BadInput(f"--engine: {engine!r} is not an engine ({', '.join(ENGINES)})")
+    if engine == "drive":
+        from .walk_live import check_options
+
+        check_options(order, sag, animate)
     from .common import output_path
 
     if animate is not None:
@@ -126,8 +136,14 @@ def walk(
     from ..calibration import load_for_motion
 
     p = load_for_motion(profile)
-    w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order, sag=sag)
     out = console()
+    if engine == "drive" and not plan_only:
+        from .walk_live import walk_live
+
+        if gait != "crawl":
+            plan_walk(p, 0.0, 0.0, 0.0, gait=gait)  # the gait's own refusal
+        return walk_live(p, (x, z, turn), rig_options, fast, trace, plot, as_json, out)
+    w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order, sag=sag, engine=engine)
     summary = w.summary()
     if as_json and plan_only:
         doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary, "footfalls": _footfalls(w)}
@@ -218,7 +234,8 @@ def _stopped_where(w, k: int) -> str:
 
 def _plan_line(w, p) -> str:
     s = w.summary()
-    parts = [f"plan: {w.gait} gait, {count(w.steps, 'step')}, swing order {' '.join(w.order)}"]
+    parts = [f"plan: {w.gait} gait" + (f" on the {w.engine} engine" if w.engine != "crawl" else "")
+             + f", {count(w.steps, 'step')}, swing order {' '.join(w.order)}"]
     if w.swing is not None:
         parts.append(f"swing {w.swing:.2f} s, cycle {w.cycle:.2f} s")
     parts.append(f"{s['ticks']} ticks at {float(p.gait.rate_hz):g} Hz, expected {w.duration:.2f} s "

@@ -148,6 +148,7 @@ class Problem:
     joints: list = field(default_factory=list)  # JointBox: joints of planted feet kept in boxes
     rates: list = field(default_factory=list)  # JointRate: planted joints' speeds
     old_erosion: np.ndarray | None = None  # (4,) cm for the feet planted before the window (their room now, if less)
+    foot_weight: np.ndarray | None = None  # (F,) per foothold, instead of WEIGHTS["foot"]
     keep_all: bool = False  # every row, pruned or not
     why: list | None = None  # after a failed solve with diagnose: the rows that would have to give
     weights: dict = field(default_factory=dict)
@@ -537,8 +538,9 @@ def _objective(prob: Problem, mp, nb, n, f0, cx, ax, yx, ya):
         H[2 * nb: 3 * nb, 2 * nb: 3 * nb] += np.eye(nb)
     for s in range(len(prob.foothold)):
         j = f0 + 2 * s
-        H[j: j + 2, j: j + 2] += w["foot"] * np.eye(2)
-        f[j: j + 2] -= w["foot"] * prob.pull[s]
+        wf = w["foot"] if prob.foot_weight is None else float(prob.foot_weight[s])
+        H[j: j + 2, j: j + 2] += wf * np.eye(2)
+        f[j: j + 2] -= wf * prob.pull[s]
     H[np.diag_indices(n)] += 1e-9
     return H, f
 

@@ -71,9 +71,12 @@ SWING_ACCEPT = 0.97  # of each joint's top speed, the most a swing may need for 
 SETTLE_ROOM = 1.5  # cm: standing still, a foot with less room than this in its sector steps to its place
 STOP_DISTANCE = 6.0  # cm: standing still, a foot this far from its neutral place steps there
 STILL_Q = 0.02  # rad: joints that move less than this from here on stand still
-AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on stands still
+AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on (its feet turning as little) stands still
 REANCHOR_YAW = 0.3  # rad: a heading reference this far from the body's starts again from it
 REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
+TARGET_DECEL, TARGET_YAW_DECEL = 20.0, 1.5  # cm/s², rad/s²: how a reference headed for a pose slows to it
+GOAL_FOOT = 0.2  # cm: stopping at a pose, a foot further than this from its neutral place steps there
+GOAL_FOOT_WEIGHT = 20.0  # … and the programme's weight per cm² it lands off that place (a walk's: balance.WEIGHTS)
 
 
 @dataclass
@@ -195,10 +198,33 @@ class Drive:
         self.ticks_made = 0
         self.history = checks.History(r.neutral.q, com0)
         self.strict_loads = True  # no tick asks a servo for more than servo.max_load of its stall torque
+        self.goal: np.ndarray | None = None  # stopping with the body at this pose (world x, z, yaw): stop_at
+        self.errand = None  # a relative move under way (go), which steers the engine
+        self._final: list[bool] = []  # per swing of the plan being made: it lands on its place at the target
+        self.target: np.ndarray | None = None  # … or, moving, slowing to stop there: head_for
 
     # --- commands --------------------------------------------------------------------
     def command(self, vx: float, vz: float, wz: float) -> None:
-        """The body's velocity in its own frame from now on: cm/s right, cm/s forward, rad/s right turn."""
+        """The body's velocity in its own frame from now on: cm/s right, cm/s forward, rad/s right turn
+        (a move under way, :meth:`go`, is given up)."""
+        self.errand = None
+        self._command(vx, vz, wz)
+
+    def go(self, dx: float, dz: float, phi: float):
+        """A relative move from where the robot stands: ``(dx, dz)`` cm in its frame, then ``phi``
+        rad of right turn, ending at rest in the neutral stance there (:class:`~.goal.Errand`; its
+        ``done`` says when). The engine steers itself, tick by tick, until a command is given."""
+        from .goal import Errand
+
+        self.errand = Errand(self, dx, dz, phi)
+        return self.errand
+
+    @property
+    def errand_done(self) -> bool:
+        """No move under way (:meth:`go`), or the last one ended at rest on its goal."""
+        return self.errand is None or self.errand.done
+
+    def _command(self, vx: float, vz: float, wz: float) -> None:
         for name, v in (("vx", vx), ("vz", vz), ("wz", wz)):
             if not math.isfinite(v):
                 raise ValueError(f"{name}: {v!r} is not a number")
@@ -207,10 +233,40 @@ class Drive:
             self.ref_yaw = None
             self.stuck_on, self.failed_starts = None, 0
         self.requested = (float(vx), float(vz), float(wz))
+        self.goal = self.target = None
         if any(self.requested):
             self.settle_pose, self.to_settle = None, set()  # moving again: the next stop settles afresh
+        self._follow()
+
+    def _follow(self) -> None:
+        """What the gait follows of the command: clipped to the crawl, at the share of it trusted."""
         share = self.caution.get(self.envelope.key(self.requested), 1.0)
         self.followed, self.clipped = self.envelope.clip(self.requested, share)
+
+    def head_for(self, pose) -> None:
+        """With the command given, slow down to stop at ``pose`` (world x, z, yaw): the command's
+        reference heads straight for it and brakes to stay there (the turn's for its heading,
+        when the command turns); :meth:`stop_at` then settles the feet there (:mod:`.goal`)."""
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (3,) or not np.isfinite(pose).all():
+            raise ValueError(f"head_for: {pose!r} is not a pose (x, z, yaw)")
+        self.target = pose.copy()
+
+    def stop_at(self, pose) -> None:
+        """Come to rest with the body at ``pose`` (world x, z, yaw), every foot on its neutral place
+        there: the end of a relative move (:mod:`.goal`). The stop's reference is the pose itself,
+        so the body goes on to it (or back) while it slows down; the feet step there once each."""
+        self.errand = None
+        self._stop_at(pose)
+
+    def _stop_at(self, pose) -> None:
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (3,) or not np.isfinite(pose).all():
+            raise ValueError(f"stop_at: {pose!r} is not a pose (x, z, yaw)")
+        self._command(0.0, 0.0, 0.0)
+        self.goal = pose.copy()
+        self.target = pose.copy()  # (the steps part of the way to the stop, when it cannot be made at once, head there too)
+        self.settle_pose, self.to_settle = None, set()
 
     @property
     def at_rest(self) -> bool:
@@ -221,20 +277,27 @@ class Drive:
                 return False
             if self.last_tick is not None and np.abs(self.last_tick.q - last.q).max() > STILL_Q:
                 return False
+        if self.goal is not None and self.to_settle:
+            return False  # stopping at a pose: feet still to step onto their places there
         p = self.plan
         if p is None:
             return True
         row = p.at(self.origin)
-        rest = np.abs(p.c[row:] - p.c[row]).max() < AT_REST if row < len(p.c) else True
+        rest = (np.abs(p.c[row:] - p.c[row]).max() < AT_REST
+                and np.abs(p.yaw[row:] - p.yaw[row]).max() < AT_REST / self.envelope.rho) if row < len(p.c) else True
         return rest and not any(s.lift >= self.origin for s in p.swings)
 
     # --- ticks -----------------------------------------------------------------------
     def next_tick(self) -> Tick:
         """The next control tick (planning a step first when the last is used up)."""
         started = time.perf_counter()
+        if not self.queue and self.errand is not None:
+            self.errand.before_step()
         if not self.queue:
             self._step()
         tick = self.queue.popleft()
+        if self.errand is not None:
+            self.errand.after_tick()
         # the command in force at this tick, which the gait steers toward: the latest one given
         # (a step made before it came, or the last plan's step taken while no new one passed,
         # still moves as planned; the next step takes it up)
@@ -386,7 +449,7 @@ class Drive:
             return
         key = self.envelope.key(self.requested)
         self.caution[key] = max(CAUTION_FLOOR, self.caution.get(key, 1.0) * (CAUTION_STEP if step is None else step))
-        self.command(*self.requested)
+        self._follow()
 
     def _trust_more(self) -> None:
         key = self.envelope.key(self.requested)
@@ -394,7 +457,7 @@ class Drive:
             self.caution[key] = min(1.0, self.caution[key] * CAUTION_RECOVER)
             if self.caution[key] >= 1.0:
                 del self.caution[key]
-            self.command(*self.requested)
+            self._follow()
 
     def _step_end(self, plan: "Plan") -> int:
         upcoming = [s for s in plan.swings if s.lift >= self.origin]
@@ -465,6 +528,8 @@ class Drive:
             self.to_settle = {i for i in range(4) if far[i] or room[i] < SETTLE_ROOM}
             if self.settling:  # stepping back to its places from a dead end: every foot off its place
                 self.to_settle = {i for i in range(4) if np.linalg.norm(feet[i] - want[i]) > 1.0}
+            if self.goal is not None:  # a move's end: the neutral stance there
+                self.to_settle = {i for i in range(4) if np.linalg.norm(feet[i] - want[i]) > GOAL_FOOT}
         want = to_world(np.broadcast_to(self.settle_pose, (4, 3)), self.robot.centres)
         out = []
         leg = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])
@@ -483,7 +548,10 @@ class Drive:
 
     def _rest_pose(self) -> np.ndarray:
         """Where the body comes to stand if it stops now: the CoM carried on by what it moves at
-        (the reference slowing at REF_ACCEL, the turn at its filter's pace), the body under it."""
+        (the reference slowing at REF_ACCEL, the turn at its filter's pace), the body under it —
+        or the pose it was told to stop at."""
+        if self.goal is not None:
+            return self.goal.copy()
         dt = self.robot.dt
         v = (self.state[1] - self.state[0]) / dt
         speed = float(np.hypot(*v))
@@ -502,15 +570,21 @@ class Drive:
         rate = (yaw[2] - yaw[1]) / dt
         rate_dot = (yaw[2] - 2 * yaw[1] + yaw[0]) / dt**2
         K = YAW_RATE_GAIN
+        aim = float(self.target[2]) if self.target is not None and wz else None  # a heading to stop on
         for k in range(1, N + 1):  # from tick k to k + 1
             w = wz * (share[k] if share is not None else 1.0)
             target = w if k < t_stop - 25 else w * max(0.0, (t_stop - k) / 25.0) ** 2
+            if aim is not None:  # slowing (at TARGET_YAW_DECEL, the filter's lag ahead) to stop on it
+                left = max(0.0, (aim - yaw[k + 1] - rate * 2.0 / K) * math.copysign(1.0, wz))
+                target = math.copysign(min(abs(target), math.sqrt(2.0 * TARGET_YAW_DECEL * left)), wz)
             acc = K * K * (target - rate) - 2 * K * rate_dot
             rate_dot += dt * acc
             rate += dt * rate_dot
             if k >= N - 5:
                 rate, rate_dot = 0.0, 0.0
             yaw[k + 2] = yaw[k + 1] + dt * rate
+            if aim is not None and (yaw[k + 2] - aim) * wz > 0:  # never past it
+                yaw[k + 2], rate, rate_dot = aim, 0.0, 0.0
         return yaw
 
     def _stance_room(self, swings: list[Swing], cmd, t_stop: int) -> tuple[float, int]:
@@ -552,6 +626,9 @@ class Drive:
         the command. From the persistent reference (:attr:`ref_c`), or ``from_com`` the CoM."""
         N, dt = self.window.N, self.robot.dt
         n = N + 3 + extra
+        if self.goal is not None and not any(cmd):  # stopping at a pose: the reference is the pose
+            c_goal = self.goal[:2] + turn(self.goal[2], self.robot.com_stance)
+            return np.repeat(c_goal[None], n, axis=0), np.zeros((n, 2))
         target = np.array(cmd[:2], dtype=float)
         v_body = np.empty((n, 2))
         v = self.ref_v[:2].astype(float).copy()
@@ -572,9 +649,27 @@ class Drive:
         c[0] = start - v_world[0] * dt
         c[1] = start
         c[2:] = start + np.cumsum(v_world[1:-1] * dt, axis=0)
+        if self.target is not None and (cmd[0] or cmd[1]):
+            c = self._braked(c, v_world, dt)
+            v_body = turn(-yaw_ext, np.gradient(c, dt, axis=0))
         # the CoM sits com_stance from the body's origin: as the body turns, it turns with it
         rel = turn(yaw_ext, self.robot.com_stance) - turn(yaw_ext[1], self.robot.com_stance)
         return c + rel, v_body
+
+    def _braked(self, c: np.ndarray, v_world: np.ndarray, dt: float) -> np.ndarray:
+        """The reference's path ``c`` (ticks o − 1 …) headed for :attr:`target` instead: straight at
+        it, at the speed the command's would have, less where it must slow down (at TARGET_DECEL) to
+        stop on it — and there it stays."""
+        goal = self.target[:2] + turn(self.target[2], self.robot.com_stance)
+        out = c.copy()
+        pos = c[1].copy()
+        for k in range(2, len(c)):
+            way = goal - pos
+            left = float(np.hypot(*way))
+            speed = min(float(np.hypot(*v_world[k - 1])), math.sqrt(2.0 * TARGET_DECEL * left))
+            pos = goal.copy() if speed * dt >= left else pos + way * (speed * dt / left)
+            out[k] = pos
+        return out
 
     def _share(self, scale: float, free: int, cmd) -> np.ndarray:
         """Per window tick, the share of the command the reference follows: ``scale`` until tick
@@ -629,6 +724,10 @@ class Drive:
         # (the planted joints' limits need no rows: the sectors are drawn inside them, spidercal validate proves it)
         prob.joints = boxes
         prob.rates = self._stance_rates(prob.planted, prob.feet, c_lin, yaw, prob.com_rel)
+        if self.goal is not None and not moving:  # a move's end: its feet onto their places, unless balance needs
+            prob.weights = {"foot": GOAL_FOOT_WEIGHT}
+        elif any(self._final):  # … and the feet that land on theirs as the body gets there
+            prob.foot_weight = np.where(self._final, GOAL_FOOT_WEIGHT, balance.WEIGHTS["foot"])
         dt = self.robot.dt
         prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
                                    (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
@@ -640,6 +739,8 @@ class Drive:
             prob.w_yaw[1: t_stop + 1] = 1.0
         if abs(cmd[2]) < 1e-9:  # told not to turn: the heading is held, so it does not drift round
             held = self.yaw_hist[1] if self.ref_yaw is None else self.ref_yaw
+            if self.goal is not None:
+                held = float(self.goal[2])
             prob.yaw_hold = np.full(S, held)
             prob.w_yaw = np.where(prob.w_yaw > 0, prob.w_yaw, 1.0)
         path = self._solve(prob, swings, ROUNDS_FIRST if self.plan is None else ROUNDS)
@@ -680,10 +781,17 @@ class Drive:
         extra = len(c_ref_ext) - len(yaw)
         yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1])])
         pulls, centres, trust = [], [], []
+        self._final = []  # per swing: whether it lands on its place at the target (head_for)
+        arrive = self._arrival(c_ref_ext, yaw)
         for s in swings:
             key = (s.leg, s.lift)
+            stance = gait.cycle - gait.swing_of(LEGS[s.leg])
+            final = s.foothold is None and s.land - o + stance // 2 + 1 >= arrive
+            self._final.append(final)
             if s.foothold is not None:  # settling: its neutral place
                 pull = s.foothold
+            elif final:  # heading for a pose, and standing on when the reference gets there: its place there
+                pull = to_world(self.target, r.centres[s.leg][None])[0]
             else:
                 stance = gait.cycle - gait.swing_of(LEGS[s.leg])
                 m = min(s.land - o + stance // 2 + 1, len(c_ref_ext) - 1)
@@ -696,6 +804,18 @@ class Drive:
             centres.append(kept[key] if keep else pull)
             trust.append(TRUST_KEPT if keep else TRUST_SETTLE if s.foothold is not None else TRUST_NEW)
         return np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float)
+
+    def _arrival(self, c_ref_ext: np.ndarray, yaw: np.ndarray) -> float:
+        """The window row from which the reference stands on :attr:`target` (inf: it does not, or there is none)."""
+        if self.target is None or not any(self.followed):
+            return math.inf
+        c_goal = self.target[:2] + turn(self.target[2], self.robot.com_stance)
+        there = np.hypot(*(c_ref_ext - c_goal).T) < AT_REST
+        if self.followed[2]:
+            turned = np.abs(np.concatenate([yaw, np.full(len(c_ref_ext) - len(yaw), yaw[-1])]) - self.target[2]) < AT_REST / self.envelope.rho
+            there = turned if not (self.followed[0] or self.followed[1]) else there & turned
+        hit = np.nonzero(there)[0]
+        return float(hit[0]) if len(hit) else math.inf
 
     def _swing_time(self, swings: list[Swing], footholds: np.ndarray, c: np.ndarray, yaw: np.ndarray,
                     speed_use: float | None = None, boxes: list | None = None, kept=None,
@@ -984,7 +1104,8 @@ class Drive:
         self.com_rel = after["com_rel"]
         self.roll = after["roll"]
         if swing is not None and swing.land <= end:
-            self.to_settle.discard(swing.leg)
+            if self.goal is None or not any(plan.command):  # stopping at a pose, only a stop's step is onto its place
+                self.to_settle.discard(swing.leg)
             self.feet[swing.leg] = swing.foothold
             self.roll[swing.leg] = 0.0
             self.landed[swing.leg] = swing.land

@@ -40,12 +40,16 @@ def _serve(conn, profile) -> None:
         return
     taken = 0
     made = 0
+    errand = 0  # the relative moves given so far (go): each tick says which it was made under
     while True:
         wait = 0.0 if made - taken < AHEAD else 0.05
         while conn.poll(wait):
             kind, value = conn.recv()
             if kind == "cmd":
                 engine.command(*value)
+            elif kind == "go":
+                engine.go(*value)
+                errand += 1
             elif kind == "taken":
                 taken = value
             elif kind == "quit":
@@ -59,7 +63,7 @@ def _serve(conn, profile) -> None:
             conn.send(("error", exc))
             return
         made += 1
-        conn.send(("tick", (tick, engine.at_rest, engine.stats.fallbacks)))
+        conn.send(("tick", (tick, engine.at_rest, engine.stats.fallbacks, (errand, engine.errand_done))))
         while engine.notices:
             conn.send(("notice", engine.notices.pop(0)))
 
@@ -84,12 +88,23 @@ class LiveDrive:
         self.followed = (0.0, 0.0, 0.0)
         self.clipped = False
         self.fallbacks = 0
+        self.errand_done = True  # no relative move under way (go), or it ended by the last tick taken
+        self._errand = 0  # the moves given (a tick made before the last one was, says nothing of it)
         self.notices: list[str] = []  # what the engine would tell a person
 
     def command(self, vx: float, vz: float, wz: float) -> None:
         self.requested = (float(vx), float(vz), float(wz))
         self.followed, self.clipped = self.envelope.clip(self.requested)
         self._conn.send(("cmd", self.requested))
+
+    def go(self, dx: float, dz: float, phi: float) -> None:
+        """A relative move (:meth:`~.drive.Drive.go`): the engine steers itself until :attr:`errand_done`."""
+        for name, v in (("dx", dx), ("dz", dz), ("phi", phi)):
+            if not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")):
+                raise ValueError(f"{name}: {v!r} is not a number")
+        self.errand_done = False
+        self._errand += 1
+        self._conn.send(("go", (float(dx), float(dz), float(phi))))
 
     def _drain(self, wait: float = 0.0) -> None:
         deadline = time.monotonic() + wait
@@ -103,8 +118,8 @@ class LiveDrive:
             if kind == "notice":
                 self.notices.append(value)
                 continue
-            tick, rest, fallbacks = value
-            self._ready.append((tick, rest))
+            tick, rest, fallbacks, done = value
+            self._ready.append((tick, rest, done))
             self.fallbacks = fallbacks
 
     def next_tick(self, wait: float = 1.0):
@@ -114,7 +129,9 @@ class LiveDrive:
             self._drain(wait)
         if not self._ready:
             return None
-        tick, self._rest = self._ready.popleft()
+        tick, self._rest, (errand, done) = self._ready.popleft()
+        if errand == self._errand:
+            self.errand_done = done
         self._taken += 1
         self._conn.send(("taken", self._taken))
         return tick
@@ -122,7 +139,7 @@ class LiveDrive:
     @property
     def at_rest(self) -> bool:
         self._drain(0.0)
-        return self._rest and all(rest for _, rest in self._ready)
+        return self._rest and all(rest for _, rest, _ in self._ready)
 
     def close(self) -> None:
         try:

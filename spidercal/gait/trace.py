@@ -67,6 +67,8 @@ def trace_records(profile: Profile, walk, start: int | None = None, mode: str = 
     records = [{"type": "header", "profile": profile.name, "rate_hz": float(profile.gait.rate_hz),
                 "command": {"dx": dx, "dz": dz, "phi": phi}, "gait": walk.gait, "mode": mode,
                 "start": start_ns() if start is None else int(start)}]
+    if getattr(walk, "engine", "crawl") != "crawl":
+        records[0]["engine"] = walk.engine  # a walk the drive engine made, a step at a time
     cmds = getattr(ticks, "cmd", None)
     compute = getattr(ticks, "compute_ms", None)
     if compute is None:

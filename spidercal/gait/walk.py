@@ -26,6 +26,8 @@ from . import support
 from .ticks import Ticks
 
 GAITS = ("crawl",)
+ENGINES = ("crawl", "drive")  # who plans a walk: the crawl, whole and then walked; or the live engine, a step at a time
+MAX_DRIVE_S = 600.0  # s a walk on the drive engine may take before it is given up on (10 000 cm at ~17 cm/s)
 
 
 @dataclass
@@ -55,6 +57,7 @@ class Walk:
     cycle: float | None = None  # s, the crawl's cruise cycle
     attempts: int = 1
     extras: dict = field(default_factory=dict)
+    engine: str = "crawl"  # who planned it: the crawl, whole; or the drive engine, a step at a time
 
     @property
     def distance(self) -> float:
@@ -79,6 +82,7 @@ class Walk:
         t = self.ticks
         return {
             "gait": self.gait,
+            "engine": self.engine,
             "command": {"dx": self.command[0], "dz": self.command[1], "phi": self.command[2]},
             "order": list(self.order),
             "steps": self.steps,
@@ -101,7 +105,7 @@ class Walk:
 
 
 def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "crawl", order=None,
-              sag: bool = True) -> Walk:
+              sag: bool = True, engine: str = "crawl") -> Walk:
     """Plan and check a walk; :class:`~spidercal.errors.Refused` (nothing moved) when it cannot be walked.
 
     ``order``: None (the fastest for the direction), ``"thesis"`` (the thesis's rule,
@@ -118,10 +122,40 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
                        "feet: leave --gait out")
     if gait not in GAITS:
         raise BadInput(f"--gait: {gait!r} is not a gait ({', '.join(GAITS)})")
+    if engine not in ENGINES:
+        raise BadInput(f"--engine: {engine!r} is not an engine ({', '.join(ENGINES)})")
     started = time.perf_counter()
-    walk = _crawl(profile, dx, dz, phi, order, sag)
+    walk = _crawl(profile, dx, dz, phi, order, sag) if engine == "crawl" else plan_drive_walk(profile, dx, dz, phi)
     walk.plan_seconds = time.perf_counter() - started
     return walk
+
+
+def plan_drive_walk(profile: Profile, dx: float, dz: float, phi: float, robot=None) -> Walk:
+    """The walk as the drive engine makes it (:meth:`~.drive.Drive.go`: the way, then the turn, each
+    to rest on its end), all of it, before anything moves — what ``walk --engine drive --plan`` shows;
+    on the robot the same engine runs a step ahead of the servos instead."""
+    from ..errors import Refused
+    from ..robot import Robot
+    from .drive import Drive
+
+    d = Drive(profile, robot or Robot(profile))
+    errand = d.go(dx, dz, phi)
+    ticks = []
+    limit = int(MAX_DRIVE_S * d.robot.rate)
+    while not errand.done:
+        if len(ticks) >= limit:
+            raise Refused(f"the drive engine did not reach the goal in {MAX_DRIVE_S:g} s; nothing moved")
+        ticks.append(d.next_tick())
+    if not ticks:
+        return _empty(profile, "drive", (dx, dz, phi), list(LEGS))
+    return as_walk(profile, ticks, (dx, dz, phi), d._gait().order)
+
+
+def as_walk(profile: Profile, ticks, command, order) -> Walk:
+    """A walk the drive engine made (its ticks, in order): the crawl's gait, the command asked."""
+    w = drive_walk(profile, ticks)
+    w.gait, w.engine, w.command, w.order = "crawl", "drive", tuple(float(v) for v in command), list(order)
+    return w
 
 
 def _thesis_order(profile: Profile, dx: float, dz: float) -> list[str]:

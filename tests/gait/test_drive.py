@@ -13,19 +13,6 @@ from spidercal.errors import Refused, TooFast
 from spidercal.gait import balance, checks
 from spidercal.gait.drive import Drive
 from spidercal.kinematics import LEGS
-from spidercal.profile import bundled_dir, parse_profile
-from spidercal.robot import Robot
-
-
-@pytest.fixture(scope="module")
-def profile():
-    path = bundled_dir() / "komaromi-2022.yaml"
-    return parse_profile(path.read_text(encoding="utf-8"), path.name)
-
-
-@pytest.fixture(scope="module")
-def robot(profile):
-    return Robot(profile)
 
 
 def drive(profile, robot, script, seconds):

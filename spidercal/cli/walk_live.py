@@ -1,0 +1,125 @@
+"""`spidercal walk --engine drive`: the relative move made by the live engine, a step ahead of the servos.
+
+The crawl (``--engine crawl``, the default) plans the whole walk before anything moves. The
+drive engine (:mod:`spidercal.gait.drive`) plans a step at a time, so the robot moves
+within a step's planning of the command, whatever the distance: it steers the way, then
+the turn, each to rest on its end (:mod:`spidercal.gait.goal`). The trace and the plot are
+written after the walk — there is no plan before it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import typer
+
+from .bringup_cmd import print_notes, say_power_up
+from .rigopts import open_rig
+
+
+def check_options(order: str, sag: bool, animate) -> None:
+    """What the drive engine cannot do, before anything is read or connected."""
+    from ..errors import BadInput
+
+    if order != "auto":
+        raise BadInput("--order: the drive engine takes each direction's own swing order; leave --order out, or "
+                       "give --engine crawl")
+    if not sag:
+        raise BadInput("--no-sag: the drive engine always aims the loaded servos past their sag; give --engine crawl")
+    if animate is not None:
+        raise BadInput("--animate: the animation is made from the whole plan before the walk, which the drive "
+                       "engine does not have; give --engine crawl (or --plot, written after the walk)")
+
+
+def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, out) -> None:
+    """Stand, then walk ``command`` (dx, dz cm, phi rad) on the rig with the drive engine."""
+    from ..driving import Errand, run_drive
+    from ..errors import Interrupted, Refused
+    from ..gait.drive import Drive
+    from ..kinematics import JOINTS, LEGS
+    from ..robot import Robot
+
+    robot = Robot(p)
+    if fast:
+        engine = Drive(p, robot)
+    else:
+        from ..gait.live import LiveDrive
+
+        engine = LiveDrive(p, robot)
+    rig = open_rig(p, rig_options, realtime=not fast)
+    result, sent, report = None, [], None
+    order = engine.envelope.gait((*command[:2], 0.0) if any(command[:2]) else (0.0, 0.0, command[2] or 1.0)).order
+    try:
+        with rig:
+            print_notes(rig)
+            q0 = robot.neutral.q
+            stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+            if not as_json:
+                say_power_up(rig, stance, out, then=", then standing")
+            rig.move(stance, speed_limit=1.0)
+            print_notes(rig)
+            if not as_json:
+                out.print(f"walk: standing on {rig.identity}; walking on the drive engine, a step at a time "
+                          "(Ctrl-C stops at once)", soft_wrap=True)
+                out.file.flush()
+            result = run_drive(rig, engine, Errand(engine, *command), realtime=not fast,
+                               on_tick=lambda tick, eng: sent.append(tick))
+            backend_report = getattr(rig.backend, "report", None)
+            if backend_report is not None and result.ticks:
+                report = backend_report(expected=tuple(float(v) for v in result.ticks[-1].body))
+    except KeyboardInterrupt:
+        _outputs(p, sent, command, order, trace, plot)
+        where = f"at {sent[-1].t:.2f} s ({sent[-1].phase})" if sent else "before its first step (while standing up)"
+        raise Interrupted(f"walk stopped {where}; the servos hold where they are, powered, and the robot may stand "
+                          "on three legs: `spidercal stand` puts it on four, `spidercal relax` turns them off") from None
+    except Refused as why:
+        _outputs(p, sent, command, order, trace, plot)
+        at = f" at {sent[-1].t:.2f} s" if sent else ""
+        raise Refused(f"walk stopped{at}: {why}; the servos hold the last tick sent (it kept the robot balanced)") from None
+    finally:
+        close = getattr(engine, "close", None)
+        if close is not None:
+            close()
+    w = _outputs(p, result.ticks, command, order, trace, plot)
+    if w is None:
+        out.print("nothing to walk")
+        return
+    end = w.final_pose
+    goal = command  # the robot stood with its body frame on the world's origin
+    if as_json:
+        doc = {"spidercal_walk": 1, "profile": p.name, "plan": None,
+               "result": {"backend": rig_options.backend, "identity": rig.identity, "engine": "drive",
+                          "summary": w.summary(), "late": result.late,
+                          "sim": None if report is None else report.as_dict()}}
+        typer.echo(json.dumps(doc, indent=1))
+        return
+    s = w.summary()
+    out.print(f"walked {w.distance:.2f} cm and {math.degrees(command[2]):+.1f}° in {w.duration:.2f} s "
+              f"({w.speed:.2f} cm/s, {s['turn_rate_deg']:.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "
+              f"yaw {math.degrees(end[2]):+.1f}° on {rig.identity}"
+              + ("" if goal is None else f", {math.hypot(end[0] - goal[0], end[1] - goal[1]):.2f} cm and "
+                 f"{abs(math.degrees(end[2] - goal[2])):.2f}° off the goal")
+              + f"; margins CoM {s['min_margin'] or 0:.2f} cm, ZMP {s['min_zmp_margin']:.2f} cm; servos up to "
+              f"{s['max_torque_share']:.0%} of stall" + (f"; {result.late} tick(s) late" if result.late else "")
+              + (f"; trace in {trace}" if trace else "") + (f"; plot in {plot}" if plot else ""), soft_wrap=True)
+    if report is not None:
+        for line in report.lines():
+            out.print(f"sim: {line}", soft_wrap=True)
+
+
+def _outputs(p, ticks, command, order, trace, plot):
+    """The walk as far as it went, its trace and its plot (None: nothing moved)."""
+    if not ticks:
+        return None
+    from ..gait.trace import write_trace
+    from ..gait.walk import as_walk
+
+    w = as_walk(p, ticks, command, order)
+    if trace is not None:
+        write_trace(trace, p, w)
+    if plot is not None:
+        from ..gait.plot import plot_walk
+
+        plot_walk(plot, p, w)
+    return w

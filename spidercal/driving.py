@@ -69,13 +69,14 @@ class Notices:
 
 class Errand:
     """The source of a relative move (``walk --engine drive``): no commands — the engine steers
-    itself to the goal (:meth:`~spidercal.gait.drive.Drive.go`) — and the end when it stands there."""
+    itself to the goal it was given (:meth:`~spidercal.gait.drive.Drive.go`, before the drive
+    begins: a step ahead in its own process, its first ticks are ready by then) — and the end
+    when it stands there."""
 
     steers = True
 
-    def __init__(self, engine, dx: float, dz: float, phi: float):
+    def __init__(self, engine):
         self.engine = engine
-        engine.go(dx, dz, phi)
 
     def poll(self, t: float):
         return None, self.engine.errand_done, False

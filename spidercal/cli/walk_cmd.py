@@ -56,6 +56,13 @@ needs ffmpeg). Both are written before the robot moves.
 
 --pose takes the thesis's ROS command instead: position in metres along ROS x
 (forward) and y (left), the heading from the whole quaternion (REP-103).
+
+--engine drive walks on the live engine instead (spidercal drive's), a step at a
+time, so the robot moves at once however long the walk: the way first, the heading
+held, then the turn, each slowing onto its end; it ends at rest on the goal in the
+neutral stance, or says how far off it stopped (exit 1). Every tick keeps what the
+crawl keeps. It is slower than the crawl on most moves; it takes no --order, --no-sag
+or --animate, and --trace and --plot are written after the walk.
 """
 
 @app.command("walk", help=WALK_HELP, **NUMBERS)

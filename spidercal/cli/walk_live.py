@@ -17,6 +17,8 @@ import typer
 from .bringup_cmd import print_notes, say_power_up
 from .rigopts import open_rig
 
+MISSED, MISSED_DEG = 0.5, 0.5  # cm, °: a walk that ends further than this from its goal did not do what it was asked
+
 
 def check_options(order: str, sag: bool, animate) -> None:
     """What the drive engine cannot do, before anything is read or connected."""
@@ -47,6 +49,7 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
         from ..gait.live import LiveDrive
 
         engine = LiveDrive(p, robot)
+    engine.go(*command)  # planned while the robot stands up: its first steps are ready when it has
     rig = open_rig(p, rig_options, realtime=not fast)
     result, sent, report = None, [], None
     order = engine.envelope.gait((*command[:2], 0.0) if any(command[:2]) else (0.0, 0.0, command[2] or 1.0)).order
@@ -63,7 +66,7 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
                 out.print(f"walk: standing on {rig.identity}; walking on the drive engine, a step at a time "
                           "(Ctrl-C stops at once)", soft_wrap=True)
                 out.file.flush()
-            result = run_drive(rig, engine, Errand(engine, *command), realtime=not fast,
+            result = run_drive(rig, engine, Errand(engine), realtime=not fast,
                                on_tick=lambda tick, eng: sent.append(tick))
             backend_report = getattr(rig.backend, "report", None)
             if backend_report is not None and result.ticks:
@@ -87,25 +90,37 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
         return
     end = w.final_pose
     goal = command  # the robot stood with its body frame on the world's origin
+    off, off_deg = math.hypot(end[0] - goal[0], end[1] - goal[1]), abs(math.degrees(end[2] - goal[2]))
     if as_json:
         doc = {"spidercal_walk": 1, "profile": p.name, "plan": None,
                "result": {"backend": rig_options.backend, "identity": rig.identity, "engine": "drive",
-                          "summary": w.summary(), "late": result.late,
+                          "summary": w.summary(), "late": result.late, "off_goal_cm": off, "off_goal_deg": off_deg,
                           "sim": None if report is None else report.as_dict()}}
         typer.echo(json.dumps(doc, indent=1))
+        _missed(off, off_deg)
         return
     s = w.summary()
     out.print(f"walked {w.distance:.2f} cm and {math.degrees(command[2]):+.1f}° in {w.duration:.2f} s "
               f"({w.speed:.2f} cm/s, {s['turn_rate_deg']:.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "
               f"yaw {math.degrees(end[2]):+.1f}° on {rig.identity}"
-              + ("" if goal is None else f", {math.hypot(end[0] - goal[0], end[1] - goal[1]):.2f} cm and "
-                 f"{abs(math.degrees(end[2] - goal[2])):.2f}° off the goal")
+              + f", {off:.2f} cm and {off_deg:.2f}° off the goal"
               + f"; margins CoM {s['min_margin'] or 0:.2f} cm, ZMP {s['min_zmp_margin']:.2f} cm; servos up to "
               f"{s['max_torque_share']:.0%} of stall" + (f"; {result.late} tick(s) late" if result.late else "")
               + (f"; trace in {trace}" if trace else "") + (f"; plot in {plot}" if plot else ""), soft_wrap=True)
     if report is not None:
         for line in report.lines():
             out.print(f"sim: {line}", soft_wrap=True)
+    _missed(off, off_deg)
+
+
+def _missed(off: float, off_deg: float) -> None:
+    """A walk that ended off its goal did not do what it was asked: exit 1, saying so."""
+    from ..errors import Refused
+
+    if off > MISSED or off_deg > MISSED_DEG:
+        raise Refused(f"walk ended {off:.2f} cm and {off_deg:.2f}° off its goal: the drive engine could not bring "
+                      "the body to rest there (it stands balanced, on four feet); --engine crawl plans the whole "
+                      "walk before it moves")
 
 
 def _outputs(p, ticks, command, order, trace, plot):

@@ -75,6 +75,7 @@ AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on (its fe
 REANCHOR_YAW = 0.3  # rad: a heading reference this far from the body's starts again from it
 REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
 TARGET_DECEL, TARGET_YAW_DECEL = 20.0, 1.5  # cm/s², rad/s²: how a reference headed for a pose slows to it
+STILL_SPEED = 3.0  # cm/s: a body slower than this stands nearly still
 GOAL_FOOT = 0.2  # cm: stopping at a pose, a foot further than this from its neutral place steps there
 GOAL_FOOT_WEIGHT = 20.0  # … and the programme's weight per cm² it lands off that place (a walk's: balance.WEIGHTS)
 
@@ -499,7 +500,11 @@ class Drive:
         else:
             t = max(o, self.landed[last] + gait.gap_after(LEGS[last], speed))
         if not moving:
-            # standing still: only feet that are not where they would stand step there
+            # standing still: only feet that are not where they would stand step there — at a move's end,
+            # with the body nearly still, after LEAD ticks to bring the CoM over the first triangle (as from a
+            # stand: the gait's slow gap is too short for that, and the stop found no window step after step)
+            if self.goal is not None and np.hypot(*(self.state[1] - self.state[0])) / self.robot.dt < STILL_SPEED:
+                t = max(t, o + LEAD)
             return self._settling_swings(gait, t)
         leg = gait.next_leg(None if last is None else LEGS[last])
         if self.first_leg is not None:

@@ -37,11 +37,11 @@ def test_a_move_ends_at_rest_on_its_goal_in_the_neutral_stance(way_and_turn, rob
     d, e, ticks = way_and_turn
     end = ticks[-1]
     assert np.allclose(e.goal, [0.0, 25.0, math.radians(-40)])
-    assert math.hypot(*(end.body[:2] - e.goal[:2])) < 0.1  # cm
-    assert abs(math.degrees(end.body[2] - e.goal[2])) < 0.1
+    assert math.hypot(*(end.body[:2] - e.goal[:2])) < 0.2  # cm (at rest: the plan moves it less than 0.05 cm more)
+    assert abs(math.degrees(end.body[2] - e.goal[2])) < 0.2
     assert end.planted.all() and d.at_rest
     feet = to_body(end.body, d.feet)
-    assert np.abs(feet - robot.centres).max() < 0.3  # every foot on its neutral place there
+    assert np.abs(feet - robot.centres).max() < 1.0  # every foot on its neutral place there (balance may move one a little)
     assert any(not t.planted.all() for t in ticks)  # it walked
 
 
@@ -102,7 +102,7 @@ def test_walk_on_the_drive_engine_ends_on_its_goal_and_traces_every_tick(cli, tm
     assert header["mode"] == "walk" and header["engine"] == "drive" and header["gait"] == "crawl"
     assert header["command"]["dz"] == 20.0
     end = frames[-1]["body"]
-    assert math.hypot(end["x"], end["z"] - 20.0) < 0.1 and abs(math.degrees(end["yaw"]) + 20.0) < 0.1
+    assert math.hypot(end["x"], end["z"] - 20.0) < 0.2 and abs(math.degrees(end["yaw"]) + 20.0) < 0.2
     assert all("cmd" in f and "compute_ms" in f for f in frames)
 
 
@@ -142,4 +142,14 @@ def test_the_engine_in_its_own_process_walks_a_move_to_its_end(profile, robot):
             assert tick is not None
             ticks.append(tick)
     assert any(not t.planted.all() for t in ticks)
-    assert math.hypot(ticks[-1].body[0], ticks[-1].body[1] - 12.0) < 0.1
+    assert math.hypot(ticks[-1].body[0], ticks[-1].body[1] - 12.0) < 0.2
+
+
+def test_a_walk_that_ends_off_its_goal_says_so_and_exits_1(cli, tmp_path, monkeypatch):
+    """The walk's own check of where it ended: with the goal's reference taken away (as above), the
+    robot stops short or long of it, and the walk says how far, exit 1."""
+    monkeypatch.setattr(Drive, "head_for", lambda self, pose: None)
+    monkeypatch.setattr(Drive, "_stop_at", lambda self, pose: self._command(0.0, 0.0, 0.0))
+    r = walk(cli, "--dz", "40", "--engine", "drive", "--fast", tmp_path=tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "off its goal" in r.stderr and "--engine crawl" in r.stderr

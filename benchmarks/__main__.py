@@ -303,6 +303,53 @@ def drive_row(profile, robot, name, asked, target, seconds):
             "step_ms": 1e3 * wall / max(d.steps, 1), "qp_ms": 1e3 * float(np.median(d.stats.qp_seconds))}
 
 
+WALKS_ON_DRIVE = [  # name, (dx, dz cm, phi °): walk --engine drive, planned whole (--plan)
+    ("forward 1 m", (0.0, 100.0, 0.0)), ("backward 1 m", (0.0, -100.0, 0.0)), ("sideways 1 m", (100.0, 0.0, 0.0)),
+    ("diagonal 1 m", (70.71, 70.71, 0.0)), ("turn 360°", (0.0, 0.0, 360.0)), ("turn 180°", (0.0, 0.0, 180.0)),
+    ("2 m + 180°", (0.0, 200.0, 180.0)),
+]
+
+
+def walk_on_drive_row(profile, robot, name, move) -> dict:
+    """A walk on the drive engine, all of it in this process: how long it walks, where it ends."""
+    from spidercal.errors import Refused
+    from spidercal.gait.walk import plan_drive_walk
+
+    dx, dz, phi = move
+    started = time.perf_counter()
+    try:
+        w = plan_drive_walk(profile, dx, dz, math.radians(phi), robot=robot)
+    except Refused as why:
+        return {"walk": name, "move": list(move), "refused": str(why)}
+    seconds = time.perf_counter() - started
+    end = w.final_pose
+    return {"walk": name, "move": list(move), "duration_s": w.duration, "speed_cm_per_s": w.speed,
+            "turn_deg_per_s": math.degrees(w.turn_rate), "off_goal_cm": math.hypot(end[0] - dx, end[1] - dz),
+            "off_goal_deg": abs(math.degrees(end[2]) - phi), "max_load": w.ticks.max_torque_share,
+            "min_zmp_margin": w.ticks.min_zmp_margin, "ticks": len(w.ticks.t), "plan_s": seconds,
+            "ticks_per_s": len(w.ticks.t) / seconds}
+
+
+def first_move_s(profile, robot, dz: float = 1000.0) -> float | None:
+    """``walk --engine drive`` in real time: seconds from the engine's start (and the move given at
+    once, as the walk does) to the first tick ready in which the body has moved, for a walk of ``dz`` cm."""
+    from spidercal.gait.live import LiveDrive
+
+    t0 = time.perf_counter()
+    live = LiveDrive(profile, robot)
+    try:
+        live.go(0.0, dz, 0.0)
+        for _ in range(200):
+            tick = live.next_tick(wait=5.0)
+            if tick is None:
+                return None
+            if abs(float(tick.com[1]) - float(robot.com_stance[1])) > 1e-3 or abs(float(tick.com[0]) - float(robot.com_stance[0])) > 1e-3:
+                return time.perf_counter() - t0
+    finally:
+        live.close()
+    return None
+
+
 def bench_drive(quick: bool = False) -> dict:
     """The drive engine on the bundled robot: steady speeds per direction and what a tick costs,
     then the live drive (the engine a step ahead in its own process) at 50 Hz in real time: what
@@ -335,9 +382,11 @@ def bench_drive(quick: bool = False) -> dict:
     finally:
         live.close()
     w = np.array(waits) * 1e3
+    walks = [walk_on_drive_row(p, robot, name, move) for name, move in (WALKS_ON_DRIVE[:1] if quick else WALKS_ON_DRIVE)]
     return {"drives": rows, "live": {"first_tick_s": first_s, "ticks": len(waits) + 1, "late": late,
                                      "wait_ms": {"p50": float(np.percentile(w, 50)), "p99": float(np.percentile(w, 99)),
-                                                 "max": float(w.max())}, "got_first": first is not None}}
+                                                 "max": float(w.max())}, "got_first": first is not None},
+            "walks": walks, "walk_first_move_s": first_move_s(p, robot)}
 
 
 BENCHES = {"ik": bench_ik, "planning": bench_planning, "latency": bench_latency, "streaming": bench_streaming,
@@ -410,6 +459,17 @@ def main() -> int:
         lv = dr["live"]
         print(f"  live at 50 Hz: first tick {lv['first_tick_s'] * 1e3:.0f} ms after the first command; the loop waited "
               f"p50 {lv['wait_ms']['p50']:.2f} p99 {lv['wait_ms']['p99']:.2f} ms for a tick; {lv['late']} of {lv['ticks']} late")
+        print("walk --engine drive (planned whole, in this process)")
+        for row in dr.get("walks", []):
+            if "refused" in row:
+                print(f"  {row['walk']:<13} REFUSED: {row['refused']}")
+                continue
+            print(f"  {row['walk']:<13} {row['duration_s']:6.2f} s ({row['speed_cm_per_s']:.2f} cm/s, {row['turn_deg_per_s']:.1f} °/s), "
+                  f"{row['off_goal_cm']:.2f} cm and {row['off_goal_deg']:.2f}° off the goal, load {row['max_load']:.0%}, "
+                  f"{row['ticks_per_s']:.0f} ticks/s")
+        fm = dr.get("walk_first_move_s")
+        print("  in real time, a 10 m walk's body moves in the first tick ready "
+              + ("(none)" if fm is None else f"{fm * 1e3:.0f} ms after the engine started"))
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     print(f"written to {args.json}")

@@ -77,7 +77,9 @@ REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the 
 TARGET_DECEL, TARGET_YAW_DECEL = 20.0, 1.5  # cm/s², rad/s²: how a reference headed for a pose slows to it
 STILL_SPEED = 3.0  # cm/s: a body slower than this stands nearly still
 GOAL_FOOT = 0.2  # cm: stopping at a pose, a foot further than this from its neutral place steps there
-GOAL_FOOT_WEIGHT = 20.0  # … and the programme's weight per cm² it lands off that place (a walk's: balance.WEIGHTS)
+GOAL_FOOT_WEIGHT = 200.0  # … and the programme's weight per cm² it lands off that place (a walk's: balance.WEIGHTS)
+GOAL_HOLD = (30.0, 10.0)  # … and its weights on the CoM's place and the heading, times a walk's: the body settles on
+                          # the pose sooner (at a walk's it crept the last 0.5° for 1.6 s; forward 1 m took 11.3 s, 10.7)
 
 
 @dataclass
@@ -730,7 +732,8 @@ class Drive:
         prob.joints = boxes
         prob.rates = self._stance_rates(prob.planted, prob.feet, c_lin, yaw, prob.com_rel)
         if self.goal is not None and not moving:  # a move's end: its feet onto their places, unless balance needs
-            prob.weights = {"foot": GOAL_FOOT_WEIGHT}
+            prob.weights = {"foot": GOAL_FOOT_WEIGHT, "heading": balance.WEIGHTS["heading"] * GOAL_HOLD[1],
+                            "pos": balance.WEIGHTS["pos"] * GOAL_HOLD[0]}
         elif any(self._final):  # … and the feet that land on theirs as the body gets there
             prob.foot_weight = np.where(self._final, GOAL_FOOT_WEIGHT, balance.WEIGHTS["foot"])
         dt = self.robot.dt

@@ -2,8 +2,9 @@
 
 :class:`Drive` turns a stream of velocity commands (``vx`` cm/s right, ``vz`` cm/s
 forward, ``wz`` rad/s of right turn: the body's velocity in its own frame) into control
-ticks. It is what ``spidercal drive`` runs for the keyboard, a script or a program.
-(``spidercal walk`` still plans its whole relative move at once, :mod:`.crawl`.)
+ticks. It is what ``spidercal drive`` runs for the keyboard, a script or a program, and — given a
+relative move instead (:meth:`Drive.go`, :mod:`.goal`) — what ``spidercal walk --engine drive`` runs;
+``walk`` by default plans its whole move at once (:mod:`.crawl`).
 
 **A step at a time.** The gait scheduler (after StanfordQuadruped's) knows which leg
 swings next and when: the swing order, swing times and four-feet gaps of the command's
@@ -202,9 +203,9 @@ class Drive:
         self.history = checks.History(r.neutral.q, com0)
         self.strict_loads = True  # no tick asks a servo for more than servo.max_load of its stall torque
         self.goal: np.ndarray | None = None  # stopping with the body at this pose (world x, z, yaw): stop_at
+        self.target: np.ndarray | None = None  # … or, moving, slowing to stop there: head_for
         self.errand = None  # a relative move under way (go), which steers the engine
         self._final: list[bool] = []  # per swing of the plan being made: it lands on its place at the target
-        self.target: np.ndarray | None = None  # … or, moving, slowing to stop there: head_for
 
     # --- commands --------------------------------------------------------------------
     def command(self, vx: float, vz: float, wz: float) -> None:
@@ -268,7 +269,7 @@ class Drive:
             raise ValueError(f"stop_at: {pose!r} is not a pose (x, z, yaw)")
         self._command(0.0, 0.0, 0.0)
         self.goal = pose.copy()
-        self.target = pose.copy()  # (the steps part of the way to the stop, when it cannot be made at once, head there too)
+        self.target = pose.copy()  # (steps part of the way to the stop, when it cannot be made at once, head there too)
         self.settle_pose, self.to_settle = None, set()
 
     @property
@@ -801,7 +802,6 @@ class Drive:
             elif final:  # heading for a pose, and standing on when the reference gets there: its place there
                 pull = to_world(self.target, r.centres[s.leg][None])[0]
             else:
-                stance = gait.cycle - gait.swing_of(LEGS[s.leg])
                 m = min(s.land - o + stance // 2 + 1, len(c_ref_ext) - 1)
                 c_mid = c_ref_ext[m] - turn(yaw_ext[m], r.com_stance)
                 pull = to_world(np.array([*c_mid, yaw_ext[m]]), anchors[s.leg])

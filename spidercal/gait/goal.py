@@ -57,10 +57,18 @@ class Errand:
         self.stopping = False  # its stop given
         self.ticks = 0  # ticks of this leg (or its stop)
         self.started = False
+        self.gave_up = False  # the last leg's stop did not come to rest in MAX_REST ticks
 
     @property
     def done(self) -> bool:
-        return self.leg >= len(self.legs) and self.drive.at_rest
+        """At rest after the last leg — or, when its stop gave up, at the next step's end (four feet
+        down, balanced; the walk then says how far off the goal it stands)."""
+        d = self.drive
+        if self.leg < len(self.legs):
+            return False
+        if self.gave_up:
+            return not d.queue and (d.last_tick is None or bool(d.last_tick.planted.all()))
+        return d.at_rest
 
     def pose(self) -> np.ndarray:
         """Where the body is (world x, z, yaw) by the engine's state."""
@@ -77,6 +85,7 @@ class Errand:
                 self.started = True
             if self.stopping:
                 if d.at_rest or self.ticks > MAX_REST:
+                    self.gave_up = not d.at_rest
                     self.leg, self.stopping, self.started, self.ticks = self.leg + 1, False, False, 0
                     continue
                 return

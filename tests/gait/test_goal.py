@@ -153,3 +153,20 @@ def test_a_walk_that_ends_off_its_goal_says_so_and_exits_1(cli, tmp_path, monkey
     r = walk(cli, "--dz", "40", "--engine", "drive", "--fast", tmp_path=tmp_path)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "off its goal" in r.stderr and "--engine crawl" in r.stderr
+
+
+def test_a_stop_that_never_comes_to_rest_ends_the_move_on_four_feet(profile, robot, monkeypatch):
+    """A stop that does not settle in MAX_REST ticks ends the move at the next step's end (four feet
+    down, balanced) rather than stepping on for ever."""
+    from spidercal.gait import goal
+
+    monkeypatch.setattr(goal, "MAX_REST", 30)
+    monkeypatch.setattr(Drive, "at_rest", property(lambda self: False))  # never at rest
+    d = Drive(profile, robot)
+    e = d.go(0.0, 10.0, 0.0)
+    n = 0
+    while not e.done:
+        d.next_tick()
+        n += 1
+        assert n < 2000, "stepped on for ever"
+    assert e.gave_up and d.last_tick.planted.all() and not d.queue

@@ -58,7 +58,7 @@ def drive(
     profile: Optional[str] = profile_option(),
     rig_options: RigOptions = RigOptions(),
 ) -> None:
-    from ..errors import BadInput, Interrupted, Refused
+    from ..errors import BadInput, Refused
     from .common import output_path
 
     if fast and rig_options.backend not in ("dry-run", "sim"):
@@ -131,17 +131,10 @@ def drive(
                 report = report(expected=tuple(float(v) for v in result.ticks[-1].body))
             else:
                 report = None
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Refused) as why:
         ticks = result.ticks if result is not None else sent
         _write_outputs(p, ticks, trace, plot, out, quiet=True)
-        where = f"at {ticks[-1].t:.2f} s ({ticks[-1].phase})" if ticks else "before it moved"
-        raise Interrupted(f"drive stopped {where}; the servos hold where they are, powered, and the robot may stand on "
-                          "three legs: `spidercal stand` puts it on four, `spidercal relax` turns them off") from None
-    except Refused as why:
-        ticks = result.ticks if result is not None else sent
-        _write_outputs(p, ticks, trace, plot, out, quiet=True)
-        at = f" at {ticks[-1].t:.2f} s" if ticks else ""
-        raise Refused(f"drive stopped{at}: {why}; the servos hold the last tick sent (it kept the robot balanced)") from None
+        raise stopped("drive", ticks, why, "before it moved") from None
     finally:
         close = getattr(engine, "close", None)
         if close is not None:
@@ -151,6 +144,19 @@ def drive(
     if report is not None:
         for line in report.lines():
             out.print(f"sim: {line}", soft_wrap=True)
+
+
+def stopped(what: str, ticks: list, why: BaseException, before: str) -> Exception:
+    """What a live drive (or a walk on its engine) says when it stops short: Ctrl-C
+    (:class:`~spidercal.errors.Interrupted`) or a step nothing could make (``why``, a Refused)."""
+    from ..errors import Interrupted, Refused
+
+    if isinstance(why, KeyboardInterrupt):
+        where = f"at {ticks[-1].t:.2f} s ({ticks[-1].phase})" if ticks else before
+        return Interrupted(f"{what} stopped {where}; the servos hold where they are, powered, and the robot may stand "
+                           "on three legs: `spidercal stand` puts it on four, `spidercal relax` turns them off")
+    at = f" at {ticks[-1].t:.2f} s" if ticks else ""
+    return Refused(f"{what} stopped{at}: {why}; the servos hold the last tick sent (it kept the robot balanced)")
 
 
 def _say_first(out, engine, first) -> None:

@@ -37,7 +37,7 @@ def check_options(order: str, sag: bool, animate) -> None:
 def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, out) -> None:
     """Stand, then walk ``command`` (dx, dz cm, phi rad) on the rig with the drive engine."""
     from ..driving import Errand, run_drive
-    from ..errors import Interrupted, Refused
+    from ..errors import Refused
     from ..gait.drive import Drive
     from ..kinematics import JOINTS, LEGS
     from ..robot import Robot
@@ -71,15 +71,11 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
             backend_report = getattr(rig.backend, "report", None)
             if backend_report is not None and result.ticks:
                 report = backend_report(expected=tuple(float(v) for v in result.ticks[-1].body))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Refused) as why:
+        from .drive_cmd import stopped
+
         _outputs(p, sent, command, order, trace, plot)
-        where = f"at {sent[-1].t:.2f} s ({sent[-1].phase})" if sent else "before its first step (while standing up)"
-        raise Interrupted(f"walk stopped {where}; the servos hold where they are, powered, and the robot may stand "
-                          "on three legs: `spidercal stand` puts it on four, `spidercal relax` turns them off") from None
-    except Refused as why:
-        _outputs(p, sent, command, order, trace, plot)
-        at = f" at {sent[-1].t:.2f} s" if sent else ""
-        raise Refused(f"walk stopped{at}: {why}; the servos hold the last tick sent (it kept the robot balanced)") from None
+        raise stopped("walk", sent, why, "before its first step (while standing up)") from None
     finally:
         close = getattr(engine, "close", None)
         if close is not None:

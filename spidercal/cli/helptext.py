@@ -295,7 +295,8 @@ spidercal walk --dx 20 --dz 10 --phi 30     # 20 cm right, 10 forward, turning 3
 spidercal walk --dz 50 --plan               # the plan only: nothing moves
 spidercal walk --phi 360 --plot turn.png --trace turn.jsonl
 spidercal walk --dz 20 --trace walk.mcap    # for Foxglove / ROS 2 (spidercal[ros])
-spidercal walk --dz 0.3m --backend sim --fast""",
+spidercal walk --dz 0.3m --backend sim --fast
+spidercal walk --dz 5m --engine drive      # moves at once, a step at a time""",
     "trace": """\
 spidercal walk --dz 20 --trace walk.mcap    # MCAP straight from the walk
 spidercal trace convert walk.jsonl walk.mcap""",

@@ -61,8 +61,10 @@ needs ffmpeg). Both are written before the robot moves.
 time, so the robot moves at once however long the walk: the way first, the heading
 held, then the turn, each slowing onto its end; it ends at rest on the goal in the
 neutral stance, or says how far off it stopped (exit 1). Every tick keeps what the
-crawl keeps. It is slower than the crawl on most moves; it takes no --order, --no-sag
-or --animate, and --trace and --plot are written after the walk.
+crawl keeps; where no step can (a servo near its load cap), it stops part-way,
+balanced on four feet (exit 1) — the crawl would have refused before moving. It is
+slower than the crawl on most moves; it takes no --order, --no-sag or --animate, and
+--trace and --plot are written after the walk.
 """
 
 @app.command("walk", help=WALK_HELP, **NUMBERS)

@@ -43,6 +43,7 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
     from ..robot import Robot
 
     robot = Robot(p)
+    rig = open_rig(p, rig_options, realtime=not fast)
     if fast:
         engine = Drive(p, robot)
     else:
@@ -50,7 +51,6 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
 
         engine = LiveDrive(p, robot)
     engine.go(*command)  # planned while the robot stands up: its first steps are ready when it has
-    rig = open_rig(p, rig_options, realtime=not fast)
     result, sent, report = None, [], None
     order = engine.envelope.gait((*command[:2], 0.0) if any(command[:2]) else (0.0, 0.0, command[2] or 1.0)).order
     try:

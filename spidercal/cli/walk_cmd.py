@@ -121,10 +121,9 @@ def walk(
         raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
-    from ..gait.walk import ENGINES
+    from ..gait.walk import check_gait
 
-    if engine not in ENGINES:
-        raise BadInput(f"--engine: {engine!r} is not an engine ({', '.join(ENGINES)})")
+    check_gait(gait, engine)  # before reading the profile or planning
     if engine == "drive":
         from .walk_live import check_options
 
@@ -149,8 +148,6 @@ def walk(
     if engine == "drive" and not plan_only:
         from .walk_live import walk_live
 
-        if gait != "crawl":
-            plan_walk(p, 0.0, 0.0, 0.0, gait=gait)  # the gait's own refusal
         return walk_live(p, (x, z, turn), rig_options, fast, trace, plot, as_json, out)
     w = plan_walk(p, x, z, turn, gait=gait, order=None if order == "auto" else order, sag=sag, engine=engine)
     summary = w.summary()

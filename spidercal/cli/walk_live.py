@@ -39,6 +39,7 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
     from ..driving import Errand, run_drive
     from ..errors import Refused
     from ..gait.drive import Drive
+    from ..gait.walk import drive_order
     from ..kinematics import JOINTS, LEGS
     from ..robot import Robot
 
@@ -52,7 +53,7 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
         engine = LiveDrive(p, robot)
     engine.go(*command)  # planned while the robot stands up: its first steps are ready when it has
     result, sent, report = None, [], None
-    order = engine.envelope.gait((*command[:2], 0.0) if any(command[:2]) else (0.0, 0.0, command[2] or 1.0)).order
+    order = drive_order(engine.envelope, command)
     try:
         with rig:
             print_notes(rig)

@@ -83,6 +83,14 @@ GOAL_HOLD = (30.0, 10.0)  # … and its weights on the CoM's place and the headi
                           # the pose sooner (at a walk's it crept the last 0.5° for 1.6 s; forward 1 m took 11.3 s, 10.7)
 
 
+def _pose(pose, what: str) -> np.ndarray:
+    """A body pose (world x, z, yaw) as a new array; ValueError naming ``what`` when it is not one."""
+    out = np.array(pose, dtype=float)
+    if out.shape != (3,) or not np.isfinite(out).all():
+        raise ValueError(f"{what}: {pose!r} is not a pose (x, z, yaw)")
+    return out
+
+
 @dataclass
 class Swing:
     """One swing: ``leg`` (index in LEGS) is planted up to tick ``lift`` and again from ``land``."""
@@ -205,7 +213,6 @@ class Drive:
         self.goal: np.ndarray | None = None  # stopping with the body at this pose (world x, z, yaw): stop_at
         self.target: np.ndarray | None = None  # … or, moving, slowing to stop there: head_for
         self.errand = None  # a relative move under way (go), which steers the engine
-        self._final: list[bool] = []  # per swing of the plan being made: it lands on its place at the target
 
     # --- commands --------------------------------------------------------------------
     def command(self, vx: float, vz: float, wz: float) -> None:
@@ -251,10 +258,7 @@ class Drive:
         """With the command given, slow down to stop at ``pose`` (world x, z, yaw): the command's
         reference heads straight for it and brakes to stay there (the turn's for its heading,
         when the command turns); :meth:`stop_at` then settles the feet there (:mod:`.goal`)."""
-        pose = np.asarray(pose, dtype=float)
-        if pose.shape != (3,) or not np.isfinite(pose).all():
-            raise ValueError(f"head_for: {pose!r} is not a pose (x, z, yaw)")
-        self.target = pose.copy()
+        self.target = _pose(pose, "head_for")
 
     def stop_at(self, pose) -> None:
         """Come to rest with the body at ``pose`` (world x, z, yaw), every foot on its neutral place
@@ -264,11 +268,9 @@ class Drive:
         self._stop_at(pose)
 
     def _stop_at(self, pose) -> None:
-        pose = np.asarray(pose, dtype=float)
-        if pose.shape != (3,) or not np.isfinite(pose).all():
-            raise ValueError(f"stop_at: {pose!r} is not a pose (x, z, yaw)")
+        pose = _pose(pose, "stop_at")
         self._command(0.0, 0.0, 0.0)
-        self.goal = pose.copy()
+        self.goal = pose
         self.target = pose.copy()  # (steps part of the way to the stop, when it cannot be made at once, head there too)
         self.settle_pose, self.to_settle = None, set()
 
@@ -635,7 +637,7 @@ class Drive:
         N, dt = self.window.N, self.robot.dt
         n = N + 3 + extra
         if self.goal is not None and not any(cmd):  # stopping at a pose: the reference is the pose
-            c_goal = self.goal[:2] + turn(self.goal[2], self.robot.com_stance)
+            c_goal = to_world(self.goal, self.robot.com_stance)
             return np.repeat(c_goal[None], n, axis=0), np.zeros((n, 2))
         target = np.array(cmd[:2], dtype=float)
         v_body = np.empty((n, 2))
@@ -668,7 +670,7 @@ class Drive:
         """The reference's path ``c`` (ticks o − 1 …) headed for :attr:`target` instead: straight at
         it, at the speed the command's would have, less where it must slow down (at TARGET_DECEL) to
         stop on it — and there it stays."""
-        goal = self.target[:2] + turn(self.target[2], self.robot.com_stance)
+        goal = to_world(self.target, self.robot.com_stance)
         out = c.copy()
         pos = c[1].copy()
         for k in range(2, len(c)):
@@ -722,7 +724,7 @@ class Drive:
         c_lin, a_lin, yaw = self._estimate(c_ref_ext[:S], yaw_ref)
         # footholds on the reference's path, from where the robot is (the reference may be ahead of it)
         c_feet = self._reference(cmd if moving else still, yaw_ref, gait.cycle, from_com=True, share=share)[0]
-        pulls, centres, trust = self._footholds(swings, gait, c_feet, yaw_ref)
+        pulls, centres, trust, final = self._footholds(swings, gait, c_feet, yaw_ref)
         boxes: list = []
         kept = trust <= TRUST_KEPT + 1e-9  # footholds from the last plan: an estimate that held
         more = self._swing_time(swings, centres, c_lin, yaw, boxes=boxes if self.plan is not None else None, kept=kept)
@@ -735,8 +737,8 @@ class Drive:
         if self.goal is not None and not moving:  # a move's end: its feet onto their places, unless balance needs
             prob.weights = {"foot": GOAL_FOOT_WEIGHT, "heading": balance.WEIGHTS["heading"] * GOAL_HOLD[1],
                             "pos": balance.WEIGHTS["pos"] * GOAL_HOLD[0]}
-        elif any(self._final):  # … and the feet that land on theirs as the body gets there
-            prob.foot_weight = np.where(self._final, GOAL_FOOT_WEIGHT, balance.WEIGHTS["foot"])
+        elif final.any():  # … and the feet that land on theirs as the body gets there
+            prob.foot_weight = np.where(final, GOAL_FOOT_WEIGHT, balance.WEIGHTS["foot"])
         dt = self.robot.dt
         prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
                                    (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
@@ -778,7 +780,8 @@ class Drive:
     def _footholds(self, swings: list[Swing], gait: Gait, c_ref_ext: np.ndarray, yaw: np.ndarray):
         """For each swing of the window: where the gait would put it (``pulls``: the foot at its
         anchor at mid-stance, on the command's path), the centre of its trust region (where the
-        last plan had it, else the pull) and the trust radius."""
+        last plan had it, else the pull), the trust radius, and whether it lands on its place at
+        :attr:`target` (heading for a pose, it stands on there when the reference arrives)."""
         r = self.robot
         o = self.origin
         prev = self.plan
@@ -789,14 +792,13 @@ class Drive:
         anchors = gait.anchor_array
         extra = len(c_ref_ext) - len(yaw)
         yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1])])
-        pulls, centres, trust = [], [], []
-        self._final = []  # per swing: whether it lands on its place at the target (head_for)
-        arrive = self._arrival(c_ref_ext, yaw)
+        pulls, centres, trust, finals = [], [], [], []
+        arrive = self._arrival(c_ref_ext, yaw_ext)
         for s in swings:
             key = (s.leg, s.lift)
             stance = gait.cycle - gait.swing_of(LEGS[s.leg])
             final = s.foothold is None and s.land - o + stance // 2 + 1 >= arrive
-            self._final.append(final)
+            finals.append(final)
             if s.foothold is not None:  # settling: its neutral place
                 pull = s.foothold
             elif final:  # heading for a pose, and standing on when the reference gets there: its place there
@@ -811,16 +813,17 @@ class Drive:
             pulls.append(pull)
             centres.append(kept[key] if keep else pull)
             trust.append(TRUST_KEPT if keep else TRUST_SETTLE if s.foothold is not None else TRUST_NEW)
-        return np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float)
+        return (np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float),
+                np.array(finals, dtype=bool))
 
-    def _arrival(self, c_ref_ext: np.ndarray, yaw: np.ndarray) -> float:
-        """The window row from which the reference stands on :attr:`target` (inf: it does not, or there is none)."""
+    def _arrival(self, c_ref_ext: np.ndarray, yaw_ext: np.ndarray) -> float:
+        """The row (of the reference's path ``c_ref_ext`` and heading ``yaw_ext``) from which the
+        reference stands on :attr:`target` (inf: it does not, or there is none)."""
         if self.target is None or not any(self.followed):
             return math.inf
-        c_goal = self.target[:2] + turn(self.target[2], self.robot.com_stance)
-        there = np.hypot(*(c_ref_ext - c_goal).T) < AT_REST
+        there = np.hypot(*(c_ref_ext - to_world(self.target, self.robot.com_stance)).T) < AT_REST
         if self.followed[2]:
-            turned = np.abs(np.concatenate([yaw, np.full(len(c_ref_ext) - len(yaw), yaw[-1])]) - self.target[2]) < AT_REST / self.envelope.rho
+            turned = np.abs(yaw_ext - self.target[2]) < AT_REST / self.envelope.rho
             there = turned if not (self.followed[0] or self.followed[1]) else there & turned
         hit = np.nonzero(there)[0]
         return float(hit[0]) if len(hit) else math.inf

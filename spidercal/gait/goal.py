@@ -89,7 +89,7 @@ class Errand:
                     self.leg, self.stopping, self.started, self.ticks = self.leg + 1, False, False, 0
                     continue
                 return
-            c_end = end[:2] + turn(end[2], d.robot.com_stance)  # where the CoM stands at the end
+            c_end = to_world(end, d.robot.com_stance)  # where the CoM stands at the end
             if kind == "way":
                 near = float(np.hypot(*(c_end - d.state[1]))) <= STOP_FROM
             else:

@@ -17,6 +17,7 @@ The same methods as :class:`~.drive.Drive` (``command``, ``next_tick``, ``at_res
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import time
 from collections import deque
@@ -99,8 +100,8 @@ class LiveDrive:
 
     def go(self, dx: float, dz: float, phi: float) -> None:
         """A relative move (:meth:`~.drive.Drive.go`): the engine steers itself until :attr:`errand_done`."""
-        for name, v in (("dx", dx), ("dz", dz), ("phi", phi)):
-            if not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")):
+        for name, v in (("dx", dx), ("dz", dz), ("phi", phi)):  # (the planner's process would only fail on it)
+            if not math.isfinite(v):
                 raise ValueError(f"{name}: {v!r} is not a number")
         self.errand_done = False
         self._errand += 1

@@ -114,6 +114,15 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
     reach the plan; the ticks' ``q`` and ``us`` are then what is sent, ``theta`` and
     ``feet`` where the legs are, and ``theta = offset + q + sag``.
     """
+    check_gait(gait, engine)
+    started = time.perf_counter()
+    walk = _crawl(profile, dx, dz, phi, order, sag) if engine == "crawl" else plan_drive_walk(profile, dx, dz, phi)
+    walk.plan_seconds = time.perf_counter() - started
+    return walk
+
+
+def check_gait(gait: str, engine: str = "crawl") -> None:
+    """:class:`~spidercal.errors.BadInput` for a gait or an engine there is not (before anything is planned)."""
     from ..errors import BadInput
 
     if gait == "static":
@@ -124,10 +133,6 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
         raise BadInput(f"--gait: {gait!r} is not a gait ({', '.join(GAITS)})")
     if engine not in ENGINES:
         raise BadInput(f"--engine: {engine!r} is not an engine ({', '.join(ENGINES)})")
-    started = time.perf_counter()
-    walk = _crawl(profile, dx, dz, phi, order, sag) if engine == "crawl" else plan_drive_walk(profile, dx, dz, phi)
-    walk.plan_seconds = time.perf_counter() - started
-    return walk
 
 
 def plan_drive_walk(profile: Profile, dx: float, dz: float, phi: float, robot=None) -> Walk:
@@ -146,9 +151,18 @@ def plan_drive_walk(profile: Profile, dx: float, dz: float, phi: float, robot=No
         if len(ticks) >= limit:
             raise Refused(f"the drive engine did not reach the goal in {MAX_DRIVE_S:g} s; nothing moved")
         ticks.append(d.next_tick())
+    order = drive_order(d.envelope, (dx, dz, phi))
     if not ticks:
-        return _empty(profile, "drive", (dx, dz, phi), list(LEGS))
-    return as_walk(profile, ticks, (dx, dz, phi), d._gait().order)
+        w = _empty(profile, "crawl", (dx, dz, phi), order)
+        w.engine = "drive"
+        return w
+    return as_walk(profile, ticks, (dx, dz, phi), order)
+
+
+def drive_order(envelope, command) -> list[str]:
+    """The swing order a walk on the drive engine takes on its first leg: the way's, else the turn's."""
+    dx, dz, phi = command
+    return list(envelope.gait((dx, dz, 0.0) if (dx or dz) else (0.0, 0.0, phi or 1.0)).order)
 
 
 def as_walk(profile: Profile, ticks, command, order) -> Walk:

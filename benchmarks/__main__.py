@@ -350,6 +350,34 @@ def first_move_s(profile, robot, dz: float = 1000.0) -> float | None:
     return None
 
 
+def command_at_rest_s(profile, robot, cmd=(10.0, 0.0, 0.0), standing: float = 2.0) -> dict:
+    """The live drive at 50 Hz in real time, standing idle for ``standing`` s, then given ``cmd``:
+    seconds until the control loop holds the first tick that moves, and in ticks."""
+    from spidercal.gait.live import LiveDrive
+
+    period = 1.0 / robot.rate
+    live = LiveDrive(profile, robot)
+    try:
+        live.next_tick(wait=5.0)
+        start = time.perf_counter()
+        k = 0
+        for k in range(1, int(standing * robot.rate)):
+            time.sleep(max(0.0, start + k * period - time.perf_counter()))
+            live.next_tick(wait=5.0)
+        live.command(*cmd)
+        given = time.perf_counter()
+        for n in range(1, 200):
+            time.sleep(max(0.0, start + (k + n) * period - time.perf_counter()))
+            tick = live.next_tick(wait=5.0)
+            if tick is None:
+                return {"s": None, "ticks": None}
+            if tick.phase != "stand":
+                return {"s": time.perf_counter() - given, "ticks": n}
+    finally:
+        live.close()
+    return {"s": None, "ticks": None}
+
+
 def bench_drive(quick: bool = False) -> dict:
     """The drive engine on the bundled robot: steady speeds per direction and what a tick costs,
     then the live drive (the engine a step ahead in its own process) at 50 Hz in real time: what
@@ -386,7 +414,8 @@ def bench_drive(quick: bool = False) -> dict:
     return {"drives": rows, "live": {"first_tick_s": first_s, "ticks": len(waits) + 1, "late": late,
                                      "wait_ms": {"p50": float(np.percentile(w, 50)), "p99": float(np.percentile(w, 99)),
                                                  "max": float(w.max())}, "got_first": first is not None},
-            "walks": walks, "walk_first_move_s": first_move_s(p, robot)}
+            "walks": walks, "walk_first_move_s": first_move_s(p, robot),
+            "command_at_rest": [command_at_rest_s(p, robot, cmd) for cmd in ((10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 0.7))]}
 
 
 BENCHES = {"ik": bench_ik, "planning": bench_planning, "latency": bench_latency, "streaming": bench_streaming,

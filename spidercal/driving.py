@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 from . import clock as clocks
 from .errors import Refused
 from .gait.commands import DEADMAN
@@ -36,6 +38,9 @@ class DriveResult:
     how: str = "ended"  # "input ended", "quit", …
     start_ns: int = 0
     late: int = 0  # ticks that were not ready when due
+    #: … of which not counted as late: due while the robot stood still (the servos held a still stance
+    #: while a start was planned — the start came later, nothing was sent out of its time)
+    waited_still: int = 0
     worst_late_ms: float = 0.0
     notices: list = field(default_factory=list)  # what the user was told (clipping, deadman)
 
@@ -111,6 +116,7 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
     quiet_before = False
     t0 = clk.now()
     last_sent = None
+    last_q, still = None, False
     k = 0
     while True:
         t = k * period
@@ -144,11 +150,16 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
             if wait > 0:
                 clk.sleep(wait)
             elif last_sent is not None and -wait > period * 0.5:
-                result.late += 1
-                result.worst_late_ms = max(result.worst_late_ms, -wait * 1e3)
+                if still:
+                    result.waited_still += 1
+                else:
+                    result.late += 1
+                    result.worst_late_ms = max(result.worst_late_ms, -wait * 1e3)
                 t0 -= wait  # the motion slips: the next ticks keep a period from this one
         rig.send_live(tick.q, label=f"{tick.t:.2f} s ({tick.phase})")
         last_sent = clk.now()
+        still = last_q is not None and np.array_equal(last_q, tick.q)  # the servos hold what they held
+        last_q = tick.q
         result.ticks.append(tick)
         if on_tick is not None:
             on_tick(tick, engine)

@@ -228,3 +228,46 @@ def test_ctrl_c_in_the_live_view_stops_at_once_and_keeps_the_trace(tmp_path):
     assert "drive stopped at" in out and "the servos hold where they are" in out and "Traceback" not in out
     _, frames, _ = frames_of(trace)  # the ticks sent up to the interrupt, written after it
     assert len(frames) > 20 and frames[-1]["cmd"]["vz"] == 2.0
+
+
+def test_a_tick_waited_for_while_the_robot_stands_still_is_not_late(fake_clock):
+    """The loop's pacing: a tick that comes late after the servos held a still stance (a start
+    being planned) only starts the motion later; one late while the robot moves is counted late.
+    Either way the ticks after it keep a period apart (nothing is caught up)."""
+    from types import SimpleNamespace
+
+    from spidercal.driving import run_drive
+
+    q0 = np.zeros((4, 3))
+    slow = {6: 0.1, 12: 0.1}  # s the engine takes over these ticks (on the fake clock)
+
+    class Engine:
+        robot = SimpleNamespace(rate=50.0)
+        requested = followed = (0.0, 0.0, 0.0)
+        at_rest = True
+        clipped = False
+        notices: list = []
+
+        def __init__(self):
+            self.k = 0
+
+        def command(self, *cmd):
+            self.requested = self.followed = tuple(cmd)
+
+        def next_tick(self):
+            self.k += 1
+            fake_clock.sleep(slow.get(self.k, 0.0))
+            q = q0 + (0.0 if self.k <= 6 else 0.001 * (self.k - 6))  # still, then moving from the 7th
+            return SimpleNamespace(k=self.k, t=self.k / 50.0, q=q, phase="stand" if self.k <= 6 else "walk", cmd=None)
+
+    class Source:
+        def poll(self, t):
+            return None, t >= 0.4, False
+
+    sent = []
+    rig = SimpleNamespace(begin_live=lambda: None, send_live=lambda q, label: sent.append(fake_clock.now()))
+    result = run_drive(rig, Engine(), Source(), realtime=True, clock=fake_clock)
+    assert result.waited_still == 1 and result.late == 1  # tick 6 after still ones; tick 12 while moving
+    assert 70 < result.worst_late_ms < 90  # 100 ms, less the period it had anyway
+    gaps = np.diff(sent)
+    assert gaps.min() > 0.02 - 1e-6  # a period at least between any two, even after a late one

@@ -32,6 +32,7 @@ every tick (:mod:`.checks`).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from collections import deque
@@ -65,6 +66,7 @@ SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
 RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
 STUCK_AFTER = 4  # starts from a stand that find no plan before a command is given up on (until it changes)
 FALLBACK_STEP = 0.93  # the direction's share of top speed, times this after a plan that did not pass (the last went on)
+START_RETRIES = 2  # from a stand, starts tried again at once, each FALLBACK_STEP slower, before standing a while
 CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.02  # after a stop: the share of top speed, per step back
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
 ROOM_SPARE = 0.15  # cm of sector, likewise (a sector's angular edge is joint 1's limit)
@@ -275,6 +277,14 @@ class Drive:
         self.settle_pose, self.to_settle = None, set()
 
     @property
+    def idle(self) -> bool:
+        """Standing still with nothing to do — no command, no move under way, no foot still to step,
+        nothing planned that moves, nothing queued: the next tick holds the last one, unplanned, so
+        that a command given now is planned from the very next tick."""
+        return (not self.queue and self.last_tick is not None and not any(self.followed) and self.errand is None
+                and self.goal is None and self.target is None and not self.to_settle and self.at_rest)
+
+    @property
     def at_rest(self) -> bool:
         """Standing still on four feet with nothing planned: the ticks still to come (if any) move nothing."""
         if self.queue:
@@ -299,6 +309,8 @@ class Drive:
         started = time.perf_counter()
         if not self.queue and self.errand is not None:
             self.errand.before_step()
+        if self.idle:
+            self._hold()
         if not self.queue:
             self._step()
         tick = self.queue.popleft()
@@ -324,24 +336,15 @@ class Drive:
         if self.stuck_on is not None and self.stuck_on == self.requested:
             self._stand_ticks(10)  # this command cannot be followed from here: standing, until it changes
             return
-        stretch: dict[tuple[int, int], int] = {}
-        for _attempt in range(3):
-            plan = self._new_plan(stretch)
-            if plan is None and self.resting:
-                plan = self._any_first_leg(lambda: self._new_plan(stretch))
-            if plan is None:
-                break
-            try:
-                self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
-                self._trust_more()
-                self.failed_starts = 0
+        if self._take_step():
+            return
+        moving = twist_norm(self.followed, self.envelope.rho) > 1e-6
+        for _retry in range(START_RETRIES if self.resting and moving else 0):
+            # from a stand, a little slower at once: standing a while first only delays the start
+            self.stats.fallbacks += 1
+            self._distrust(FALLBACK_STEP)
+            if self._take_step():
                 return
-            except Refused as why:
-                grow = self._stretch_for(plan, why)
-                if grow is None:
-                    break
-                key, extra = grow
-                stretch[key] = stretch.get(key, 0) + extra
         if self._part_way():
             return
         self.stats.fallbacks += 1
@@ -387,6 +390,30 @@ class Drive:
         reason = str(last).removesuffix("; nothing moved")
         raise Refused(f"no step from here passes its checks, not even a stop ({reason})") from last
 
+    def _take_step(self) -> bool:
+        """Plan from the origin and take the plan's next step (a swing the ticks find too fast for
+        its joints is planned again, longer); from a stand, with each leg first in turn. True
+        when a step was taken."""
+        stretch: dict[tuple[int, int], int] = {}
+        for _attempt in range(3):
+            plan = self._new_plan(stretch)
+            if plan is None and self.resting:
+                plan = self._any_first_leg(lambda: self._new_plan(stretch))
+            if plan is None:
+                return False
+            try:
+                self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+                self._trust_more()
+                self.failed_starts = 0
+                return True
+            except Refused as why:
+                grow = self._stretch_for(plan, why)
+                if grow is None:
+                    return False
+                key, extra = grow
+                stretch[key] = stretch.get(key, 0) + extra
+        return False
+
     def _part_way(self) -> bool:
         """A new command no plan reaches from here (a stop, a turn or a reversal at speed): a step
         toward it instead — planned for a command part of the way from the last plan's to the new one
@@ -420,8 +447,11 @@ class Drive:
         """From a stand, a plan that lifts another leg first (a foot near its sector's edge on the
         side the body must sway to can make the gait's own first leg impossible)."""
         gait = self._gait()
+        tried = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])  # the plan without one did
         try:
             for leg in gait.order:
+                if leg == tried:
+                    continue
                 self.first_leg = leg
                 plan = make()
                 if plan is not None:
@@ -479,7 +509,7 @@ class Drive:
             return None
         ratio = why.ratio ** (1.0 / why.order)
         air = swing.land - swing.lift
-        return (swing.leg, swing.lift), max(1, int(math.ceil(air * (ratio * 1.05 - 1.0))))
+        return (swing.leg, plan.swings.index(swing)), max(1, int(math.ceil(air * (ratio * 1.05 - 1.0))))
 
     # --- planning --------------------------------------------------------------------
     def _gait(self) -> Gait:
@@ -516,7 +546,8 @@ class Drive:
             leg = self.first_leg  # from a stand, tried with each leg first in turn
         while True:
             i = LEGS.index(leg)
-            land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, t), 0)
+            # (a swing's stretch is keyed by its place in the window, not its lift: stretching one moves the lifts after it)
+            land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, len(out)), 0)
             if land > o + N - SETTLE:
                 break
             out.append(Swing(i, t, land))
@@ -880,7 +911,7 @@ class Drive:
             fine = np.all(peak <= use * top, axis=1)
             first = int(np.argmax(fine)) if fine.any() else len(n) - 1
             if first > 0:
-                out[(i, s.lift)] = int(first)
+                out[(i, j)] = int(first)
             elif boxes is not None and (kept is None or kept[j]):
                 # how far each end's joints may still move: the cruise speed moves by about
                 # Δθ/((1 − ρ)·T) for an end moved by Δθ
@@ -1023,6 +1054,23 @@ class Drive:
         return None
 
     # --- making ticks ----------------------------------------------------------------
+    def _hold(self) -> None:
+        """Idle: the next tick is the last one again, a period later (the robot stands still on
+        four feet, so its ZMP is its CoM, already checked inside the polygon). Planning a still
+        window would cost a programme per step and hold a new command back until its end."""
+        last = self.last_tick
+        k = self.origin + 1
+        tick = dataclasses.replace(last, k=k, t=k * self.robot.dt, phase="stand", zmp=last.com.copy(),
+                                   zmp_margin=last.margin, compute_ms=0.0)
+        self.queue.append(tick)
+        self.history.push(last.q[None], last.com[None])
+        self.theta_hist = np.concatenate([self.theta_hist, last.theta[None]])[-3:]
+        self.state = np.array([self.state[1], self.state[1], [0.0, 0.0]])
+        self.yaw_hist = np.repeat(self.yaw_hist[1], 3)
+        self.ref_v = np.zeros(3)
+        self.ticks_made += 1
+        self.origin = k
+
     def _stand_ticks(self, n: int) -> None:
         """Ticks of standing still where the robot is (nothing planned, or nothing left to do)."""
         k0 = self.origin

@@ -4,9 +4,11 @@ The engine plans a step in tens of milliseconds (:mod:`.balance`) — longer tha
 period, and a solver in the control process would stall it (SPEC §7.4: a thread does not
 help, the interpreter's lock is shared). :class:`LiveDrive` runs :class:`~.drive.Drive` in
 a child process that keeps :data:`AHEAD` ticks ready beyond the last one the control loop
-took; the loop only passes commands on and takes ticks. Should the planner still fall
-behind, a tick not ready yet is waited for (at most ``wait``, a second by default) while
-the servos hold the last one — every tick keeps the CoM ``stability_margin`` inside the
+took — :data:`AHEAD_IDLE` while the robot stands idle, so that a command given then is not
+queued behind 0.4 s of standing; the loop only passes commands on and takes ticks. Should
+the planner still fall behind, a tick not ready yet is waited for (at most ``wait``: a
+second by default, :data:`STILL_WAIT` while the robot stands still) while the servos hold
+the last one — every tick keeps the CoM ``stability_margin`` inside the
 feet, so holding is safe — and the ticks after it keep a period apart: the motion slips,
 it never catches up (:func:`spidercal.driving.run_drive`). A tick not ready even then is
 ``None``, and the drive stops, refused.
@@ -25,6 +27,10 @@ from collections import deque
 from ..robot import Robot
 
 AHEAD = 20  # ticks the planner keeps ready (400 ms at 50 Hz): more than a step's planning takes, retries and all
+#: … standing idle (nothing to do but hold): fewer, so that a command given then is planned after
+#: 100 ms of them rather than 400 (should the start take longer to plan, the servos hold the stance)
+AHEAD_IDLE = 5
+STILL_WAIT = 10.0  # s a tick is waited for while the robot stands still (1 s while it moves)
 
 
 def _serve(conn, profile) -> None:
@@ -43,7 +49,8 @@ def _serve(conn, profile) -> None:
     made = 0
     errand = 0  # the relative moves given so far (go): each tick says which it was made under
     while True:
-        wait = 0.0 if made - taken < AHEAD else 0.05
+        ahead = AHEAD_IDLE if engine.idle else AHEAD
+        wait = 0.0 if made - taken < ahead else 0.05
         while conn.poll(wait):
             kind, value = conn.recv()
             if kind == "cmd":
@@ -56,7 +63,7 @@ def _serve(conn, profile) -> None:
             elif kind == "quit":
                 return
             wait = 0.0
-        if made - taken >= AHEAD:
+        if made - taken >= (AHEAD_IDLE if engine.idle else AHEAD):
             continue
         try:
             tick = engine.next_tick()
@@ -123,8 +130,12 @@ class LiveDrive:
             self._ready.append((tick, rest, done))
             self.fallbacks = fallbacks
 
-    def next_tick(self, wait: float = 1.0):
-        """The next tick, waiting at most ``wait`` s for it (None when it is not ready)."""
+    def next_tick(self, wait: float | None = None):
+        """The next tick, waiting at most ``wait`` s for it (None when it is not ready). By default a
+        second — or, while the robot stands still (the last tick taken was at rest), STILL_WAIT:
+        a start from a stand that takes long to plan keeps the servos holding a still stance."""
+        if wait is None:
+            wait = STILL_WAIT if self._rest else 1.0
         self._drain(0.0)
         if not self._ready:
             self._drain(wait)

@@ -112,6 +112,37 @@ def test_standing_still_the_robot_stays_put(profile, robot):
     assert np.abs(ticks[-1].body).max() < 1e-9 and d.at_rest
 
 
+def test_standing_idle_holds_the_last_tick_and_plans_nothing(profile, robot):
+    """At rest with nothing to do, each tick is the last one again, a period later — no programme
+    is solved for it, so a command given at any tick is planned from the next."""
+    d = Drive(profile, robot)
+    first = d.next_tick()  # the stand at tick 0 is planned once (the CoM settles over the feet)
+    while d.queue:
+        first = d.next_tick()
+    plans = d.stats.plans
+    held = [d.next_tick() for _ in range(23)]
+    assert d.stats.plans == plans and d.idle
+    assert all(np.array_equal(t.q, first.q) and t.phase == "stand" for t in held)
+    assert [t.k for t in held] == list(range(first.k + 1, first.k + 24))
+    assert all(np.allclose(t.zmp, t.com) and t.zmp_margin == t.margin >= robot.margin for t in held)
+    recheck(robot, profile, [first] + held)
+
+
+@pytest.mark.parametrize("cmd", [(10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 0.7), (0.0, 8.0, 0.35)])
+def test_a_command_given_at_rest_moves_from_the_next_tick(profile, robot, cmd):
+    """Standing idle, a command is taken up at once: the next tick is the start's first (the
+    robot used to stand out its last still window first, up to 10 ticks; and forward, the start's
+    later swings, stretched by their lift tick, lost their stretch when an earlier one grew —
+    four starts failed before one passed, 0.8 s)."""
+    d = Drive(profile, robot)
+    for _ in range(37):
+        d.next_tick()
+    d.command(*cmd)
+    tick = d.next_tick()
+    assert tick.phase != "stand" and d.stats.fallbacks == 0
+    assert tick.cmd == d.followed and d.followed == d.envelope.clip(cmd)[0]
+
+
 def test_not_a_number_is_refused(profile, robot):
     d = Drive(profile, robot)
     with pytest.raises(ValueError, match="vz"):

@@ -145,6 +145,25 @@ def test_the_engine_in_its_own_process_walks_a_move_to_its_end(profile, robot):
     assert math.hypot(ticks[-1].body[0], ticks[-1].body[1] - 12.0) < 0.2
 
 
+def test_in_its_own_process_a_command_at_rest_waits_behind_few_ticks(profile, robot):
+    """Standing idle, the planner's process keeps only AHEAD_IDLE ticks ready (not AHEAD): a command
+    given then is in the ticks, moving, after at most those (it used to be 20 and more: 61 ticks,
+    1.2 s, behind standing ticks made ahead and a still window planned 10 ticks at a time)."""
+    from spidercal.gait.live import AHEAD, AHEAD_IDLE, LiveDrive
+
+    assert AHEAD_IDLE < AHEAD
+    with LiveDrive(profile, robot) as live:
+        for _ in range(60):
+            assert live.next_tick(wait=5.0) is not None
+        live.command(10.0, 0.0, 0.0)
+        for n in range(1, 40):
+            tick = live.next_tick(wait=5.0)
+            assert tick is not None
+            if tick.phase != "stand":
+                break
+    assert n <= AHEAD_IDLE + 1, n
+
+
 def test_a_walk_that_ends_off_its_goal_says_so_and_exits_1(cli, tmp_path, monkeypatch):
     """The walk's own check of where it ended: with the goal's reference taken away (as above), the
     robot stops short or long of it, and the walk says how far, exit 1."""

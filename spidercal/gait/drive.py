@@ -654,6 +654,13 @@ class Drive:
 
         if fits(1.0):
             return 1.0, free
+        if not fits(0.0):
+            # a foot out of room even if the reference stood still from now (the CoM ran ahead of it, or
+            # the feet landed off their anchors): holding the reference back cannot help it — only the
+            # programme's sector rows can, by how the body moves — and it would stall the walk while the
+            # CoM, carried on by its speed, draws further ahead (a diagonal walk slowed to 0.4 of its
+            # command, a 20 °/s arc to nothing)
+            return 1.0, free
         lo, hi = 0.0, 1.0
         for _ in range(7):
             mid = 0.5 * (lo + hi)

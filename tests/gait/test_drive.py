@@ -143,6 +143,18 @@ def test_a_command_given_at_rest_moves_from_the_next_tick(profile, robot, cmd):
     assert tick.cmd == d.followed and d.followed == d.envelope.clip(cmd)[0]
 
 
+def test_a_diagonal_drive_keeps_its_speed_and_direction(profile, robot):
+    """Diagonally the feet standing at a start, or after a sway, can lack room whether or not the
+    reference moves on: the engine then leaves the reference be (holding it back stalled the
+    walk at 0.4 of the command, 14° off, while the CoM drew ahead of it)."""
+    d, ticks = drive(profile, robot, [(0.2, (14.0, 14.0, 0.0))], 8.0)
+    want = np.array(d.followed[:2])
+    v = body_velocity(ticks, robot, 3.0)[:2]
+    assert np.linalg.norm(v) > 0.8 * np.linalg.norm(want)
+    off = math.degrees(math.atan2(v[0], v[1]) - math.atan2(want[0], want[1]))
+    assert abs(off) < 12.0, off
+
+
 def test_not_a_number_is_refused(profile, robot):
     d = Drive(profile, robot)
     with pytest.raises(ValueError, match="vz"):

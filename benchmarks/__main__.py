@@ -303,6 +303,34 @@ def drive_row(profile, robot, name, asked, target, seconds):
             "step_ms": 1e3 * wall / max(d.steps, 1), "qp_ms": 1e3 * float(np.median(d.stats.qp_seconds))}
 
 
+CHANGES = [  # name, (vx, vz cm/s, wz °/s) before, after: a change of command, 5 s into a drive
+    ("faster", (0.0, 5.0, 0.0), (0.0, 10.0, 0.0)), ("slower", (0.0, 10.0, 0.0), (0.0, 5.0, 0.0)),
+    ("reversal", (0.0, 10.0, 0.0), (0.0, -10.0, 0.0)), ("sideways to forward", (10.0, 0.0, 0.0), (0.0, 10.0, 0.0)),
+    ("turn faster", (0.0, 0.0, 20.0), (0.0, 0.0, 40.0)), ("forward into an arc", (0.0, 10.0, 0.0), (0.0, 8.0, 17.0)),
+    ("stop", (0.0, 10.0, 0.0), (0.0, 0.0, 0.0)),
+]
+
+
+def change_row(profile, robot, name, before, after) -> dict:
+    """A command held 5 s, then another for 5 s: how soon the body's velocity (over a cycle, centred)
+    has come half the way (issue 17: within 1.5 s)."""
+    from spidercal.gait.drive import Drive
+    from spidercal.gait.following import half_taken_up
+
+    d = Drive(profile, robot)
+    d.command(before[0], before[1], math.radians(before[2]))
+    ticks = []
+    for k in range(int(10.0 * robot.rate)):
+        if k == int(5.0 * robot.rate):
+            was = d.followed
+            d.command(after[0], after[1], math.radians(after[2]))
+        ticks.append(d.next_tick())
+    cycle = d.envelope.gait(d.followed if any(d.followed) else was).cycle
+    half = half_taken_up(ticks, 5.0, was, d.followed, cycle, d.envelope.rho)
+    return {"change": name, "before": list(before), "after": list(after), "half_s": half,
+            "met": half is not None and half <= 1.5, "fallbacks": d.stats.fallbacks}
+
+
 WALKS_ON_DRIVE = [  # name, (dx, dz cm, phi °): walk --engine drive, planned whole (--plan)
     ("forward 1 m", (0.0, 100.0, 0.0)), ("backward 1 m", (0.0, -100.0, 0.0)), ("sideways 1 m", (100.0, 0.0, 0.0)),
     ("diagonal 1 m", (70.71, 70.71, 0.0)), ("turn 360°", (0.0, 0.0, 360.0)), ("turn 180°", (0.0, 0.0, 180.0)),
@@ -415,6 +443,7 @@ def bench_drive(quick: bool = False) -> dict:
                                      "wait_ms": {"p50": float(np.percentile(w, 50)), "p99": float(np.percentile(w, 99)),
                                                  "max": float(w.max())}, "got_first": first is not None},
             "walks": walks, "walk_first_move_s": first_move_s(p, robot),
+            "changes": [change_row(p, robot, *c) for c in (CHANGES[:1] if quick else CHANGES)],
             "command_at_rest": [command_at_rest_s(p, robot, cmd) for cmd in ((10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 0.7))]}
 
 
@@ -488,6 +517,13 @@ def main() -> int:
         lv = dr["live"]
         print(f"  live at 50 Hz: first tick {lv['first_tick_s'] * 1e3:.0f} ms after the first command; the loop waited "
               f"p50 {lv['wait_ms']['p50']:.2f} p99 {lv['wait_ms']['p99']:.2f} ms for a tick; {lv['late']} of {lv['ticks']} late")
+        for row in dr.get("changes", []):
+            half = "never" if row["half_s"] is None else f"{row['half_s']:.2f} s"
+            print(f"  change: {row['change']:<20} half taken up in {half} (target 1.5 s: {'met' if row['met'] else 'MISSED'}), "
+                  f"fallbacks {row['fallbacks']}")
+        for cmd, row in zip(("sideways", "forward", "turn"), dr.get("command_at_rest", [])):
+            got = "(never)" if row["s"] is None else f"{row['s'] * 1e3:.0f} ms ({row['ticks']} ticks)"
+            print(f"  live, standing idle, told to go {cmd}: the first tick that moves after {got}")
         print("walk --engine drive (planned whole, in this process)")
         for row in dr.get("walks", []):
             if "refused" in row:

@@ -155,6 +155,33 @@ def test_a_diagonal_drive_keeps_its_speed_and_direction(profile, robot):
     assert abs(off) < 12.0, off
 
 
+@pytest.fixture(scope="module")
+def reversal(profile, robot):
+    return drive(profile, robot, [(0.0, (0.0, 10.0, 0.0)), (5.0, (0.0, -10.0, 0.0))], 9.0)
+
+
+def test_half_of_a_reversal_is_taken_up_within_a_second_and_a_half(reversal):
+    """Issue 17's target for a change of command, on the body's velocity over a cycle."""
+    from spidercal.gait.following import half_taken_up
+
+    d, ticks = reversal
+    cycle = d.envelope.gait(d.followed).cycle
+    half = half_taken_up(ticks, 5.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho)
+    assert half is not None and half <= 1.5, half
+
+
+def test_the_measure_of_a_change_catches_one_taken_up_late(profile, robot, reversal):
+    """The same measure, told the change came 2 s before it did (as a response 2 s late looks):
+    it says so; and on ticks that never change, that the change never came."""
+    from spidercal.gait.following import half_taken_up
+
+    d, ticks = reversal
+    cycle = d.envelope.gait(d.followed).cycle
+    late = half_taken_up(ticks, 3.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho)
+    assert late is not None and late > 1.5 + 1.5
+    assert half_taken_up(ticks[:240], 3.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho) is None
+
+
 def test_not_a_number_is_refused(profile, robot):
     d = Drive(profile, robot)
     with pytest.raises(ValueError, match="vz"):

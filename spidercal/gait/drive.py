@@ -215,6 +215,7 @@ class Drive:
         self.goal: np.ndarray | None = None  # stopping with the body at this pose (world x, z, yaw): stop_at
         self.target: np.ndarray | None = None  # … or, moving, slowing to stop there: head_for
         self.errand = None  # a relative move under way (go), which steers the engine
+        self.reverse_to = None  # a command against the way it walks: stopping first (_reversing)
 
     # --- commands --------------------------------------------------------------------
     def command(self, vx: float, vz: float, wz: float) -> None:
@@ -255,6 +256,8 @@ class Drive:
         """What the gait follows of the command: clipped to the crawl, at the share of it trusted."""
         share = self.caution.get(self.envelope.key(self.requested), 1.0)
         self.followed, self.clipped = self.envelope.clip(self.requested, share)
+        if self.reverse_to is not None:  # stopping first: what is followed from the stand
+            self.reverse_to, self.followed = self.followed, (0.0, 0.0, 0.0)
 
     def head_for(self, pose) -> None:
         """With the command given, slow down to stop at ``pose`` (world x, z, yaw): the command's
@@ -336,6 +339,30 @@ class Drive:
         if self.stuck_on is not None and self.stuck_on == self.requested:
             self._stand_ticks(10)  # this command cannot be followed from here: standing, until it changes
             return
+        self._reversing()
+        self._walk_on()
+
+    def _reversing(self) -> None:
+        """A command against the way the robot walks (its twist more than a right angle from the last
+        plan's) is taken as a stop first — the feet stepping back under the body where they stand
+        badly — and followed from the stand (:attr:`reverse_to` holds it, :attr:`followed` is a stop
+        meanwhile). Straight into the new way, the feet placed for the old one ran out of room, no
+        plan passed, the last one brought the robot to rest on them and no start or settle passed
+        from there (10 cm/s forward, then backward: standing, stuck)."""
+        if self.reverse_to is not None:
+            if self.resting or not any(self.reverse_to):  # at rest, or told to stop anyway: the stop is over
+                self.reverse_to = None
+                self.settle_pose, self.to_settle = None, set()
+                self._follow()
+        elif (not self.resting and self.plan is not None and self.goal is None and self.errand is None
+              and any(self.plan.command) and any(self.followed)):
+            rho = self.envelope.rho
+            a, b = (np.array([c[0], c[1], rho * c[2]]) for c in (self.plan.command, self.followed))
+            if float(a @ b) < 0.0:
+                self.reverse_to, self.followed = self.followed, (0.0, 0.0, 0.0)
+
+    def _walk_on(self) -> None:
+        """The step from the origin at :attr:`followed` (see :meth:`_step`)."""
         if self._take_step():
             return
         moving = twist_norm(self.followed, self.envelope.rho) > 1e-6
@@ -540,7 +567,7 @@ class Drive:
             # stand: the gait's slow gap is too short for that, and the stop found no window step after step)
             if self.goal is not None and np.hypot(*(self.state[1] - self.state[0])) / self.robot.dt < STILL_SPEED:
                 t = max(t, o + LEAD)
-            return self._settling_swings(gait, t)
+            return self._settling_swings(gait, t, stretch)
         leg = gait.next_leg(None if last is None else LEGS[last])
         if self.first_leg is not None:
             leg = self.first_leg  # from a stand, tried with each leg first in turn
@@ -555,7 +582,7 @@ class Drive:
             leg = gait.next_leg(leg)
         return out
 
-    def _settling_swings(self, gait: Gait, t: int) -> list[Swing]:
+    def _settling_swings(self, gait: Gait, t: int, stretch=None) -> list[Swing]:
         """Standing still: the feet far from their neutral place under the resting body, in the
         gait's order, each once."""
         if self.settle_pose is None:  # a stop begins: where it will stand, and which feet must step there
@@ -579,7 +606,7 @@ class Drive:
         for _ in range(4):
             i = LEGS.index(leg)
             if i in self.to_settle:
-                land = t + gait.swing_of(leg) + 1
+                land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, len(out)), 0)  # (as _schedule's)
                 if land > self.origin + self.window.N - SETTLE:
                     break
                 out.append(Swing(i, t, land, want[i].copy()))

@@ -170,6 +170,19 @@ def test_half_of_a_reversal_is_taken_up_within_a_second_and_a_half(reversal):
     assert half is not None and half <= 1.5, half
 
 
+def test_a_reversal_at_speed_stops_first_and_goes_the_other_way(profile, robot, reversal):
+    """10 cm/s forward, then backward: a stop first (the feet stepping back under the body), then
+    backward at the command (straight into it, the engine brought the robot to rest on feet placed
+    for forward, and no start passed from there: it stood, stuck, until the command changed)."""
+    d, ticks = reversal
+    assert not d.notices, d.notices
+    v = body_velocity(ticks, robot, 2.0)
+    assert d.followed == (0.0, -10.0, 0.0) and v[1] < -8.0 and abs(v[0]) < 1.5
+    stop = [t for t in ticks if 5.0 < t.t < 7.0]
+    assert any(t.cmd == (0.0, 0.0, 0.0) for t in stop)  # the ticks say what the gait followed: a stop
+    recheck(robot, profile, ticks)
+
+
 def test_the_measure_of_a_change_catches_one_taken_up_late(profile, robot, reversal):
     """The same measure, told the change came 2 s before it did (as a response 2 s late looks):
     it says so; and on ticks that never change, that the change never came."""

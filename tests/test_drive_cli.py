@@ -44,7 +44,9 @@ def test_a_command_file_drives_and_the_trace_says_what_was_followed(cli, moves, 
     fast = by_t[1.0]  # beyond the crawl that way: scaled down, the direction kept, and said
     assert fast["vx"] == 0.0 and fast["wz"] == 0.0 and 10.0 < fast["vz"] < 30.0
     assert "is beyond the crawl in that direction: following" in r.stdout
-    assert by_t[2.5] == {"vx": 0.0, "vz": 0.0, "wz": pytest.approx(np.radians(30))}
+    # forward, then turning on the spot (90° away): a stop first, which the ticks say, then the turn
+    assert by_t[2.1] == {"vx": 0.0, "vz": 0.0, "wz": 0.0}
+    assert by_t[4.0] == {"vx": 0.0, "vz": 0.0, "wz": pytest.approx(np.radians(30))}
     assert frames[-1]["cmd"] == {"vx": 0.0, "vz": 0.0, "wz": 0.0}
     # every tick kept the margins; the robot went forward, then turned right
     need = 1.0

@@ -66,6 +66,7 @@ SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
 RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
 STUCK_AFTER = 4  # starts from a stand that find no plan before a command is given up on (until it changes)
 FALLBACK_STEP = 0.93  # the direction's share of top speed, times this after a plan that did not pass (the last went on)
+TURN_AWAY = 0.5  # cos of the angle (60°) between twists beyond which a new command is taken as a stop first
 START_RETRIES = 2  # from a stand, starts tried again at once, each FALLBACK_STEP slower, before standing a while
 CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.02  # after a stop: the share of top speed, per step back
 EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
@@ -343,12 +344,13 @@ class Drive:
         self._walk_on()
 
     def _reversing(self) -> None:
-        """A command against the way the robot walks (its twist more than a right angle from the last
-        plan's) is taken as a stop first — the feet stepping back under the body where they stand
+        """A command against the way the robot walks, or across it (its twist more than 60° from the
+        last plan's, TURN_AWAY) is taken as a stop first — the feet stepping back under the body where they stand
         badly — and followed from the stand (:attr:`reverse_to` holds it, :attr:`followed` is a stop
         meanwhile). Straight into the new way, the feet placed for the old one ran out of room, no
         plan passed, the last one brought the robot to rest on them and no start or settle passed
-        from there (10 cm/s forward, then backward: standing, stuck)."""
+        from there (10 cm/s forward, then backward: standing, stuck; sideways, then forward: 4 s of
+        fumbling, then 5–7 cm/s with the engine's caution up, where a stop first runs at 11 after 3 s)."""
         if self.reverse_to is not None:
             if self.resting or not any(self.reverse_to):  # at rest, or told to stop anyway: the stop is over
                 self.reverse_to = None
@@ -358,7 +360,7 @@ class Drive:
               and any(self.plan.command) and any(self.followed)):
             rho = self.envelope.rho
             a, b = (np.array([c[0], c[1], rho * c[2]]) for c in (self.plan.command, self.followed))
-            if float(a @ b) < 0.0:
+            if float(a @ b) < TURN_AWAY * float(np.linalg.norm(a) * np.linalg.norm(b)):
                 self.reverse_to, self.followed = self.followed, (0.0, 0.0, 0.0)
 
     def _walk_on(self) -> None:

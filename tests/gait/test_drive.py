@@ -183,6 +183,15 @@ def test_a_reversal_at_speed_stops_first_and_goes_the_other_way(profile, robot, 
     recheck(robot, profile, ticks)
 
 
+def test_a_command_across_the_way_it_walks_is_followed_after_a_stop(profile, robot):
+    """Sideways, then forward (90°): a stop first, then forward at the command within 3 s."""
+    d, ticks = drive(profile, robot, [(0.0, (10.0, 0.0, 0.0)), (5.0, (0.0, 10.0, 0.0))], 10.0)
+    v = body_velocity(ticks, robot, 2.0)
+    assert v[1] > 8.0 and abs(v[0]) < 1.5, v
+    assert d.stats.fallbacks <= 3
+    recheck(robot, profile, ticks)
+
+
 def test_the_measure_of_a_change_catches_one_taken_up_late(profile, robot, reversal):
     """The same measure, told the change came 2 s before it did (as a response 2 s late looks):
     it says so; and on ticks that never change, that the change never came."""

@@ -160,6 +160,7 @@ class Stats:
     slow_swings: int = 0
     stops: int = 0
     settles: int = 0
+    widened: int = 0  # programmes solved again with the kept footholds as free as new ones
     qp_seconds: deque = field(default_factory=lambda: deque(maxlen=2000))  # the programme's last solves, s
 
 
@@ -1058,11 +1059,19 @@ class Drive:
         exact check of its whole window."""
         r = self.robot
         S = self.window.rows
-        for _ in range(rounds):
+        for n in range(rounds):
             started = time.perf_counter()
             path = balance.solve(prob)
             self.stats.qp_seconds.append(time.perf_counter() - started)
             self.stats.rounds += 1
+            if path is None and n == 0 and (prob.trust < TRUST_NEW).any():
+                # footholds kept from the last plan (TRUST_KEPT of it) that this one cannot balance on: as
+                # far as new ones may move, once — the exact check below says whether the answer holds
+                # (an arc's plans failed step after step by a centimetre or two of trust, 25 fallbacks in 10 s)
+                prob.trust = np.maximum(prob.trust, TRUST_NEW)
+                path = balance.solve(prob)
+                self.stats.rounds += 1
+                self.stats.widened += 1
             if path is None:
                 return None
             feet = prob.feet.copy()

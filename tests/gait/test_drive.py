@@ -204,6 +204,17 @@ def test_the_measure_of_a_change_catches_one_taken_up_late(profile, robot, rever
     assert half_taken_up(ticks[:240], 3.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho) is None
 
 
+def test_an_arc_is_followed_without_falling_back_step_after_step(profile, robot):
+    """Forward 8 cm/s turning 20 °/s (clipped to the crawl): the body follows within a quarter, and
+    the engine seldom falls back — kept footholds the next plan cannot balance on get a second try
+    as free as new ones (without it, 25 fallbacks in 10 s and 2 cm/s, 7 °/s)."""
+    d, ticks = drive(profile, robot, [(0.0, (0.0, 8.0, math.radians(20.0)))], 10.0)
+    want = np.array(d.followed)
+    v = body_velocity(ticks, robot, 3.0)
+    assert d.stats.fallbacks <= 8 and d.stats.widened > 0
+    assert abs(v[1] - want[1]) < 0.25 * want[1] and abs(v[2] - want[2]) < 0.25 * want[2], (v, want)
+
+
 def test_not_a_number_is_refused(profile, robot):
     d = Drive(profile, robot)
     with pytest.raises(ValueError, match="vz"):

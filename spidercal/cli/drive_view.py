@@ -182,6 +182,11 @@ class TerminalKeys:
 
         self._saved = termios.tcgetattr(self.fd)
         tty.setcbreak(self.fd)
+        # Ctrl-C must not flush the terminal's output: with the view's thread blocked writing a frame to
+        # a full pseudo-terminal, Linux's flush could leave that write (and every other) waiting for good
+        attrs = termios.tcgetattr(self.fd)
+        attrs[3] |= termios.NOFLSH
+        termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -241,6 +246,8 @@ class ScreenWriter:
     def __exit__(self, *exc) -> None:
         self._stop.set()
         self._thread.join(timeout=1.0)
+        if self._thread.is_alive():
+            return  # the terminal takes nothing (paused, or nobody reads it): leave it, rather than wait on it
         try:
             item = self._q.get_nowait()
             self._live.update(item, refresh=True)

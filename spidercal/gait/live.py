@@ -31,9 +31,10 @@ AHEAD = 20  # ticks the planner keeps ready (400 ms at 50 Hz): more than a step'
 #: 100 ms of them rather than 400 (should the start take longer to plan, the servos hold the stance)
 AHEAD_IDLE = 5
 STILL_WAIT = 10.0  # s a tick is waited for while the robot stands still (1 s while it moves)
+SLICE = 0.05  # s: the longest the control loop is ever blocked in one wait for the planner
 
 
-def _serve(conn, profile) -> None:
+def _serve(conn, profile, robot=None, envelope=None) -> None:
     """The child: an engine making ticks while fewer than AHEAD are waiting to be taken."""
     import signal
 
@@ -41,7 +42,7 @@ def _serve(conn, profile) -> None:
     from .drive import Drive
 
     try:
-        engine = Drive(profile)
+        engine = Drive(profile, robot, envelope)
     except Exception as exc:  # noqa: BLE001 - everything goes back to the parent
         conn.send(("error", exc))
         return
@@ -84,9 +85,15 @@ class LiveDrive:
 
         self.robot = robot or Robot(profile)
         self.envelope = envelope or Envelope(profile)
-        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+        fork = "fork" in multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("fork" if fork else "spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, profile), daemon=True, name="spidercal-planner")
+        # forked, the child has the engine's modules, the robot and its gaits already (its first tick
+        # comes ~20 ms sooner); spawned, it builds its own rather than unpickle them
+        from . import drive  # noqa: F401
+
+        shared = (self.robot, self.envelope) if fork else ()
+        self._proc = ctx.Process(target=_serve, args=(child, profile, *shared), daemon=True, name="spidercal-planner")
         self._proc.start()
         child.close()
         self._ready: deque = deque()
@@ -118,8 +125,12 @@ class LiveDrive:
         deadline = time.monotonic() + wait
         while True:
             left = max(0.0, deadline - time.monotonic())
-            if not self._conn.poll(left if not self._ready else 0.0):
-                return
+            # in slices: a Ctrl-C that the kernel hands to another thread (the view's, writing) is only
+            # seen by this one when it runs Python again — after one slice, not after the whole wait
+            if not self._conn.poll(min(left, SLICE) if not self._ready else 0.0):
+                if self._ready or time.monotonic() >= deadline:
+                    return
+                continue
             kind, value = self._conn.recv()
             if kind == "error":
                 raise value

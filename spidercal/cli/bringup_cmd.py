@@ -26,6 +26,19 @@ def say_power_up(rig, servos, out, then: str = "") -> None:
         out.file.flush()
 
 
+def stand_up(rig, q0, out, say: bool = True) -> None:
+    """Before a walk or a drive: the servos to the neutral stance ``q0`` (4, 3) at a gentle pace,
+    saying first which come on (unless ``say`` is False), and what the controller said meanwhile."""
+    from ..kinematics import JOINTS, LEGS
+
+    print_notes(rig)
+    stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+    if say:
+        say_power_up(rig, stance, out, then=", then standing")
+    rig.move(stance, speed_limit=1.0)
+    print_notes(rig)
+
+
 def print_notes(rig) -> None:
     """What the controller's readings said that was not believed, on stderr."""
     for note in rig.notes:

@@ -104,15 +104,9 @@ def drive(
     sent: list = []  # every tick sent so far: what a trace holds when the drive is cut short
     try:
         with rig:
-            from .bringup_cmd import print_notes, say_power_up
-            from ..kinematics import JOINTS, LEGS
+            from .bringup_cmd import stand_up
 
-            print_notes(rig)
-            q0 = robot.neutral.q
-            stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-            say_power_up(rig, stance, out, then=", then standing")
-            rig.move(stance, speed_limit=1.0)
-            print_notes(rig)
+            stand_up(rig, robot.neutral.q, out)
             if script is not None:
                 _say_first(out, engine, script[0])
                 source = Fixed(cmds.Script(script))

@@ -10,7 +10,7 @@ from typing import Optional
 import typer
 
 from . import app
-from .bringup_cmd import print_notes, say_power_up
+from .bringup_cmd import stand_up
 from .common import angle, console, length, profile_option
 from ..units import count
 from .common import NUMBERS
@@ -185,15 +185,7 @@ def walk(
     sent = [-1]  # the last tick sent, for a Ctrl-C's message
     try:
         with rig:
-            from ..kinematics import JOINTS, LEGS
-
-            q0 = stance_q(p)
-            print_notes(rig)
-            stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-            if not as_json:
-                say_power_up(rig, stance, out, then=", then standing")
-            rig.move(stance, speed_limit=1.0)
-            print_notes(rig)
+            stand_up(rig, stance_q(p), out, say=not as_json)
             with Progress(TextColumn("{task.description:<22}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                           TimeElapsedColumn(), console=out, transient=True, disable=not out.is_terminal or as_json) as bar:
                 task = bar.add_task("walking", total=len(ticks.t))

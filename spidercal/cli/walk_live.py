@@ -14,7 +14,7 @@ import math
 
 import typer
 
-from .bringup_cmd import print_notes, say_power_up
+from .bringup_cmd import stand_up
 from .rigopts import open_rig
 
 MISSED, MISSED_DEG = 0.5, 0.5  # cm, °: a walk that ends further than this from its goal did not do what it was asked
@@ -40,7 +40,6 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
     from ..errors import Refused
     from ..gait.drive import Drive
     from ..gait.walk import drive_order
-    from ..kinematics import JOINTS, LEGS
     from ..robot import Robot
 
     robot = Robot(p)
@@ -56,13 +55,7 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
     order = drive_order(engine.envelope, command)
     try:
         with rig:
-            print_notes(rig)
-            q0 = robot.neutral.q
-            stance = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-            if not as_json:
-                say_power_up(rig, stance, out, then=", then standing")
-            rig.move(stance, speed_limit=1.0)
-            print_notes(rig)
+            stand_up(rig, robot.neutral.q, out, say=not as_json)
             if not as_json:
                 out.print(f"walk: standing on {rig.identity}; walking on the drive engine, a step at a time "
                           "(Ctrl-C stops at once)", soft_wrap=True)

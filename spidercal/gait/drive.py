@@ -46,6 +46,7 @@ from ..profile.model import Profile
 from ..robot import Robot, to_body, to_world, turn
 from . import balance, checks, loads
 from .envelope import Envelope, Gait, twist_norm
+from .goal import Errand, finite
 from .swing import swing_joints
 from .zmp import G
 
@@ -230,8 +231,6 @@ class Drive:
         """A relative move from where the robot stands: ``(dx, dz)`` cm in its frame, then ``phi``
         rad of right turn, ending at rest in the neutral stance there (:class:`~.goal.Errand`; its
         ``done`` says when). The engine steers itself, tick by tick, until a command is given."""
-        from .goal import Errand
-
         self.errand = Errand(self, dx, dz, phi)
         return self.errand
 
@@ -241,9 +240,7 @@ class Drive:
         return self.errand is None or self.errand.done
 
     def _command(self, vx: float, vz: float, wz: float) -> None:
-        for name, v in (("vx", vx), ("vz", vz), ("wz", wz)):
-            if not math.isfinite(v):
-                raise ValueError(f"{name}: {v!r} is not a number")
+        finite(vx=vx, vz=vz, wz=wz)
         if (float(vx), float(vz), float(wz)) != self.requested:
             self.ref_c = None  # a new command starts its reference where the robot is: nothing to catch up
             self.ref_yaw = None

@@ -34,15 +34,20 @@ MAX_LEG = 50 * 60 * 10  # planning ticks a leg may take to its stop (ten minutes
 MAX_REST = 50 * 12  # ticks a stop may take to come to rest before the next leg begins anyway
 
 
+def finite(**values: float) -> None:
+    """ValueError naming the first of ``values`` (a command's or a move's numbers) that is not a number."""
+    for name, v in values.items():
+        if not math.isfinite(v):
+            raise ValueError(f"{name}: {v!r} is not a number")
+
+
 class Errand:
     """Take the engine by ``(dx, dz)`` cm in the body's frame, then ``phi`` rad of right turn, from
     where it stands. The engine calls :meth:`before_step` whenever it is about to plan; :attr:`done`
     once the robot is at rest on the goal (:attr:`goal`, world x, z, yaw)."""
 
     def __init__(self, drive, dx: float, dz: float, phi: float):
-        for name, v in (("dx", dx), ("dz", dz), ("phi", phi)):
-            if not math.isfinite(v):
-                raise ValueError(f"{name}: {v!r} is not a number")
+        finite(dx=dx, dz=dz, phi=phi)
         self.drive = drive
         start = self.pose()
         way = np.array([dx, dz], dtype=float)

@@ -19,12 +19,12 @@ The same methods as :class:`~.drive.Drive` (``command``, ``next_tick``, ``at_res
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import time
 from collections import deque
 
 from ..robot import Robot
+from .goal import finite
 
 AHEAD = 20  # ticks the planner keeps ready (400 ms at 50 Hz): more than a step's planning takes, retries and all
 #: … standing idle (nothing to do but hold): fewer, so that a command given then is planned after
@@ -114,9 +114,7 @@ class LiveDrive:
 
     def go(self, dx: float, dz: float, phi: float) -> None:
         """A relative move (:meth:`~.drive.Drive.go`): the engine steers itself until :attr:`errand_done`."""
-        for name, v in (("dx", dx), ("dz", dz), ("phi", phi)):  # (the planner's process would only fail on it)
-            if not math.isfinite(v):
-                raise ValueError(f"{name}: {v!r} is not a number")
+        finite(dx=dx, dz=dz, phi=phi)  # here: the planner's process would only fail on it
         self.errand_done = False
         self._errand += 1
         self._conn.send(("go", (float(dx), float(dz), float(phi))))

@@ -277,7 +277,7 @@ def drive_row(profile, robot, name, asked, target, seconds):
     """One command held from a stand for ``seconds``: what the body did over the last 3 s, and what
     each tick took to compute (the engine in this process: a tick that plans a step carries it)."""
     from spidercal.gait.drive import Drive
-    from spidercal.robot import turn
+    from spidercal.gait.following import velocity
 
     d = Drive(profile, robot)
     d.command(asked[0], asked[1], math.radians(asked[2]))
@@ -285,10 +285,8 @@ def drive_row(profile, robot, name, asked, target, seconds):
     started = time.perf_counter()
     ticks = [d.next_tick() for _ in range(int(seconds * robot.rate))]
     wall = time.perf_counter() - started
-    n = int(3.0 * robot.rate)
-    a, b = ticks[-n - 1].body, ticks[-1].body
-    vx, vz = (float(v) for v in turn(-0.5 * (a[2] + b[2]), b[:2] - a[:2]) / 3.0)  # in the body frame, mid-way
-    wz = math.degrees(b[2] - a[2]) / 3.0
+    vx, vz, wz = (float(v) for v in velocity(ticks, -int(3.0 * robot.rate) - 1, -1))  # the last 3 s, body frame
+    wz = math.degrees(wz)
     ms = np.array([t.compute_ms for t in ticks])
     three = [t.margin for t in ticks if int(np.count_nonzero(t.planted)) == 3]
     speed = math.hypot(vx, vz)

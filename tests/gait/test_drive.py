@@ -12,6 +12,7 @@ import pytest
 from spidercal.errors import Refused, TooFast
 from spidercal.gait import balance, checks
 from spidercal.gait.drive import Drive
+from spidercal.gait.following import velocity
 from spidercal.kinematics import LEGS
 
 
@@ -32,12 +33,7 @@ def drive(profile, robot, script, seconds):
 
 def body_velocity(ticks, robot, seconds):
     """Mean (vx, vz cm/s, wz rad/s) in the body frame over the last ``seconds``."""
-    n = int(seconds * robot.rate)
-    a, b = ticks[-n - 1].body, ticks[-1].body
-    rel = b[:2] - a[:2]
-    yaw = 0.5 * (a[2] + b[2])
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], b[2] - a[2]]) / (n / robot.rate)
+    return velocity(ticks, -int(seconds * robot.rate) - 1, -1)
 
 
 def recheck(robot, profile, ticks):

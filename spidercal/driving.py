@@ -131,9 +131,9 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         if quiet and not quiet_before and not ending and not steers:
             notices.emit(f"no command for {DEADMAN:g} s: slowing to a stop until the next one")
         quiet_before = quiet
-        if not steers and want != engine.requested:
-            engine.command(*want)
         if not steers:
+            if want != engine.requested:
+                engine.command(*want)
             notices.clipped(engine, want)
         for text in _drain(getattr(engine, "notices", None)):
             notices.emit(text)

@@ -49,9 +49,11 @@ def _serve(conn, profile, robot=None, envelope=None) -> None:
     taken = 0
     made = 0
     errand = 0  # the relative moves given so far (go): each tick says which it was made under
+    def ready() -> bool:  # ticks enough made ahead (fewer while the engine stands idle)
+        return made - taken >= (AHEAD_IDLE if engine.idle else AHEAD)
+
     while True:
-        ahead = AHEAD_IDLE if engine.idle else AHEAD
-        wait = 0.0 if made - taken < ahead else 0.05
+        wait = 0.05 if ready() else 0.0
         while conn.poll(wait):
             kind, value = conn.recv()
             if kind == "cmd":
@@ -64,7 +66,7 @@ def _serve(conn, profile, robot=None, envelope=None) -> None:
             elif kind == "quit":
                 return
             wait = 0.0
-        if made - taken >= (AHEAD_IDLE if engine.idle else AHEAD):
+        if ready():  # (a command just read may have ended the idling)
             continue
         try:
             tick = engine.next_tick()

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..kinematics import LEGS
 from ..robot import turn
-from .jog_view import split_keys
+from .keys import cbreak, split_keys
 
 KEYS_HELP = ("↑/↓ forward/back   ←/→ sideways   , . (a d) turn   space stop   + − speed step   q stop and quit")
 SPEED_STEPS = (1.0, 2.0, 5.0)  # cm/s per press (and 5, 10, 25 °/s of turn)
@@ -174,26 +174,14 @@ class TerminalKeys:
 
     def __init__(self, fd: int):
         self.fd = fd
-        self._saved = None
+        self._mode = cbreak(fd)
 
     def __enter__(self) -> "TerminalKeys":
-        import termios
-        import tty
-
-        self._saved = termios.tcgetattr(self.fd)
-        tty.setcbreak(self.fd)
-        # Ctrl-C must not flush the terminal's output: with the view's thread blocked writing a frame to
-        # a full pseudo-terminal, Linux's flush could leave that write (and every other) waiting for good
-        attrs = termios.tcgetattr(self.fd)
-        attrs[3] |= termios.NOFLSH
-        termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
+        self._mode.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
-        import termios
-
-        if self._saved is not None:
-            termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+        self._mode.__exit__(*exc)
 
     def read(self) -> list[str]:
         ready, _, _ = select.select([self.fd], [], [], 0)

@@ -33,6 +33,7 @@ from ..profile.model import JOINT_LABELS, Profile
 from ..rig import ALL_SERVOS, Rig
 from ..safety import Servo
 from .common import no_negative_zero
+from .keys import cbreak, split_keys
 
 STEPS = (0.001, 0.01, 0.1)  # rad
 
@@ -407,34 +408,8 @@ def build_view(session: JogSession):
     return Panel(grid, title=title, title_align="left")
 
 
-_SEQUENCES = {
-    "\x1b[C": "right", "\x1b[D": "left", "\x1b[A": "up", "\x1b[B": "down",
-    "\x1bOC": "right", "\x1bOD": "left", "\x1bOA": "up", "\x1bOB": "down",
-    "\x1b[Z": "shift-tab", "\t": "tab",
-}
-
-
-def split_keys(data: str) -> list[str]:
-    """Turn what the terminal sent into key names (escape sequences first)."""
-    keys = []
-    i = 0
-    while i < len(data):
-        for seq, name in _SEQUENCES.items():
-            if data.startswith(seq, i):
-                keys.append(name)
-                i += len(seq)
-                break
-        else:
-            keys.append(data[i])
-            i += 1
-    return keys
-
-
 def run_jog_view(profile: Profile, servo: Servo, rig: Rig, speed: float) -> None:
     """Run the live view until q; Ctrl-C leaves the servos held and exits 130."""
-    import termios
-    import tty
-
     from rich.live import Live
 
     from .common import console
@@ -442,14 +417,12 @@ def run_jog_view(profile: Profile, servo: Servo, rig: Rig, speed: float) -> None
     if not sys.stdin.isatty():
         raise BadInput("jog: the live view needs a terminal; give --to, --by or --us to move without one")
     fd = sys.stdin.fileno()
-    saved = termios.tcgetattr(fd)
     out = console()
     session = JogSession(profile, rig, servo, speed)
     with rig:
         session.message = rig.identity
-        tty.setcbreak(fd)
         try:
-            with Live(build_view(session), console=out, auto_refresh=False, transient=False) as live:
+            with cbreak(fd), Live(build_view(session), console=out, auto_refresh=False, transient=False) as live:
                 while not session.done:
                     ready, _, _ = select.select([fd], [], [], 0.25)
                     if not ready:
@@ -468,8 +441,6 @@ def run_jog_view(profile: Profile, servo: Servo, rig: Rig, speed: float) -> None
         except SpidercalError:
             _dropped(out, session)
             raise
-        finally:
-            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
     if session.unsaved:
         _dropped(out, session)
 

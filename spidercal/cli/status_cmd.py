@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from typing import Optional
@@ -10,6 +11,7 @@ import typer
 
 from . import app
 from .common import console, no_negative_zero, profile_option
+from .keys import cbreak
 from .rigopts import RigOptions, open_rig, with_rig_options
 
 WATCH_PERIOD = 0.25  # s between readings in --watch (4 Hz)
@@ -153,13 +155,6 @@ def _watch(reader: StatusReader, deg: bool) -> int:
     out = console()
     keys = sys.stdin.isatty()
     fd = sys.stdin.fileno() if keys else None
-    saved = None
-    if keys:
-        import termios
-        import tty
-
-        saved = termios.tcgetattr(fd)
-        tty.setcbreak(fd)
 
     def view(now):
         footer = Text(f"{time.strftime('%H:%M:%S')}  read {1 / WATCH_PERIOD:g}× a second; nothing is sent but questions.  "
@@ -167,7 +162,8 @@ def _watch(reader: StatusReader, deg: bool) -> int:
         return Panel(Group(render_status(now, deg, watching=True), footer), title="spidercal status", title_align="left")
 
     try:
-        with Live(view(reader.read()), console=out, auto_refresh=False, transient=False) as live:
+        with cbreak(fd) if keys else contextlib.nullcontext(), \
+                Live(view(reader.read()), console=out, auto_refresh=False, transient=False) as live:
             while True:
                 due = time.monotonic() + WATCH_PERIOD
                 while keys and (left := due - time.monotonic()) > 0:
@@ -181,7 +177,3 @@ def _watch(reader: StatusReader, deg: bool) -> int:
                 live.update(view(reader.read()), refresh=True)
     finally:
         reader.close()
-        if saved is not None:
-            import termios
-
-            termios.tcsetattr(fd, termios.TCSADRAIN, saved)

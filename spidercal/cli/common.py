@@ -124,3 +124,15 @@ def angle(text: str, option: str, default_unit: str = "rad", example: str | None
 
 def length(text: str, option: str) -> float:
     return quantity(text, LENGTH, option, "cm")
+
+
+def write_walk_files(profile, walk, trace, plot, mode: str = "walk") -> None:
+    """A walk's (or a drive's) ``--trace`` and ``--plot``, each when asked for (None: not)."""
+    if trace is not None:
+        from ..gait.trace import write_trace
+
+        write_trace(trace, profile, walk, mode=mode)
+    if plot is not None:
+        from ..gait.plot import plot_walk
+
+        plot_walk(plot, profile, walk)

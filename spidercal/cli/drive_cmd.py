@@ -189,20 +189,14 @@ def _keyboard(rig, engine, out, realtime: bool, sent: list):
 def _write_outputs(profile, ticks, trace, plot, out, quiet: bool = False) -> None:
     if not ticks:
         return
-    from ..gait.trace import write_trace
     from ..gait.walk import drive_walk
+    from .common import write_walk_files
 
-    walk = drive_walk(profile, ticks)
-    if trace is not None:
-        write_trace(trace, profile, walk, mode="drive")
-        if not quiet:
-            out.print(f"drive: trace in {trace}")
-    if plot is not None:
-        from ..gait.plot import plot_walk
-
-        plot_walk(plot, profile, walk)
-        if not quiet:
-            out.print(f"drive: plot in {plot}")
+    write_walk_files(profile, drive_walk(profile, ticks), trace, plot, mode="drive")
+    if not quiet:
+        for what, path in (("trace", trace), ("plot", plot)):
+            if path is not None:
+                out.print(f"drive: {what} in {path}")
 
 
 def _summary(result, identity: str) -> str:

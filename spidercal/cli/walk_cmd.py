@@ -11,7 +11,7 @@ import typer
 
 from . import app
 from .bringup_cmd import stand_up
-from .common import angle, console, length, profile_option
+from .common import angle, console, length, profile_option, write_walk_files
 from ..units import count
 from .common import NUMBERS
 from .rigopts import RigOptions, open_rig, with_rig_options
@@ -99,7 +99,7 @@ def walk(
 ) -> None:
     from ..errors import BadInput, Interrupted
     from ..gait.ticks import stance_q
-    from ..gait.trace import is_mcap, write_trace
+    from ..gait.trace import is_mcap
     from ..gait.walk import plan_walk
 
     if pose is not None:
@@ -161,12 +161,7 @@ def walk(
     if plan_only:
         _print_footfalls(out, w)
         return
-    if trace is not None:
-        write_trace(trace, p, w)
-    if plot is not None:
-        from ..gait.plot import plot_walk
-
-        plot_walk(plot, p, w)
+    write_walk_files(p, w, trace, plot)
     if animate is not None and len(w.ticks.t):
         from ..gait.animate import animate_walk
 

@@ -117,14 +117,9 @@ def _outputs(p, ticks, command, order, trace, plot):
     """The walk as far as it went, its trace and its plot (None: nothing moved)."""
     if not ticks:
         return None
-    from ..gait.trace import write_trace
     from ..gait.walk import as_walk
+    from .common import write_walk_files
 
     w = as_walk(p, ticks, command, order)
-    if trace is not None:
-        write_trace(trace, p, w)
-    if plot is not None:
-        from ..gait.plot import plot_walk
-
-        plot_walk(plot, p, w)
+    write_walk_files(p, w, trace, plot)
     return w

@@ -96,13 +96,50 @@ def arch(robot: Robot, geo, base: np.ndarray, body: np.ndarray, th0, th1, tau) -
 def lift(robot: Robot, geo, base: np.ndarray, height: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """``base`` (S, 3) moved along ``direction`` in joint space, on every tick as far as it takes
     to put the foot ``height`` (S,) above the ground (between two far-apart footholds a
-    straight line in θ sags a few millimetres below the ground)."""
+    straight line in θ sags a few millimetres below the ground).
+
+    The foot's height along the move is a sum of two sines (eq. (2.1): ``y = mount_y −
+    d2·sin θ2 − d3·sin(θ2 + θ3)``, θ moved by ``s·direction``), rising with ``s`` over the
+    bracket: halvings put ``s`` near its root, Newton's steps (the derivative is the
+    sines' cosines) finish it to round-off, kept inside the bracket."""
     target = -robot.height + height
+    t2, t23 = base[:, 1], base[:, 1] + base[:, 2]
+    u2, u23 = float(direction[1]), float(direction[1] + direction[2])
+    y0 = float(geo.mount[1])
+    d2, d3 = float(geo.d2), float(geo.d3)
+
+    def below(s):  # the foot's height at s, less the target's
+        return y0 - d2 * np.sin(t2 + s * u2) - d3 * np.sin(t23 + s * u23) - target
+
     lo = np.full(len(base), -0.6)
     hi = np.full(len(base), 1.6)
-    for _ in range(26):  # to 3e-8 rad
+    if u23 == u2:  # the femur alone (both angles move alike): one sine, R·sin(θ2 + s·u + φ), solved outright
+        R = np.hypot(d2 + d3 * np.cos(base[:, 2]), d3 * np.sin(base[:, 2]))
+        phi = np.arctan2(d3 * np.sin(base[:, 2]), d2 + d3 * np.cos(base[:, 2]))
+        k = (y0 - target) / R
+        # the rising side: the sine's argument in its principal branch, where the height grows with s
+        s = (np.arcsin(np.clip(k, -1.0, 1.0)) - t2 - phi) / u2
+        if np.all(np.abs(k) <= 1.0) and np.all((s >= lo) & (s <= hi)) and np.all(np.abs(below(s)) <= 1e-9):
+            return base + s[:, None] * direction
+    for _ in range(10):  # to 2e-3 rad (the root the halving alone finds, where the height has two)
         mid = 0.5 * (lo + hi)
-        up = forward(geo, base + mid[:, None] * direction)[:, 1] < target
+        up = below(mid) < 0.0
         lo = np.where(up, mid, lo)
         hi = np.where(up, hi, mid)
-    return base + (0.5 * (lo + hi))[:, None] * direction
+    s = 0.5 * (lo + hi)
+    for _ in range(3):  # quadratic from 1e-3 rad: 1e-6, 1e-12, round-off
+        g = below(s)
+        slope = -d2 * u2 * np.cos(t2 + s * u2) - d3 * u23 * np.cos(t23 + s * u23)
+        step = np.divide(g, slope, out=np.zeros_like(g), where=np.abs(slope) > 1e-12)
+        s = np.clip(s - step, lo, hi)
+    stray = np.abs(below(s)) > 1e-9  # no root in the bracket (the height out of reach): halving on, as far as it goes
+    if stray.any():
+        lo, hi = lo[stray], hi[stray]
+        t2, t23, target = t2[stray], t23[stray], target[stray]
+        for _ in range(16):  # to 3e-8 rad
+            mid = 0.5 * (lo + hi)
+            up = below(mid) < 0.0
+            lo = np.where(up, mid, lo)
+            hi = np.where(up, hi, mid)
+        s[stray] = 0.5 * (lo + hi)
+    return base + s[:, None] * direction

@@ -138,3 +138,18 @@ def test_validate_prints_the_com(reference_path):
     out = runner.invoke(app, ["validate", str(reference_path), "--format", "json"])
     com = json.loads(out.output)["profiles"][0]["com"]
     assert com["whole_robot"] is True and com["mass_g"] == pytest.approx(548)
+
+
+def test_the_robots_com_in_one_pass_is_robot_com(reference, reference_text):
+    """:meth:`Robot.com` (all legs at once, the moments summed in the leg plane) is :func:`robot_com`."""
+    from spidercal.robot import Robot
+
+    rng = np.random.default_rng(3)
+    theta = reference.calibration().offset + rng.normal(0.0, 0.4, (50, 4, 3))
+    robot = Robot(reference)
+    np.testing.assert_allclose(robot.com(theta), robot_com(reference, theta), atol=1e-12)
+    np.testing.assert_allclose(robot.com(theta[0]), robot_com(reference, theta[0]), atol=1e-12)
+    heavier = reference_text.replace("masses: [28, 26, 8]", "masses: [28, 60, 8]", 1)
+    p = parse_profile(heavier, "robot.yaml")
+    np.testing.assert_allclose(Robot(p).com(theta), robot_com(p, theta), atol=1e-12)
+    assert not np.allclose(Robot(p).com(theta), robot.com(theta))  # (the masses count)

@@ -31,10 +31,13 @@ foothold may move only within its trust radius of the estimate.
 **Rows that cannot bind** are left out: a polygon or sector row with more than
 ``PRUNE`` cm of room at the estimate. The exact check covers them, and the engine
 solves again with them in (``Problem.keep_all``) when one turns out to be violated.
+**Rows that seldom bind** (the jerk's, :data:`LAZY`) are left out of the first solve and
+the answer is checked against them; those it breaks are put in and it is solved again — the
+same answer as with every row, from a smaller programme.
 
 The programme is dense and small (~85 variables: 24 jerk blocks each of x, z and yaw,
 and the footholds; 1 200–3 000 rows), and the dual active-set solver of Goldfarb and
-Idnani (``quadprog``) solves it in 10–25 ms on this machine (median 15 ms walking forward).
+Idnani (``quadprog``), whose time grows with the rows, solves it in 5–10 ms on this machine.
 """
 
 from __future__ import annotations
@@ -165,6 +168,7 @@ class Path:
     jerk: np.ndarray  # (blocks, 2)
     yaw: np.ndarray  # (S,) rad
     rows: int = 0
+    solves: int = 1  # quadprog's: 1, or more when rows it was first solved without had to be put in
 
 
 WEIGHTS = {
@@ -195,6 +199,13 @@ class _Rows:
             self.b.append(b)
             self.what.append((what, ticks))
 
+    def lazy_mask(self) -> np.ndarray:
+        """Per row of :meth:`stacked`: whether the programme is first solved without it (a
+        :data:`LAZY` kind, :func:`_solve_lazily`)."""
+        if not self.b:
+            return np.zeros(0, dtype=bool)
+        return np.concatenate([np.full(len(b), what in LAZY) for (what, _), b in zip(self.what, self.b)])
+
     def stacked(self) -> tuple[np.ndarray, np.ndarray]:
         if not self.A:
             return np.zeros((0, self.n)), np.zeros(0)
@@ -204,8 +215,6 @@ class _Rows:
 def solve(prob: Problem, diagnose: bool = False) -> Path | None:
     """The window's path (None when the programme has no solution; with ``diagnose``, the rows
     that would have to give, as :attr:`Problem.why`)."""
-    import quadprog
-
     win = prob.window
     mp = win.maps(prob.origin)
     nb = mp["blocks"]
@@ -274,15 +283,43 @@ def solve(prob: Problem, diagnose: bool = False) -> Path | None:
     A, b = rows.stacked()
     H, f = _objective(prob, mp, nb, n, f0, cx, ax, yx, ya)
     Aeq, beq = _rest_at_end(prob, mp, nb, n, cx, ax, yx, ya)
-    try:
-        x = quadprog.solve_qp(H, -f, np.vstack([Aeq, -A]).T, np.concatenate([beq, -b]), meq=len(beq))[0]
-    except ValueError:  # "constraints are inconsistent, no solution"
+    x, solves = _solve_lazily(H, f, A, b, Aeq, beq, rows.lazy_mask())
+    if x is None:  # "constraints are inconsistent, no solution"
         if diagnose:
             prob.why = _elastic(H, f, A, b, Aeq, beq, rows)
         return None
     J = np.stack([x[:nb], x[nb:y0]], axis=1)
     yaw = yx + mp["Gc"] @ x[y0:f0]
-    return Path(prob.origin, cx + mp["Gc"] @ J, ax + mp["Ga"] @ J, x[f0:].reshape(nF, 2), J, yaw, rows=len(b))
+    return Path(prob.origin, cx + mp["Gc"] @ J, ax + mp["Ga"] @ J, x[f0:].reshape(nF, 2), J, yaw, rows=len(b),
+                solves=solves)
+
+
+#: rows the programme is first solved without: they seldom bind (the jerk's, held back by the
+#: acceleration's bounds; measured: 18 of 492 solves needed one back), and the answer is checked
+#: against them — those it breaks are put in and it is solved again — so the answer is the same
+#: as with them all, while quadprog, whose time grows with the rows it is given, gets ~20 % fewer
+LAZY = ("body jerk", "turn jerk")
+
+
+def _solve_lazily(H, f, A, b, Aeq, beq, lazy: np.ndarray):
+    """``(x, solves)``: ``argmin ½xᵀHx + fᵀx`` with ``A·x ≤ b`` and ``Aeq·x = beq`` (x None when there
+    is none), solved first without the ``lazy`` rows, then with those the answer breaks, until it
+    breaks none — a relaxation's optimum that keeps every row is the whole programme's (H is
+    positive definite, so there is one optimum)."""
+    import quadprog
+
+    use = ~lazy
+    for solves in range(1, 5):
+        sel = np.nonzero(use)[0]
+        try:
+            x = quadprog.solve_qp(H, -f, np.vstack([Aeq, -A[sel]]).T, np.concatenate([beq, -b[sel]]), meq=len(beq))[0]
+        except ValueError:  # a relaxation without a solution: the whole programme has none either
+            return None, solves
+        broken = ~use & (A @ x - b > 1e-9)
+        if not broken.any():
+            return x, solves
+        use |= broken
+    return (x if np.all(A @ x - b <= 1e-9) else None), solves
 
 
 def _elastic(H, f, A, b, Aeq, beq, rows: _Rows) -> list[tuple[float, str, int]]:
@@ -328,6 +365,7 @@ def _polygon_rows(prob: Problem, rows: _Rows, mp, on_c, on_foot, cx, ax, kappa) 
     centre = np.where(planted[..., None], feet, 0.0).sum(axis=1) / count[:, None]
     angle = np.where(planted, np.arctan2(feet[..., 1] - centre[:, None, 1], feet[..., 0] - centre[:, None, 0]), np.inf)
     ring = np.argsort(angle, axis=1)  # the planted feet counter-clockwise, the lifted one last
+    parts = []
     for e in range(4):
         has = e < count
         k = idx[has]
@@ -357,15 +395,26 @@ def _polygon_rows(prob: Problem, rows: _Rows, mp, on_c, on_foot, cx, ax, kappa) 
             dp = pe / Ls[:, None]
             da = (perp_v - pe + m * us) / Ls[:, None]
             db = (-perp_v - m * us) / Ls[:, None]
-            # g0 + dp·(p − p0) + da·(F_a − F_a0) + db·(F_b − F_b0) ≥ 0, p = c − κ·a for the ZMP
-            A, const = on_c(kk, -dp, mp["Gc"], cx)
-            if zmp_row:
-                A2, c2 = on_c(kk, kappa[kk, None] * dp, mp["Ga"], ax)
-                A += A2
-                const = const + c2
-            const = const + on_foot(A, kk, a_, -da) + on_foot(A, kk, b_, -db)
             rhs = g0 - np.einsum("md,md->m", dp, p0) - np.einsum("md,md->m", da, Fa[s2]) - np.einsum("md,md->m", db, Fb[s2])
-            rows.add(A, rhs - const, "ZMP margin" if zmp_row else "CoM margin", kk - 1)
+            parts.append((kk, a_, b_, dp, da, db, rhs, zmp_row))
+    if not parts:
+        return
+    # g0 + dp·(p − p0) + da·(F_a − F_a0) + db·(F_b − F_b0) ≥ 0, p = c − κ·a for the ZMP: every
+    # edge's rows in one pass, added edge by edge
+    kk, a_, b_, dp, da, db = (np.concatenate([p[j] for p in parts]) for j in range(6))
+    zmp = np.concatenate([np.full(len(p[0]), p[7]) for p in parts])
+    A, const = on_c(kk, -dp, mp["Gc"], cx)
+    if zmp.any():
+        A2, c2 = on_c(kk[zmp], kappa[kk[zmp], None] * dp[zmp], mp["Ga"], ax)
+        A[zmp] += A2
+        const[zmp] = const[zmp] + c2
+    const = const + on_foot(A, kk, a_, -da) + on_foot(A, kk, b_, -db)
+    b = np.concatenate([p[6] for p in parts]) - const
+    at = 0
+    for p in parts:
+        sl = slice(at, at + len(p[0]))
+        rows.add(A[sl], b[sl], "ZMP margin" if p[7] else "CoM margin", kk[sl] - 1)
+        at = sl.stop
 
 
 #: how much of the sector's outer radius the programme uses: its arc is taken as a tangent
@@ -438,6 +487,7 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
     ss = prob.sectors
     N = prob.window.N
     idx = np.arange(1, N + 2, SECTOR_EVERY) + 1
+    parts = []
     for i in range(4):
         k = idx[prob.planted[idx, i]]
         if not len(k):
@@ -463,8 +513,20 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
         for nrm, bound, room in cases:
             keep = np.ones(M, dtype=bool) if prob.keep_all else room < PRUNE
             if keep.any():
-                _foot_rows(prob, rows, on_c, on_foot, on_yaw, cx, k[keep], np.full(int(keep.sum()), i),
-                           np.ascontiguousarray(nrm[keep]), bound[keep], f"{LEGS[i]} sector")
+                parts.append((k[keep], i, nrm[keep], bound[keep]))
+    if not parts:
+        return
+    # all legs' rows in one pass, added leg by leg (each names its leg, for a diagnosis)
+    kk = np.concatenate([p[0] for p in parts])
+    legs = np.concatenate([np.full(len(p[0]), p[1]) for p in parts])
+    nrm = np.concatenate([p[2] for p in parts])
+    A, const = _fb_form(prob, on_c, on_foot, on_yaw, cx, kk, legs, nrm)
+    b = np.einsum("md,md->m", nrm, prob.com_rel[kk]) - np.concatenate([p[3] for p in parts]) - const
+    at = 0
+    for p in parts:
+        sl = slice(at, at + len(p[0]))
+        rows.add(A[sl], b[sl], f"{LEGS[p[1]]} sector", kk[sl] - 1)
+        at = sl.stop
 
 
 @dataclass

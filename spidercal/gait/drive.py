@@ -403,14 +403,10 @@ class Drive:
         held, self.followed = self.followed, (0.0, 0.0, 0.0)
         try:
             for settle in (False, True):
-                plan = self._new_plan({}, settle=settle)
-                if plan is None:
-                    continue
-                try:
-                    self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
+                taken, why = self._take(lambda stretch: self._new_plan(stretch, settle=settle))
+                if taken:
                     return
-                except Refused as why:
-                    last = why
+                last = why or last
         finally:
             self.followed = held
         # the engine's ticks so far all passed every check: the servos can hold the last one
@@ -418,28 +414,42 @@ class Drive:
         raise Refused(f"no step from here passes its checks, not even a stop ({reason})") from last
 
     def _take_step(self) -> bool:
-        """Plan from the origin and take the plan's next step (a swing the ticks find too fast for
-        its joints is planned again, longer); from a stand, with each leg first in turn. True
-        when a step was taken."""
-        stretch: dict[tuple[int, int], int] = {}
-        for _attempt in range(3):
+        """Plan from the origin and take the plan's next step (:meth:`_take`); from a stand, with
+        each leg first in turn. True when a step was taken."""
+        def make(stretch):
             plan = self._new_plan(stretch)
             if plan is None and self.resting:
                 plan = self._any_first_leg(lambda: self._new_plan(stretch))
+            return plan
+
+        taken, _ = self._take(make)
+        if taken:
+            self._trust_more()
+            self.failed_starts = 0
+        return taken
+
+    def _take(self, make) -> tuple[bool, Refused | None]:
+        """Take the next step of ``make(stretch)``'s plan: (True, None), or (False, why the last plan's
+        ticks did not pass; None when there was no plan). A swing the ticks find too fast for its
+        joints is planned again, longer (up to three tries) — for a stop as for a step on: a stop
+        whose swing came out 3 % over its knee's jerk gave the drive up."""
+        stretch: dict[tuple[int, int], int] = {}
+        last = None
+        for _attempt in range(3):
+            plan = make(stretch)
             if plan is None:
-                return False
+                return False, last
             try:
                 self._commit(*self._make_ticks(plan, self._step_end(plan)), plan)
-                self._trust_more()
-                self.failed_starts = 0
-                return True
+                return True, None
             except Refused as why:
+                last = why
                 grow = self._stretch_for(plan, why)
                 if grow is None:
-                    return False
+                    return False, last
                 key, extra = grow
                 stretch[key] = stretch.get(key, 0) + extra
-        return False
+        return False, last
 
     def _part_way(self) -> bool:
         """A new command no plan reaches from here (a stop, a turn or a reversal at speed): a step
@@ -633,14 +643,14 @@ class Drive:
         """Yaw for ticks o − 1 … o + N + 1: the turn rate follows the command's (``share`` of it
         per window tick; a critically damped filter) and comes to rest by ``t_stop``."""
         N, dt = self.window.N, self.robot.dt
-        yaw = np.empty(N + 3)
-        yaw[:3] = self.yaw_hist
+        yaw = [float(v) for v in self.yaw_hist] + [0.0] * N  # (in floats: 120 ticks a plan, several plans a step)
         rate = (yaw[2] - yaw[1]) / dt
         rate_dot = (yaw[2] - 2 * yaw[1] + yaw[0]) / dt**2
         K = YAW_RATE_GAIN
         aim = float(self.target[2]) if self.target is not None and wz else None  # a heading to stop on
+        shares = share.tolist() if share is not None else None
         for k in range(1, N + 1):  # from tick k to k + 1
-            w = wz * (share[k] if share is not None else 1.0)
+            w = wz * (shares[k] if shares is not None else 1.0)
             target = w if k < t_stop - 25 else w * max(0.0, (t_stop - k) / 25.0) ** 2
             if aim is not None:  # slowing (at TARGET_YAW_DECEL, the filter's lag ahead) to stop on it
                 left = max(0.0, (aim - yaw[k + 1] - rate * 2.0 / K) * math.copysign(1.0, wz))
@@ -653,7 +663,7 @@ class Drive:
             yaw[k + 2] = yaw[k + 1] + dt * rate
             if aim is not None and (yaw[k + 2] - aim) * wz > 0:  # never past it
                 yaw[k + 2], rate, rate_dot = aim, 0.0, 0.0
-        return yaw
+        return np.array(yaw)
 
     def _stance_room(self, swings: list[Swing], cmd, t_stop: int) -> tuple[float, int]:
         """How much of the command the feet planted now can follow until they lift: the largest
@@ -704,19 +714,23 @@ class Drive:
         if self.goal is not None and not any(cmd):  # stopping at a pose: the reference is the pose
             c_goal = to_world(self.goal, self.robot.com_stance)
             return np.repeat(c_goal[None], n, axis=0), np.zeros((n, 2))
-        target = np.array(cmd[:2], dtype=float)
-        v_body = np.empty((n, 2))
-        v = self.ref_v[:2].astype(float).copy()
+        tx, tz = float(cmd[0]), float(cmd[1])
+        vx, vz = float(self.ref_v[0]), float(self.ref_v[1])
         step = REF_ACCEL * dt
-        for k in range(n):
-            want = target * (share[min(k, len(share) - 1)] if share is not None else 1.0)
-            gap = want - v
-            size = float(np.hypot(gap[0], gap[1]))
+        shares = share.tolist() if share is not None else [1.0]
+        last = len(shares) - 1
+        v_body = []
+        for k in range(n):  # (in floats: a tick's arithmetic on two numbers, 180 times a plan)
+            f = shares[min(k, last)]
+            gx, gz = tx * f - vx, tz * f - vz
+            size = float(np.hypot(gx, gz))
             if size > step:
-                gap *= step / size
+                scale = step / size
+                gx, gz = gx * scale, gz * scale
             if k >= 1:
-                v = v + gap
-            v_body[k] = v
+                vx, vz = vx + gx, vz + gz
+            v_body.append((vx, vz))
+        v_body = np.array(v_body)
         yaw_ext = np.concatenate([yaw, np.full(extra, yaw[-1]) + (yaw[-1] - yaw[-2]) * np.arange(1, extra + 1)])
         v_world = turn(yaw_ext, v_body)
         c = np.empty((n, 2))
@@ -915,47 +929,58 @@ class Drive:
         out = {}
         where = (self.feet + self.roll).copy()  # where each leg lifts from: its foot now, or its last landing
         eps = 1e-3
+        # every swing of the window at once: its leg, the rows of its lift-off and touchdown (the two
+        # ticks of each), and the feet there (where it lifts from, where it lands)
+        todo, rows, ends = [], [], []
         for j, s in enumerate(swings):
-            i = s.leg
-            F0, F1 = where[i].copy(), np.asarray(footholds[j], dtype=float)
-            where[i] = F1
-            rows = [s.lift - o + d for d in (0, 1)] + [s.land - o + d for d in (1, 2)]
-            if max(rows) >= S or min(rows) < 0:
-                continue
-            pts = []
-            for row, F in zip(rows, (F0, F0, F1, F1)):
-                rel = self.com_rel if com_rel is None else com_rel[row]
-                pose = np.array([*(c[row] - turn(yaw[row], rel)), yaw[row]])
-                fb = to_body(pose, F)
-                pts.append([fb[0], -r.height, fb[1]])
-            pts = np.array(pts)
-            probe = np.concatenate([pts, pts[1:3] + [eps, 0, 0], pts[1:3] + [0, 0, eps]])  # ∂θ/∂fb at lift and touchdown
-            th_all, ok = r.ik(np.repeat(probe[:, None, :], 4, axis=1))
-            th_all, ok = th_all[:, i], ok[:, i]
-            th = th_all[:4]
-            if not ok.all():
+            F0, F1 = where[s.leg].copy(), np.asarray(footholds[j], dtype=float)
+            where[s.leg] = F1
+            rw = [s.lift - o, s.lift - o + 1, s.land - o + 1, s.land - o + 2]
+            if max(rw) < S and min(rw) >= 0:
+                todo.append(j)
+                rows.append(rw)
+                ends.append([F0, F0, F1, F1])
+        if not todo:
+            return out
+        legs = np.array([swings[j].leg for j in todo])
+        rows = np.array(rows)  # (M, 4)
+        rel = np.broadcast_to(self.com_rel, rows.shape + (2,)) if com_rel is None else com_rel[rows]
+        pose = np.concatenate([c[rows] - turn(yaw[rows], rel), yaw[rows][..., None]], axis=-1)
+        fb = to_body(pose, np.array(ends))
+        pts = np.stack([fb[..., 0], np.full(fb.shape[:-1], -r.height), fb[..., 1]], axis=-1)  # (M, 4, 3)
+        probe = np.concatenate([pts, pts[:, 1:3] + [eps, 0, 0], pts[:, 1:3] + [0, 0, eps]], axis=1)  # ∂θ/∂fb at lift and touchdown
+        M = len(todo)
+        feet = np.repeat(r.neutral.feet[None, None], M, axis=0).repeat(probe.shape[1], axis=1)  # the other legs: standing
+        feet[np.arange(M), :, legs] = probe
+        th_all, ok = r.ik(feet)
+        th_all, ok = th_all[np.arange(M), :, legs], ok[np.arange(M), :, legs]  # (M, 8, 3), (M, 8)
+        th = th_all[:, :4]
+        v0, v1 = (th[:, 1] - th[:, 0]) / dt, (th[:, 3] - th[:, 2]) / dt
+        air0 = np.array([swings[j].land - swings[j].lift - 1 for j in todo])
+        n = air0[:, None] + np.arange(16)  # (M, 16) the air ticks tried
+        T = (n + 1)[..., None] * dt
+        _, vc = cruise_ramp((th[:, 2] - th[:, 1])[:, None], v0[:, None], v1[:, None], T,
+                            SWING_BUDGET * r.cal.max_accel[legs][:, None], SWING_BUDGET * r.cal.max_jerk[legs][:, None])
+        peak = np.maximum(np.abs(vc), np.maximum(np.abs(v0), np.abs(v1))[:, None])  # (M, 16, 3)
+        top = r.cal.max_speed[legs]  # (M, 3)
+        fine = np.all(peak <= use * top[:, None], axis=2)  # (M, 16)
+        for m, j in enumerate(todo):
+            if not ok[m].all():
                 continue  # the programme's sector rows and the checks say why
-            v0, v1 = (th[1] - th[0]) / dt, (th[3] - th[2]) / dt
-            air0 = s.land - s.lift - 1
-            n = np.arange(air0, air0 + 16)
-            T = (n + 1)[:, None] * dt
-            _, vc = cruise_ramp(th[2] - th[1], v0, v1, T, SWING_BUDGET * r.cal.max_accel[i], SWING_BUDGET * r.cal.max_jerk[i])
-            peak = np.maximum(np.abs(vc), np.maximum(np.abs(v0), np.abs(v1)))
-            top = r.cal.max_speed[i]
-            fine = np.all(peak <= use * top, axis=1)
-            first = int(np.argmax(fine)) if fine.any() else len(n) - 1
+            i = legs[m]
+            first = int(np.argmax(fine[m])) if fine[m].any() else n.shape[1] - 1
             if first > 0:
                 out[(i, j)] = int(first)
             elif boxes is not None and (kept is None or kept[j]):
                 # how far each end's joints may still move: the cruise speed moves by about
                 # Δθ/((1 − ρ)·T) for an end moved by Δθ
-                room = np.clip((SWING_ACCEPT * top - peak[0]) * 0.7 * T[0, 0], 0.02, 0.3)
-                grad = lambda k: np.stack([(th_all[4 + k] - th[1 + k]) / eps, (th_all[6 + k] - th[1 + k]) / eps], axis=-1)  # noqa: E731
-                for k, row in ((0, rows[1]), (1, rows[2])):
+                room = np.clip((SWING_ACCEPT * top[m] - peak[m, 0]) * 0.7 * T[m, 0, 0], 0.02, 0.3)
+                for k, row in ((0, rows[m, 1]), (1, rows[m, 2])):
                     if row <= 1 and k == 0:
                         continue  # lift-off now: its pose is fixed already
-                    boxes.append(balance.JointBox(np.array([row]), np.array([i]), th[1 + k][None], grad(k)[None],
-                                                  (th[1 + k] - room)[None], (th[1 + k] + room)[None], f"{LEGS[i]} swing"))
+                    grad = np.stack([(th_all[m, 4 + k] - th[m, 1 + k]) / eps, (th_all[m, 6 + k] - th[m, 1 + k]) / eps], axis=-1)
+                    boxes.append(balance.JointBox(np.array([row]), np.array([i]), th[m, 1 + k][None], grad[None],
+                                                  (th[m, 1 + k] - room)[None], (th[m, 1 + k] + room)[None], f"{LEGS[i]} swing"))
         return out
 
     def _stance_rates(self, planted, feet, c_lin, yaw, com_rel) -> list:
@@ -1247,15 +1272,12 @@ class Drive:
         # the two ticks after the touchdown: the planned body there (the CoM where the legs put it
         # at the touchdown), the foot on its foothold
         rel = com_rel[min(swing.land - (self.origin + 1), len(com_rel) - 1)]
-        for k in (swing.land + 1, swing.land + 2):
-            row = plan.at(k)
-            cpos = plan.c[min(row, len(plan.c) - 1)]
-            y = plan.yaw[min(row, len(plan.yaw) - 1)]
-            pose = np.array([*(cpos - turn(y, rel)), y])
-            fb = to_body(pose, swing.foothold)
-            th, _ = r.ik(np.array([[fb[0], -r.height, fb[1]]] * 4))
-            after.append(th[i])
-        after = np.array(after[:3])
+        rows = np.minimum([plan.at(swing.land + 1), plan.at(swing.land + 2)], len(plan.c) - 1)
+        y = plan.yaw[rows]
+        pose = np.concatenate([plan.c[rows] - turn(y, rel), y[:, None]], axis=1)
+        fb = to_body(pose, swing.foothold)
+        th, _ = r.ik(np.repeat(np.stack([fb[:, 0], np.full(2, -r.height), fb[:, 1]], axis=-1)[:, None, :], 4, axis=1))
+        after = np.array((after + list(th[:, i]))[:3])
         a_row = swing.lift - (self.origin + 1)
         b_row = swing.land - (self.origin + 1)
         bodies = body[max(a_row, 0): b_row + 1]

@@ -4,6 +4,7 @@ a stop on four feet, clipping; and the checks themselves shown to catch what the
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -358,6 +359,28 @@ def test_the_programme_shifts_the_body_over_three_feet_before_a_lift(robot):
     assert np.allclose(path.c[-1], path.c[-2]) and np.allclose(path.a[-1], 0.0, atol=1e-9)
 
 
+def test_rows_left_out_at_first_are_put_back_when_the_answer_breaks_them(robot, monkeypatch):
+    """The jerk's rows are solved without at first (they seldom bind) and the answer checked
+    against them: with the jerk bound tight enough to bind, they are put back and the answer is
+    the programme's with every row in from the start."""
+    def both(prob_of):
+        lazy = balance.solve(prob_of())
+        monkeypatch.setattr(balance, "LAZY", ())
+        full = balance.solve(prob_of())
+        monkeypatch.undo()
+        return lazy, full
+
+    lazy, full = both(lambda: standing_problem(robot))
+    assert lazy.solves == 1 and full.solves == 1  # (not binding: solved once, without them)
+    np.testing.assert_allclose(lazy.c, full.c, atol=1e-7)
+    tight = 0.8 * float(np.hypot(*lazy.jerk.T).max())  # (the jerk it uses, unbounded by its rows)
+    lazy, full = both(lambda: dataclasses.replace(standing_problem(robot), jerk=tight))
+    assert lazy.solves > 1  # they bound: put back, solved again
+    np.testing.assert_allclose(lazy.c, full.c, atol=1e-7)
+    np.testing.assert_allclose(lazy.foothold, full.foothold, atol=1e-7)
+    assert np.hypot(*lazy.jerk.T).max() <= tight * (1 + 1e-6)
+
+
 def test_the_programme_says_when_no_body_path_holds_the_margin(robot):
     assert balance.solve(standing_problem(robot, lift_at=1)) is None  # no time to shift before the lift
     assert balance.solve(standing_problem(robot, margin=20.0)) is None  # no triangle holds 20 cm
@@ -429,3 +452,28 @@ def test_when_not_even_a_stop_passes_the_drive_says_so(profile, robot, monkeypat
             d.next_tick()
     assert "nothing moved" not in str(why.value)
     assert "RF.2 would need 97.0%" in str(why.value)
+
+
+def test_a_stop_whose_swing_is_too_fast_is_planned_again_longer(profile, robot, monkeypatch):
+    """The walk's steps refused and the stop's first swing found too fast for a knee (as a stop's
+    swing 3 % over RB.2's jerk was): the stop is planned again with that swing longer, as a step
+    on is, rather than the drive giving up."""
+    d = _walking(profile, robot)
+    _no_step_passes(d, monkeypatch, stepping_stop_passes=True)
+    asked = []
+    real_plan, patched_ticks = d._new_plan, d._make_ticks
+    monkeypatch.setattr(d, "_new_plan", lambda stretch=None, settle=True: asked.append(dict(stretch or {}))
+                        or real_plan(stretch, settle))
+
+    def too_fast_once(plan, end):
+        swinging = any(sw.lift >= d.origin for sw in plan.swings)
+        if plan is not d.plan and swinging and not asked[-1]:  # a stop's plan that steps, as first timed
+            raise TooFast("1.00 s (step 9 swing RB): RB.2 would need 2.07e+04 rad/s³ of jerk, above its 20000",
+                          ("RB", 2), 1.035, 3)
+        return patched_ticks(plan, end)
+
+    monkeypatch.setattr(d, "_make_ticks", too_fast_once)
+    ticks = [d.next_tick() for _ in range(int(3 * robot.rate))]
+    assert d.stats.stops >= 1 and ticks[-1].planted.all()
+    longer = [s for s in asked if s]
+    assert longer and all(extra >= 1 for s in longer for extra in s.values())

@@ -150,7 +150,7 @@ class Problem:
     yaw_jerk: float = 40.0  # rad/s³
     joints: list = field(default_factory=list)  # JointBox: joints of planted feet kept in boxes
     rates: list = field(default_factory=list)  # JointRate: planted joints' speeds
-    old_erosion: np.ndarray | None = None  # (4,) cm for the feet planted before the window (their room now, if less)
+    old_erosion: np.ndarray | None = None  # (4,) cm for the feet planted before the window (the room the last plan left them, if less)
     foot_weight: np.ndarray | None = None  # (F,) per foothold, instead of WEIGHTS["foot"]
     keep_all: bool = False  # every row, pruned or not
     why: list | None = None  # after a failed solve with diagnose: the rows that would have to give

@@ -282,9 +282,11 @@ class Drive:
     def idle(self) -> bool:
         """Standing still with nothing to do — no command, no move under way, no foot still to step,
         nothing planned that moves, nothing queued: the next tick holds the last one, unplanned, so
-        that a command given now is planned from the very next tick."""
+        that a command given now is planned from the very next tick. (Not while a reversal's stop
+        is under way: its end is where the new way is taken up — held, it would stand for good.)"""
         return (not self.queue and self.last_tick is not None and not any(self.followed) and self.errand is None
-                and self.goal is None and self.target is None and not self.to_settle and self.at_rest)
+                and self.goal is None and self.target is None and not self.to_settle and self.reverse_to is None
+                and self.at_rest)
 
     @property
     def at_rest(self) -> bool:
@@ -828,7 +830,9 @@ class Drive:
         if moving and t_stop > 1:
             prob.w_yaw[1: t_stop + 1] = 1.0
         if abs(cmd[2]) < 1e-9:  # told not to turn: the heading is held, so it does not drift round
-            held = self.yaw_hist[1] if self.ref_yaw is None else self.ref_yaw
+            # (stopping, the heading it has: turned back to the one the walk held, a degree or so, the
+            # body crept round for a second after its feet were down)
+            held = self.yaw_hist[1] if self.ref_yaw is None or not moving else self.ref_yaw
             if self.goal is not None:
                 held = float(self.goal[2])
             prob.yaw_hold = np.full(S, held)
@@ -1031,11 +1035,27 @@ class Drive:
         if moving and t_stop > 1:
             w_vel[1: t_stop + 1] = 1.0
             w_pos[1: t_stop + 1] = 1.0
+        elif self.goal is None and not moving:
+            # a stop: come to rest where the body's way ends — drawn back to where the stop began (or
+            # to where the CoM stood at each plan of it), the body crept for a second or more
+            w_vel[1:] = 1.0
         else:
             w_pos[1:] = 1.0  # standing: stay where the reference (the current CoM) is
         com_rel = self._com_model(planted, feet, swings, c_lin, yaw)
+        # a foot planted before the window keeps the room it has, if that is less — stopping, on the
+        # way the last plan takes the body until the foot lifts: a body still moving carries the foot
+        # nearer its sector's edge for a few ticks, as the last plan allowed (from the room now alone,
+        # a stop that stepped its feet found no window after its first step: 0.05 cm short at tick 1).
+        # Walking, and stopping at a pose, the room now (the walks measured faster so)
         pose = np.array([*(self.state[1] - turn(self.yaw_hist[1], com_rel[1])), self.yaw_hist[1]])
         room_now = r.sector_set.room(to_body(pose, self.feet + self.roll)[None])[0]
+        if not moving and self.goal is None:
+            way = np.concatenate([c_lin - turn(yaw, com_rel), yaw[:, None]], axis=1)
+            room = r.sector_set.room(to_body(way[:, None, :], self.feet + self.roll))  # (S, 4)
+            until = np.full(4, S)
+            for s in reversed(swings):
+                until[s.leg] = max(s.lift - o + 1, 2)
+            room_now = np.minimum(room_now, [room[1: until[i] + 1, i].min() for i in range(4)])
         old = np.clip(room_now - 0.02, 0.0, OLD_EROSION if self.settling else EROSION)
         return balance.Problem(old_erosion=old,
             window=self.window, origin=o, state=self.state.copy(), planted=planted, feet=feet, foot_var=var,

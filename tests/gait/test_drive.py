@@ -197,7 +197,8 @@ def test_the_measure_of_a_change_catches_one_taken_up_late(profile, robot, rever
     d, ticks = reversal
     cycle = d.envelope.gait(d.followed).cycle
     late = half_taken_up(ticks, 3.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho)
-    assert late is not None and late > 1.5 + 1.5
+    true = half_taken_up(ticks, 5.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho)
+    assert late is not None and late == pytest.approx(true + 2.0, abs=0.03) and late > 1.5  # (past the target)
     assert half_taken_up(ticks[:240], 3.0, (0.0, 10.0, 0.0), d.followed, cycle, d.envelope.rho) is None
 
 
@@ -477,3 +478,22 @@ def test_a_stop_whose_swing_is_too_fast_is_planned_again_longer(profile, robot, 
     assert d.stats.stops >= 1 and ticks[-1].planted.all()
     longer = [s for s in asked if s]
     assert longer and all(extra >= 1 for s in longer for extra in s.values())
+
+
+@pytest.mark.parametrize("cmd", [(0.0, 10.0, 0.0), (0.0, -10.0, 0.0), (10.0, 0.0, 0.0), (0.0, 0.0, math.radians(35))],
+                         ids=["forward", "backward", "sideways", "turning"])
+def test_told_to_stop_the_robot_is_at_rest_on_four_feet_within_about_a_cycle(profile, robot, cmd):
+    """Issue 17: at rest on four feet about a cycle after a stop (2.2–3.0 cycles before: the body
+    crept back to where the stop began and the heading to the one the walk had held, for a second
+    or more after the last foot was down)."""
+    d = Drive(profile, robot)
+    d.command(*cmd)
+    walked = [d.next_tick() for _ in range(300)]
+    d.command(0.0, 0.0, 0.0)
+    ticks = []
+    while not (d.at_rest and not d.queue) and len(ticks) < 300:
+        ticks.append(d.next_tick())
+    cycle = d.envelope.gait(cmd).cycle
+    assert len(ticks) <= 1.2 * cycle, (len(ticks), cycle)
+    assert ticks[-1].planted.all()
+    recheck(robot, profile, walked + ticks)

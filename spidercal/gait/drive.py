@@ -85,6 +85,7 @@ GOAL_FOOT = 0.2  # cm: stopping at a pose, a foot further than this from its neu
 GOAL_FOOT_WEIGHT = 200.0  # … and the programme's weight per cm² it lands off that place (a walk's: balance.WEIGHTS)
 GOAL_HOLD = (30.0, 10.0)  # … and its weights on the CoM's place and the heading, times a walk's: the body settles on
                           # the pose sooner (at a walk's it crept the last 0.5° for 1.6 s; forward 1 m took 11.3 s, 10.7)
+STOP_HOLD = 30.0  # a plain stop's weight on the heading, times a walk's (at a walk's it swung 1° off and crept back)
 
 
 def _pose(pose, what: str) -> np.ndarray:
@@ -830,9 +831,11 @@ class Drive:
         if moving and t_stop > 1:
             prob.w_yaw[1: t_stop + 1] = 1.0
         if abs(cmd[2]) < 1e-9:  # told not to turn: the heading is held, so it does not drift round
-            # (stopping, the heading it has: turned back to the one the walk held, a degree or so, the
-            # body crept round for a second after its feet were down)
-            held = self.yaw_hist[1] if self.ref_yaw is None or not moving else self.ref_yaw
+            held = self.yaw_hist[1] if self.ref_yaw is None else self.ref_yaw
+            if not moving and self.goal is None:
+                # a stop holds it harder: held as walking, the body swung a degree off it as it
+                # stopped and crept back for a second after its feet were down
+                prob.weights = dict(prob.weights, heading=balance.WEIGHTS["heading"] * STOP_HOLD)
             if self.goal is not None:
                 held = float(self.goal[2])
             prob.yaw_hold = np.full(S, held)

@@ -485,7 +485,7 @@ def test_a_stop_whose_swing_is_too_fast_is_planned_again_longer(profile, robot, 
 def test_told_to_stop_the_robot_is_at_rest_on_four_feet_within_about_a_cycle(profile, robot, cmd):
     """Issue 17: at rest on four feet about a cycle after a stop (2.2–3.0 cycles before: the body
     crept back to where the stop began and the heading to the one the walk had held, for a second
-    or more after the last foot was down)."""
+    or more after the last foot was down) — and, told not to turn, on the heading it walked."""
     d = Drive(profile, robot)
     d.command(*cmd)
     walked = [d.next_tick() for _ in range(300)]
@@ -496,4 +496,6 @@ def test_told_to_stop_the_robot_is_at_rest_on_four_feet_within_about_a_cycle(pro
     cycle = d.envelope.gait(cmd).cycle
     assert len(ticks) <= 1.2 * cycle, (len(ticks), cycle)
     assert ticks[-1].planted.all()
+    if not cmd[2]:
+        assert abs(ticks[-1].body[2] - walked[-1].body[2]) < math.radians(0.3)
     recheck(robot, profile, walked + ticks)

@@ -57,10 +57,48 @@ def total_mass(profile: Profile) -> float | None:
     return float(profile.body.mass) + sum(float(sum(profile.legs[leg].masses)) for leg in LEGS)
 
 
+class MassModel:
+    """A profile's masses as arrays (legs in ``LEGS`` order), for the whole robot's CoM of every
+    leg at once (:meth:`com`): made once, asked every tick."""
+
+    def __init__(self, profile: Profile):
+        geo = [profile.legs[leg].geometry for leg in LEGS]
+        self.mount = np.array([g.mount_array for g in geo])  # (4, 3)
+        self.d1, self.d2, self.d3, self.d3x = (np.array([getattr(g, k) for g in geo], dtype=float)
+                                               for k in ("d1", "d2", "d3", "d3x"))
+        self.trunk = np.asarray([float(v) for v in profile.body.com])
+        self.has_masses = profile.has_masses
+        self.links = (np.array([[float(v) for v in profile.legs[leg].masses] for leg in LEGS]) if self.has_masses
+                      else np.zeros((4, 3)))  # g: coxa, femur, tibia
+        self.trunk_mass = float(profile.body.mass) if self.has_masses else 0.0
+        self.mass = self.trunk_mass + float(self.links.sum())
+
+    def com(self, theta: np.ndarray) -> np.ndarray:
+        """The whole robot's CoM (..., 3), body frame, cm, for θ (..., 4, 3): each link's mass at the
+        middle of its segment (the module's docstring) — the links' moments summed in the leg plane
+        (out from joint 1's axis, down from joint 2, across the plane), then turned by θ1 once."""
+        theta = np.asarray(theta, dtype=float)
+        if not self.has_masses:
+            return np.broadcast_to(self.trunk, theta.shape[:-2] + (3,)).copy()
+        mc, mf, mt = self.links[:, 0], self.links[:, 1], self.links[:, 2]
+        t1, t2 = theta[..., 0], theta[..., 1]
+        t23 = t2 + theta[..., 2]
+        c2, s2 = np.cos(t2), np.sin(t2)
+        radial = mc * self.d1 / 2 + mf * (self.d1 + self.d2 / 2 * c2) + mt * (self.d1 + self.d2 * c2 + self.d3 / 2 * np.cos(t23))
+        down = mf * self.d2 / 2 * s2 + mt * (self.d2 * s2 + self.d3 / 2 * np.sin(t23))
+        across = mt * self.d3x / 2
+        s1, c1 = np.sin(t1), np.cos(t1)
+        legs = np.stack([s1 * radial + c1 * across, -down, c1 * radial - s1 * across], axis=-1)
+        moment = legs.sum(axis=-2) + self.links.sum(axis=1) @ self.mount + self.trunk_mass * self.trunk
+        return moment / self.mass
+
+
 def robot_com(profile: Profile, theta: np.ndarray) -> np.ndarray:
     """The whole robot's centre of mass in the body frame (cm) for θ ``(..., 4, 3)`` (legs in ``LEGS`` order).
 
-    Without masses in the profile: ``body.com`` on every tick (the legs weigh nothing).
+    Without masses in the profile: ``body.com`` on every tick (the legs weigh nothing). Leg by
+    leg from each link's centre (:func:`link_centres`); :class:`MassModel` is the same sum, in one
+    pass for all four legs (equal to round-off), for the motion path's many calls.
     """
     theta = np.asarray(theta, dtype=float)
     trunk = np.asarray([float(v) for v in profile.body.com])

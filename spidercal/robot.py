@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .kinematics import LEGS, Legs, forward_legs, inverse_legs
-from .mass import robot_com
+from .mass import MassModel, robot_com
 from .profile.model import Profile
 from .reach import SectorSet, sectors
 from .stance import neutral_stance
@@ -43,16 +43,12 @@ class Robot:
         self.body_jerk = float(profile.gait.max_body_jerk)
         self.neutral = neutral_stance(profile)
         self.has_masses = profile.has_masses
+        self.masses = MassModel(profile)  # the whole robot's CoM, every leg at once (com)
         com = robot_com(profile, self.neutral.theta)
         self.com_stance = np.array([float(com[0]), float(com[2])])  # the whole robot's CoM, body frame (x, z)
         self.com_height = self.height + float(com[1])  # h of the ZMP standing, cm
         self.centres = np.array([self.sectors[leg].centre for leg in LEGS])  # C_i (4, 2)
         self._servo = {}
-        # the masses as arrays, for the whole robot's CoM in one pass (com): (4, 3) link masses, legs × coxa/femur/tibia
-        self._link_mass = np.array([[float(v) for v in profile.legs[leg].masses] for leg in LEGS]) if self.has_masses else None
-        self._trunk = np.asarray([float(v) for v in profile.body.com])
-        self._trunk_mass = float(profile.body.mass) if self.has_masses else 0.0
-        self._mass = self._trunk_mass + (float(self._link_mass.sum()) if self.has_masses else 0.0)
         from .safety import SafetyGate
 
         self.gate = SafetyGate(profile)  # the joint rules every frame passes
@@ -79,25 +75,8 @@ class Robot:
         return forward_legs(self.legs, theta)
 
     def com(self, theta: np.ndarray) -> np.ndarray:
-        """The whole robot's CoM (..., 3) in the body frame for θ (..., 4, 3): :func:`~.mass.robot_com`
-        (each link's mass at the middle of its segment), all four legs at once — the links' moments
-        summed in the leg plane first, then turned by θ1 once."""
-        theta = np.asarray(theta, dtype=float)
-        if self._link_mass is None:
-            return np.broadcast_to(self._trunk, theta.shape[:-2] + (3,)).copy()
-        g = self.legs
-        mc, mf, mt = self._link_mass[:, 0], self._link_mass[:, 1], self._link_mass[:, 2]
-        t1, t2 = theta[..., 0], theta[..., 1]
-        t23 = t2 + theta[..., 2]
-        c2, s2 = np.cos(t2), np.sin(t2)
-        # mass-weighted distance out from joint 1's axis, down from joint 2, and across the leg plane
-        radial = mc * g.d1 / 2 + mf * (g.d1 + g.d2 / 2 * c2) + mt * (g.d1 + g.d2 * c2 + g.d3 / 2 * np.cos(t23))
-        down = mf * g.d2 / 2 * s2 + mt * (g.d2 * s2 + g.d3 / 2 * np.sin(t23))
-        across = mt * g.d3x / 2
-        s1, c1 = np.sin(t1), np.cos(t1)
-        legs = np.stack([s1 * radial + c1 * across, -down, c1 * radial - s1 * across], axis=-1)
-        moment = legs.sum(axis=-2) + self._link_mass.sum(axis=1) @ g.mount + self._trunk_mass * self._trunk
-        return moment / self._mass
+        """The whole robot's CoM (..., 3) in the body frame for θ (..., 4, 3) (:class:`~.mass.MassModel`)."""
+        return self.masses.com(theta)
 
     def q(self, theta: np.ndarray) -> np.ndarray:
         """q (..., 4, 3) the servos are told for θ (..., 4, 3): the calibration chain's first link."""

@@ -140,16 +140,28 @@ def test_validate_prints_the_com(reference_path):
     assert com["whole_robot"] is True and com["mass_g"] == pytest.approx(548)
 
 
-def test_the_robots_com_in_one_pass_is_robot_com(reference, reference_text):
-    """:meth:`Robot.com` (all legs at once, the moments summed in the leg plane) is :func:`robot_com`."""
+def _by_links(profile, theta):
+    """The whole robot's CoM from each link's centre (link_centres), leg by leg: the reference."""
+    moment = float(profile.body.mass) * np.array(profile.body.com, dtype=float)
+    mass = float(profile.body.mass)
+    for i, leg in enumerate(LEGS):
+        m = np.array(profile.legs[leg].masses, dtype=float)
+        moment = moment + np.einsum("l,...lx->...x", m, link_centres(profile.legs[leg].geometry, theta[..., i, :]))
+        mass += float(m.sum())
+    return moment / mass
+
+
+def test_the_robots_com_in_one_pass_is_the_links_mass_weighted_mean(reference, reference_text):
+    """:meth:`Robot.com` and :func:`robot_com` (all legs at once, the moments summed in the leg plane)
+    against each link's centre, leg by leg, for many poses and for other masses."""
     from spidercal.robot import Robot
 
     rng = np.random.default_rng(3)
     theta = reference.calibration().offset + rng.normal(0.0, 0.4, (50, 4, 3))
     robot = Robot(reference)
-    np.testing.assert_allclose(robot.com(theta), robot_com(reference, theta), atol=1e-12)
-    np.testing.assert_allclose(robot.com(theta[0]), robot_com(reference, theta[0]), atol=1e-12)
-    heavier = reference_text.replace("masses: [28, 26, 8]", "masses: [28, 60, 8]", 1)
-    p = parse_profile(heavier, "robot.yaml")
-    np.testing.assert_allclose(Robot(p).com(theta), robot_com(p, theta), atol=1e-12)
-    assert not np.allclose(Robot(p).com(theta), robot.com(theta))  # (the masses count)
+    np.testing.assert_allclose(robot.com(theta), _by_links(reference, theta), atol=1e-12)
+    np.testing.assert_allclose(robot.com(theta[0]), _by_links(reference, theta[0]), atol=1e-12)
+    heavier = parse_profile(reference_text.replace("masses: [28, 26, 8]", "masses: [28, 60, 8]", 1), "robot.yaml")
+    np.testing.assert_allclose(Robot(heavier).com(theta), _by_links(heavier, theta), atol=1e-12)
+    np.testing.assert_allclose(robot_com(heavier, theta), _by_links(heavier, theta), atol=1e-12)
+    assert not np.allclose(Robot(heavier).com(theta), robot.com(theta))  # (the masses count)

@@ -108,9 +108,17 @@ def lift(robot: Robot, geo, base: np.ndarray, height: np.ndarray, direction: np.
     y0 = float(geo.mount[1])
     d2, d3 = float(geo.d2), float(geo.d3)
 
-    def below(s):  # the foot's height at s, less the target's
+    def below(s, t2, t23, target):  # the foot's height at s, less the target's
         return y0 - d2 * np.sin(t2 + s * u2) - d3 * np.sin(t23 + s * u23) - target
 
+    def halve(lo, hi, times, *at):  # the bracket halved toward where the foot reaches its height
+        for _ in range(times):
+            mid = 0.5 * (lo + hi)
+            up = below(mid, *at) < 0.0
+            lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+        return lo, hi
+
+    at = (t2, t23, target)
     lo = np.full(len(base), -0.6)
     hi = np.full(len(base), 1.6)
     if u23 == u2:  # the femur alone (both angles move alike): one sine, R·sin(θ2 + s·u + φ), solved outright
@@ -119,27 +127,17 @@ def lift(robot: Robot, geo, base: np.ndarray, height: np.ndarray, direction: np.
         k = (y0 - target) / R
         # the rising side: the sine's argument in its principal branch, where the height grows with s
         s = (np.arcsin(np.clip(k, -1.0, 1.0)) - t2 - phi) / u2
-        if np.all(np.abs(k) <= 1.0) and np.all((s >= lo) & (s <= hi)) and np.all(np.abs(below(s)) <= 1e-9):
+        if np.all(np.abs(k) <= 1.0) and np.all((s >= lo) & (s <= hi)) and np.all(np.abs(below(s, *at)) <= 1e-9):
             return base + s[:, None] * direction
-    for _ in range(10):  # to 2e-3 rad (the root the halving alone finds, where the height has two)
-        mid = 0.5 * (lo + hi)
-        up = below(mid) < 0.0
-        lo = np.where(up, mid, lo)
-        hi = np.where(up, hi, mid)
+    lo, hi = halve(lo, hi, 10, *at)  # to 2e-3 rad (the root the halving alone finds, where the height has two)
     s = 0.5 * (lo + hi)
     for _ in range(3):  # quadratic from 1e-3 rad: 1e-6, 1e-12, round-off
-        g = below(s)
+        g = below(s, *at)
         slope = -d2 * u2 * np.cos(t2 + s * u2) - d3 * u23 * np.cos(t23 + s * u23)
         step = np.divide(g, slope, out=np.zeros_like(g), where=np.abs(slope) > 1e-12)
         s = np.clip(s - step, lo, hi)
-    stray = np.abs(below(s)) > 1e-9  # no root in the bracket (the height out of reach): halving on, as far as it goes
+    stray = np.abs(below(s, *at)) > 1e-9  # no root in the bracket (the height out of reach): halving on, as far as it goes
     if stray.any():
-        lo, hi = lo[stray], hi[stray]
-        t2, t23, target = t2[stray], t23[stray], target[stray]
-        for _ in range(16):  # to 3e-8 rad
-            mid = 0.5 * (lo + hi)
-            up = below(mid) < 0.0
-            lo = np.where(up, mid, lo)
-            hi = np.where(up, hi, mid)
+        lo, hi = halve(lo[stray], hi[stray], 16, *(a[stray] for a in at))  # to 3e-8 rad
         s[stray] = 0.5 * (lo + hi)
     return base + s[:, None] * direction

@@ -309,7 +309,11 @@ def _solve_lazily(H, f, A, b, Aeq, beq, lazy: np.ndarray):
     import quadprog
 
     use = ~lazy
-    for solves in range(1, 5):
+    solves = 0
+    while True:
+        solves += 1
+        if solves == 4:
+            use = np.ones_like(use)  # the last try: every row (an answer that still broke some was no answer)
         sel = np.nonzero(use)[0]
         try:
             x = quadprog.solve_qp(H, -f, np.vstack([Aeq, -A[sel]]).T, np.concatenate([beq, -b[sel]]), meq=len(beq))[0]
@@ -319,7 +323,6 @@ def _solve_lazily(H, f, A, b, Aeq, beq, lazy: np.ndarray):
         if not broken.any():
             return x, solves
         use |= broken
-    return (x if np.all(A @ x - b <= 1e-9) else None), solves
 
 
 def _elastic(H, f, A, b, Aeq, beq, rows: _Rows) -> list[tuple[float, str, int]]:

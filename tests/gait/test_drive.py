@@ -382,6 +382,25 @@ def test_rows_left_out_at_first_are_put_back_when_the_answer_breaks_them(robot, 
     assert np.hypot(*lazy.jerk.T).max() <= tight * (1 + 1e-6)
 
 
+def test_rows_that_bind_one_after_another_still_give_the_whole_programmes_answer():
+    """Each answer breaking the next left-out row (a chain: x1 ≤ 1, then x2 ≤ x1, …): after three
+    solves that put one back each, the fourth has every row — the answer is the whole programme's,
+    not "none" (it said none after four)."""
+    n = 6
+    H, f = np.eye(n + 1), -10.0 * np.ones(n + 1)  # towards x = 10 everywhere
+    A = np.zeros((n, n + 1))
+    A[0, 0] = 1.0
+    for i in range(1, n):
+        A[i, i], A[i, i - 1] = 1.0, -1.0
+    b = np.zeros(n)
+    b[0] = 1.0
+    Aeq = np.zeros((1, n + 1))
+    Aeq[0, n] = 1.0  # (one more variable, held at 3: the programme always has its rest rows)
+    x, solves = balance._solve_lazily(H, f, A, b, Aeq, np.array([3.0]), np.ones(n, dtype=bool))
+    assert solves == 4 and x is not None
+    np.testing.assert_allclose(x, [1.0] * n + [3.0], atol=1e-9)
+
+
 def test_the_programme_says_when_no_body_path_holds_the_margin(robot):
     assert balance.solve(standing_problem(robot, lift_at=1)) is None  # no time to shift before the lift
     assert balance.solve(standing_problem(robot, margin=20.0)) is None  # no triangle holds 20 cm

@@ -199,6 +199,13 @@ class _Rows:
             self.b.append(b)
             self.what.append((what, ticks))
 
+    def add_pieces(self, A: np.ndarray, b: np.ndarray, ticks: np.ndarray, pieces) -> None:
+        """Rows built in one pass, added piece by piece: ``pieces`` (count, what) in their order."""
+        at = 0
+        for count, what in pieces:
+            self.add(A[at: at + count], b[at: at + count], what, ticks[at: at + count])
+            at += count
+
     def lazy_mask(self) -> np.ndarray:
         """Per row of :meth:`stacked`: whether the programme is first solved without it (a
         :data:`LAZY` kind, :func:`_solve_lazily`)."""
@@ -413,11 +420,7 @@ def _polygon_rows(prob: Problem, rows: _Rows, mp, on_c, on_foot, cx, ax, kappa) 
         const[zmp] = const[zmp] + c2
     const = const + on_foot(A, kk, a_, -da) + on_foot(A, kk, b_, -db)
     b = np.concatenate([p[6] for p in parts]) - const
-    at = 0
-    for p in parts:
-        sl = slice(at, at + len(p[0]))
-        rows.add(A[sl], b[sl], "ZMP margin" if p[7] else "CoM margin", kk[sl] - 1)
-        at = sl.stop
+    rows.add_pieces(A, b, kk - 1, [(len(p[0]), "ZMP margin" if p[7] else "CoM margin") for p in parts])
 
 
 #: how much of the sector's outer radius the programme uses: its arc is taken as a tangent
@@ -525,11 +528,7 @@ def _sector_rows(prob: Problem, rows: _Rows, on_c, on_foot, on_yaw, cx) -> None:
     nrm = np.concatenate([p[2] for p in parts])
     A, const = _fb_form(prob, on_c, on_foot, on_yaw, cx, kk, legs, nrm)
     b = np.einsum("md,md->m", nrm, prob.com_rel[kk]) - np.concatenate([p[3] for p in parts]) - const
-    at = 0
-    for p in parts:
-        sl = slice(at, at + len(p[0]))
-        rows.add(A[sl], b[sl], f"{LEGS[p[1]]} sector", kk[sl] - 1)
-        at = sl.stop
+    rows.add_pieces(A, b, kk - 1, [(len(p[0]), f"{LEGS[p[1]]} sector") for p in parts])
 
 
 @dataclass

@@ -146,6 +146,7 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
             tick.cmd = tuple(engine.followed)  # the command in force now (the gait takes it up at the next touchdown)
         if realtime:
             due = (t0 + k * period) if last_sent is None else max(t0 + k * period, last_sent + period)
+            rig.wait_live(max(0.0, due - clk.now()))  # the controller's last answer, taken while the tick is not due
             wait = due - clk.now()
             if wait > 0:
                 clk.sleep(wait)
@@ -164,6 +165,7 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         if on_tick is not None:
             on_tick(tick, engine)
         k += 1
+    rig.end_live()
     return result
 
 

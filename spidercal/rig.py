@@ -26,7 +26,15 @@ Bring-up rules, all here:
   (:meth:`Backend.check`) at least every ``POLL_PERIOD``; no answer or an error
   stops the stream (exit 3);
 - **readback**: :meth:`Rig.verify` reads the pulses back after a move and says
-  where they differ from the targets, and why.
+  where they differ from the targets, and why;
+- **a line without a checksum** (an SSC-32): every servo powered up is read back at once,
+  every stream reads pulses back as it goes (:mod:`spidercal.watch`), every move is read back
+  when it ends; a pulse that is not one sent stops with :class:`~spidercal.watch.LineFault`
+  (exit 3) — "all in place" is said only of pulses read back;
+- **time**: frames leave at least a period apart; a frame that is late (the machine was busy)
+  goes when it can and the ones after keep a period from it — the motion slips, it never
+  catches up in a burst (:attr:`Rig.slips` counts them). Questions to the controller never hold
+  up a frame (:class:`~spidercal.watch.Watch`).
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ from .fileio import atomic_write, locked
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
+from .watch import LineFault, Watch
 
 ALL_SERVOS: list[Servo] = [(leg, j) for leg in LEGS for j in JOINTS]
 POWER_UP_PAUSE = 0.25  # s between servos coming on
@@ -133,6 +142,8 @@ class Rig:
         self.identity = ""
         self.on_frame: Callable[[dict[Servo, float]], None] | None = None
         self._last_check = 0.0
+        self.slips = 0  # frames of a stream sent late, the motion slipping (never caught up)
+        self._live: Watch | None = None
 
     # --- connection ------------------------------------------------------
     def connect(self) -> str:
@@ -309,6 +320,8 @@ class Rig:
             self.commanded[servo] = target[servo]
             if self.realtime:
                 self.sleep(POWER_UP_PAUSE)
+            if not self.backend.line_checked:
+                self._confirm([servo], "powered up")  # a servo off jumps to its first pulse: read it back now
         if unknown:
             # one target each; the controller's speed limit paces it from the true position
             self._send({s: target[s] for s in unknown})
@@ -321,8 +334,19 @@ class Rig:
             self._await(slowest)
             self.unknown.difference_update(unknown)
         self._stream(frames)
+        if not self.backend.line_checked:
+            self._confirm(list(target), "moved")
         self.first_move = False
         return len(frames) + len(off) + (1 if unknown else 0)
+
+    def _confirm(self, servos: list[Servo], what: str) -> None:
+        """On a line without a checksum: read ``servos`` back; a pulse that is not the one sent is
+        :class:`LineFault` (exit 3), before anything else is sent."""
+        missed = self.verify(servos)
+        if missed:
+            raise LineFault(f"{missed[0]} — after it was {what}: the serial line may have lost or changed a command "
+                            f"(an {self.backend.name or 'this controller'}'s carry no checksum); check the cable, its ground "
+                            "and the baud rate; stopped")
 
     def _await(self, seconds: float) -> None:
         """Let a controller-paced move run (checking the controller) until it is done or
@@ -355,35 +379,51 @@ class Rig:
             us_per_s = self.gate.speed_for(servo, speed_limit) * spec.us_per_rad
             self.backend.set_speed(spec.channel, us_per_s)
 
-    def _send(self, frame: dict[Servo, float]) -> None:
+    def _send(self, frame: dict[Servo, float]) -> dict[int, float]:
         pulses = self.gate.pulses(frame)
         self.backend.set_targets(pulses)
         self.sent.update(pulses)
         if self.on_frame is not None:
             self.on_frame(frame)
+        return pulses
+
+    def _watch(self) -> Watch:
+        names = {spec.channel: f"{leg}.{j}" for (leg, j), spec in self.gate.joints.items()}
+        return Watch(self.backend, names, 1.0 / self.gate.rate_hz, self.clock, POLL_PERIOD,
+                     blocking=not self.realtime, before=self.sent)
 
     def _stream(self, frames: list[dict[Servo, float]], progress: Callable[[int], None] | None = None) -> None:
         """Send ``frames`` at ``rate_hz`` (or as fast as they go without real time), checking
         the controller's liveness on the way and after the last."""
         period = 1.0 / self.gate.rate_hz
-        every = max(1, int(self.gate.rate_hz * POLL_PERIOD))  # without real time: by frame count
+        watch = self._watch()
         t0 = self.clock()
-        self._last_check = t0
+        last = None
         for k, frame in enumerate(frames):
             if self.realtime:
-                due = t0 + k * period
+                due = t0 + k * period if last is None else max(t0 + k * period, last + period)
+                # the last answer, waited for while the frame is not due yet (on a line without a
+                # checksum, for as long as it takes: no frame goes out behind one not read back)
+                watch.ready(budget=max(0.0, due - self.clock()))
                 wait = due - self.clock()
                 if wait > 0:
                     self.sleep(wait)
-                self._check()
-            elif k % every == every - 1:
-                self._check(force=True)
-            self._send(frame)
+                wait = due - self.clock()
+                if last is not None and -wait > period * 0.5:
+                    self.slips += 1
+                    t0 -= wait  # late: the motion slips, the next frames keep a period from this one
+                last = self.clock()
+            else:
+                watch.ready()
+            pulses = self._send(frame)
             self.commanded.update(frame)
+            watch.frame(pulses)
             if progress is not None:
                 progress(k)
         if frames:
+            watch.finish()
             self._check(force=True)
+            self._last_check = self.clock()
 
     def stream(self, q_ticks, progress: Callable[[int], None] | None = None) -> None:
         """Send precomputed frames (``q_ticks``: (T, 4, 3) rad, legs × joints) at ``rate_hz``.
@@ -403,6 +443,8 @@ class Rig:
         self.gate.check_frames(frames, start)
         self._set_speed_backstop(ALL_SERVOS, None)
         self._stream(frames, progress)
+        if not self.backend.line_checked:
+            self._confirm(ALL_SERVOS, "walked")
 
     def _ready_to_stream(self, what: str) -> dict[Servo, float]:
         """Where every servo is (q), when all are on and believable; else :class:`Refused`: stand first."""
@@ -424,18 +466,38 @@ class Rig:
         start = self._ready_to_stream("drive")
         self._set_speed_backstop(ALL_SERVOS, None)
         self._last_check = self.clock()
+        self._live = self._watch()
         return np.array([[start[(leg, j)] for j in JOINTS] for leg in LEGS])
 
     def send_live(self, q: np.ndarray, label: str | None = None) -> None:
         """Send one frame q (4, 3) now: checked by the gate first (limits, pulses, and speed from
-        the frame sent before, one tick earlier), then the controller's liveness at most every
-        POLL_PERIOD. Pacing is the caller's."""
+        the frame sent before, one tick earlier); then the controller is watched as in a stream
+        (:class:`~spidercal.watch.Watch`: its answers, never waited for). Pacing is the caller's."""
         last = np.array([[self.commanded[(leg, j)] for j in JOINTS] for leg in LEGS])
         self.gate.check_q(np.asarray(q, dtype=float)[None], start=last, labels=None if label is None else [label])
-        self._check()
         frame = {(leg, j): float(q[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
-        self._send(frame)
+        if self._live is None:
+            self._live = self._watch()
+        self._live.ready()
+        pulses = self._send(frame)
         self.commanded.update(frame)
+        self._live.frame(pulses)
+
+    def wait_live(self, budget: float) -> None:
+        """While the next live frame is not due (``budget`` s): take the controller's last answer
+        as it comes, so that the wait costs no time (:meth:`Watch.ready`)."""
+        if self._live is not None:
+            self._live.ready(budget=budget)
+
+    def end_live(self) -> None:
+        """The live stream ended (the robot at rest): the last answer taken and checked, and on a
+        line without a checksum every servo read back (:class:`LineFault` where one is not
+        what was sent)."""
+        if self._live is not None:
+            self._live.finish()
+            self._live = None
+        if not self.backend.line_checked:
+            self._confirm(ALL_SERVOS, "driven")
 
     def relax(self, servos: Iterable[Servo] | None = None) -> None:
         """Pulses off: the servos go limp (nothing is checked: off is always safe)."""

@@ -269,7 +269,7 @@ def test_a_tick_waited_for_while_the_robot_stands_still_is_not_late(fake_clock):
             return None, t >= 0.4, False
 
     sent = []
-    rig = SimpleNamespace(begin_live=lambda: None, send_live=lambda q, label: sent.append(fake_clock.now()))
+    rig = SimpleNamespace(begin_live=lambda: None, send_live=lambda q, label: sent.append(fake_clock.now()), end_live=lambda: None, wait_live=lambda budget: None)
     result = run_drive(rig, Engine(), Source(), realtime=True, clock=fake_clock)
     assert result.waited_still == 1 and result.late == 1  # tick 6 after still ones; tick 12 while moving
     assert 70 < result.worst_late_ms < 90  # 100 ms, less the period it had anyway

@@ -155,7 +155,13 @@ class Backend(abc.ABC):
 
     #: the methods that need a connection (see the module's docstring); a subclass may add its own
     guarded: tuple[str, ...] = ("set_targets", "set_speed", "set_acceleration", "positions", "moving",
-                                "errors", "check", "relax", "home")
+                                "errors", "check", "relax", "home", "ask", "answer")
+    #: whether the controller itself refuses a command the line garbled — a Maestro does (a data byte
+    #: has its top bit clear, a command byte set; with CRC on, a wrong CRC-7 drops the packet). An
+    #: SSC-32's plain ASCII carries no check: a lost ``S`` merges a speed's digits into the pulse
+    #: (``#5P1451S4163`` → ``#5P14514163``). Where False, the rig reads the pulses back while it
+    #: streams (:meth:`ask`) and after every move, and stops at the first that is not what it sent.
+    line_checked: bool = True
     #: the options (:data:`OPTION_FLAGS`) :meth:`from_options` takes; None: read the constructor's
     takes: tuple[str, ...] | None = None
 
@@ -245,6 +251,39 @@ class Backend(abc.ABC):
         time, answers nonsense (an echo is not an answer), or reports an error. Called at
         least twice a second while frames stream.
         """
+
+    # --- questions that do not hold up a stream ----------------------------------
+    def ask(self, channels: Iterable[int] = ()) -> None:
+        """Ask how the controller is (its liveness, as :meth:`check`) and — where the line is not
+        checked (:attr:`line_checked`) — the pulses of ``channels``, *without waiting* for the
+        answer: the rig asks after a frame and takes the answer (:meth:`answer`) before the next,
+        so that a slow reply never holds up the frames. One question at a time: a question asked
+        while the last is unanswered waits for that answer first (and drops it).
+
+        This default, for a backend that answers at once (dry-run, a simulator, a third party's),
+        asks nothing yet: :meth:`answer` checks and reads when called."""
+        self._asked = list(channels)
+
+    def readback_room(self, period: float) -> int:
+        """How many channels one :meth:`ask` a ``period`` s apart may read back without crowding
+        the line's frames (where the line is not checked): all of them by default."""
+        return self.channels
+
+    def answer(self, wait: float | None = 0.0) -> dict[int, float | None] | None:
+        """The answer to the last :meth:`ask`: the pulses read (µs, None where off; {} where none
+        were asked, or the line is checked, or nothing was asked). Waits at most ``wait`` s for it
+        (on the port itself); None: not here yet. ``wait=None`` waits as any reply is waited for
+        and raises :class:`~spidercal.errors.DeviceTimeout` when it does not come. Raises
+        :class:`~spidercal.errors.DeviceError` for what :meth:`check` raises for, or a garbled
+        answer. An answer is given once. Every question that waits for its reply (positions,
+        moving, errors, check) first takes the answer to an ask on its way, and keeps it for
+        this method: replies never cross."""
+        channels = getattr(self, "_asked", None)
+        if channels is None:
+            return {}
+        self._asked = None
+        self.check()
+        return self.positions(channels) if channels and not self.line_checked else {}
 
     def relax(self, channels: Iterable[int]) -> None:
         """Pulses off: the servos go limp."""

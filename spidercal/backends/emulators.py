@@ -23,6 +23,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
+from .maestro import crc7  # the same CRC-7 as the backend's: a Maestro in CRC mode checks it
+
 Clock = Callable[[], float]
 Log = Callable[[str], None]
 
@@ -42,16 +44,6 @@ TIMEOUT_ERROR = 0x0020  # bit 5: no valid command within the serial timeout
 
 #: the Maestro's serial modes (Maestro Control Center, Serial Settings)
 SERIAL_MODES = ("usb-dual-port", "usb-chained", "uart-detect-baud", "uart-fixed-baud")
-
-
-def crc7(message: bytes) -> int:
-    """Pololu's CRC-7 (polynomial 0x91, bit-reversed) over a command packet."""
-    crc = 0
-    for byte in message:
-        crc ^= byte
-        for _ in range(8):
-            crc = (crc ^ 0x91) >> 1 if crc & 1 else crc >> 1
-    return crc
 
 
 def us_to_qus(us: float) -> int:

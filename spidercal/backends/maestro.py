@@ -21,7 +21,7 @@ from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
 from .base import construct, refuse_options
-from .serialport import READ_TIMEOUT, EchoError, SerialBackend, read_exactly, require_port, write_all
+from .serialport import READ_TIMEOUT, EchoError, SerialBackend, echo_message, is_echo, require_port, write_all
 
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
@@ -60,6 +60,17 @@ def decode_errors(bits: int) -> str:
 # Set Speed: 0.25 µs per 10 ms → 1 unit = 25 µs/s; Set Acceleration: 0.25 µs per 10 ms per 80 ms
 SPEED_UNIT = 25.0  # µs/s
 ACCEL_UNIT = 312.5  # µs/s²
+
+
+def crc7(message: bytes) -> int:
+    """Pololu's CRC-7 (polynomial 0x91, bit-reversed) over a command packet: with the Maestro's
+    "Enable CRC" on, every packet ends with it, and one whose CRC is wrong is dropped (and flagged)."""
+    crc = 0
+    for byte in message:
+        crc ^= byte
+        for _ in range(8):
+            crc = (crc ^ 0x91) >> 1 if crc & 1 else crc >> 1
+    return crc
 
 
 def quarter_us(us: float) -> int:
@@ -109,13 +120,15 @@ class MaestroBackend(SerialBackend):
     range_hint = ("a Maestro clamps every target to its channel's Min and Max (factory 992–2000 µs): "
                   "widen them in Maestro Control Center, Channel Settings")
 
-    def __init__(self, port: str, channels: int = 12, baud: int = 115200, device_number: int | None = None):
+    def __init__(self, port: str, channels: int = 12, baud: int = 115200, device_number: int | None = None,
+                 crc: bool = False):
         if channels not in (6, 12, 18, 24):
             raise ValueError(f"a Maestro has 6, 12, 18 or 24 channels, not {channels}")
         if device_number is not None and not 0 <= device_number <= 127:
             raise ValueError(f"--device-number must be 0–127, got {device_number}")
         super().__init__(port, channels, baud)
         self.device_number = device_number
+        self.crc = bool(crc)  # every packet ends with its CRC-7 (the Maestro's "Enable CRC")
 
     @classmethod
     def from_options(cls, profile, port=None, baud=None, device_number=None, state=None) -> "MaestroBackend":
@@ -124,19 +137,49 @@ class MaestroBackend(SerialBackend):
         refuse_options(cls, cls.name, dict(port=port, baud=baud, device_number=device_number, state=state))
         c = profile.controller
         return construct(cls, cls.name, port=require_port(cls.name, port), channels=c.channel_count,
-                         baud=baud or c.baudrate, device_number=device_number)
+                         baud=baud or c.baudrate, device_number=device_number, crc=bool(c.crc))
 
     @property
     def protocol(self) -> str:
-        return "compact" if self.device_number is None else f"Pololu protocol, device {self.device_number}"
+        text = "compact" if self.device_number is None else f"Pololu protocol, device {self.device_number}"
+        return text + (", CRC-7" if self.crc else "")
 
-    _last = b""  # the last command sent, to tell an echo from an answer
-
-    def _send(self, command: bytes, what: str) -> None:
+    def _packet(self, command: bytes) -> bytes:
+        """A command as it goes on the line: in the Pololu protocol if a device number is set,
+        with its CRC-7 byte if CRC is on."""
         if self.device_number is not None:
             command = pololu(command, self.device_number)
-        self._last = command
-        write_all(self.port, command, what)
+        return command + bytes((crc7(command),)) if self.crc else command
+
+    def _send(self, command: bytes, what: str) -> None:
+        write_all(self.port, self._packet(command), what)
+
+    def _ask_for(self, command: bytes, count: int, what: str) -> bytes:
+        return self._exchange(self._packet(command), count, what)
+
+    # the liveness question that does not wait (Backend.ask): Get Errors
+    def _question(self, channels: list[int]) -> tuple[bytes, int, str]:
+        return self._packet(bytes((GET_ERRORS,))), 2, "Get Errors"
+
+    def _reply(self, data: bytes, query: bytes, channels: list[int], what: str) -> dict[int, float | None]:
+        if is_echo(data, query):
+            raise EchoError(echo_message(self.url, what, data))
+        self._raise_errors(self._error_bits(data))
+        return {}
+
+    def _error_bits(self, data: bytes) -> int:
+        lo, hi = data
+        value = lo | (hi << 8)
+        if value >> 9:  # the Maestro defines bits 0–8 only
+            raise DeviceError(f"{self.url}: garbled answer to Get Errors: {lo:02X} {hi:02X}")
+        return value
+
+    def _raise_errors(self, bits: int) -> None:
+        if bits:
+            raise DeviceError(
+                f"{self.url}: the Maestro reports {decode_errors(bits)} (0x{bits:04X}); on any error a Maestro "
+                "sends its servos home, which is \"off\" unless set otherwise: the servos are limp"
+            )
 
     def connect(self) -> str:
         self.open()
@@ -163,12 +206,7 @@ class MaestroBackend(SerialBackend):
 
     def check(self) -> None:
         """Get Errors, answered in time and zero; else stop: any error has sent the servos home."""
-        bits = self.errors()
-        if bits:
-            raise DeviceError(
-                f"{self.url}: the Maestro reports {decode_errors(bits)} (0x{bits:04X}); on any error a Maestro "
-                "sends its servos home, which is \"off\" unless set otherwise: the servos are limp"
-            )
+        self._raise_errors(self.errors())
 
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         # Contiguous runs go out as Set Multiple Targets on a Mini Maestro (12+ channels).
@@ -207,8 +245,7 @@ class MaestroBackend(SerialBackend):
         out: dict[int, float | None] = {}
         for ch in channels:
             self._check_channel(ch)
-            self._send(bytes((GET_POSITION, ch)), f"Get Position for channel {ch}")
-            lo, hi = read_exactly(self.port, 2, f"Get Position for channel {ch}", self._last)
+            lo, hi = self._ask_for(bytes((GET_POSITION, ch)), 2, f"Get Position for channel {ch}")
             q = lo | (hi << 8)
             if q > MAX_QUARTER_US:
                 raise DeviceError(f"{self.url}: garbled answer to Get Position for channel {ch}: {lo:02X} {hi:02X}")
@@ -216,19 +253,13 @@ class MaestroBackend(SerialBackend):
         return out
 
     def moving(self) -> bool:
-        self._send(bytes((GET_MOVING_STATE,)), "Get Moving State")
-        (state,) = read_exactly(self.port, 1, "Get Moving State", self._last)
+        (state,) = self._ask_for(bytes((GET_MOVING_STATE,)), 1, "Get Moving State")
         if state not in (0, 1):
             raise DeviceError(f"{self.url}: garbled answer to Get Moving State: {state:02X}")
         return state == 1
 
     def errors(self) -> int:
-        self._send(bytes((GET_ERRORS,)), "Get Errors")
-        lo, hi = read_exactly(self.port, 2, "Get Errors", self._last)
-        value = lo | (hi << 8)
-        if value >> 9:  # the Maestro defines bits 0–8 only
-            raise DeviceError(f"{self.url}: garbled answer to Get Errors: {lo:02X} {hi:02X}")
-        return value
+        return self._error_bits(self._ask_for(bytes((GET_ERRORS,)), 2, "Get Errors"))
 
     def home(self) -> None:
         self._send(bytes((GO_HOME,)), "Go Home")

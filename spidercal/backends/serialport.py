@@ -9,6 +9,7 @@ same controller at the same time) with a read and a write timeout.
 from __future__ import annotations
 
 import errno
+import time
 
 from ..errors import BadInput, DeviceError, DeviceTimeout
 from .base import Backend
@@ -129,14 +130,136 @@ def require_port(backend: str, port: str | None) -> str:
     return port
 
 
+STRAY_WAIT = 0.0005  # s: after a reply, how long bytes beyond it are waited for (a reply shifted by a stray byte: 6 byte times at 115200)
+
+
 class SerialBackend(Backend):
-    """A backend on a serial port: opens it with :func:`open_port`, closes it on :meth:`close`."""
+    """A backend on a serial port: opens it with :func:`open_port`, closes it on :meth:`close`.
+
+    **One question at a time, and replies that never cross.** A question that waits for its
+    reply (:meth:`_exchange`) first takes the answer to an :meth:`ask` still on its way (kept
+    for :meth:`answer`), then drops bytes nobody asked for — a stray byte (noise, a reset) would
+    otherwise shift every reply after it, and a Maestro's Get Errors would read a shifted
+    position as "serial overrun" — and says so in :attr:`notes`. Bytes beyond a reply mean it
+    was shifted: they are dropped and the question asked once more.
+    """
+
+    #: said after "no answer" once the controller has answered before (a subclass's words)
+    silence_hint = ""
 
     def __init__(self, port: str, channels: int, baud: int):
         super().__init__(channels)
         self.url = port
         self.baud = baud
         self.port = None
+        self._pending = None  # an ask on its way: (query, reply length, channels, what, bytes so far)
+        self._ready = None  # its answer, taken by a question that waited, not yet handed to answer()
+        self.notes: list[str] = []  # what the line did that was not an error (stray bytes dropped)
+
+    # --- the subclass's questions ------------------------------------------------
+    def _question(self, channels: list[int]) -> tuple[bytes, int, str]:
+        """An :meth:`ask`: (the bytes to send, the reply's length, what it is, for messages)."""
+        raise NotImplementedError
+
+    def _reply(self, data: bytes, query: bytes, channels: list[int], what: str) -> dict[int, float | None]:
+        """The answer to an ask from its reply ``data``; raises DeviceError as check() does."""
+        raise NotImplementedError
+
+    def _asked_channels(self, channels: list[int]) -> list[int]:
+        """The channels an ask reads back (an SSC-32's; a checked line reads none)."""
+        return []
+
+    # --- asking without waiting ----------------------------------------------------
+    def ask(self, channels=()) -> None:
+        self._wait_pending()
+        self._ready = None  # an answer not taken is not wanted
+        self._drop_stray("a question")
+        chs = self._asked_channels(list(channels))
+        query, count, what = self._question(chs)
+        write_all(self.port, query, what)
+        self._pending = (query, count, chs, what, bytearray())
+
+    def answer(self, wait: float | None = 0.0) -> dict[int, float | None] | None:
+        if wait is None:
+            self._wait_pending()
+        if self._ready is not None:
+            out, self._ready = self._ready, None
+            return out
+        if self._pending is None:
+            return {}
+        query, count, chs, what, got = self._pending
+        try:
+            waiting = self.port.in_waiting
+            if waiting:
+                got += self.port.read(min(waiting, count - len(got)))
+            if len(got) < count and wait > 0:  # block on the port itself, at most ``wait`` s
+                kept = self.port.timeout
+                self.port.timeout = wait
+                try:
+                    got += self.port.read(count - len(got))
+                finally:
+                    self.port.timeout = kept
+        except _port_errors() as exc:
+            self._pending = None
+            reason = getattr(exc, "strerror", None) or exc
+            raise DeviceError(f"{self.url}: lost the controller while reading {what}: {reason}") from None
+        if len(got) < count:
+            return None
+        self._pending = None
+        return self._reply(bytes(got), query, chs, what)
+
+    def _wait_pending(self) -> None:
+        """Wait for the reply to an ask on its way (at most the read timeout) and keep its answer."""
+        if self._pending is None:
+            return
+        query, count, chs, what, got = self._pending
+        self._pending = None
+        got += self._read(count - len(got), what, b"" if got else query)
+        self._ready = self._reply(bytes(got), query, chs, what)
+
+    def _read(self, count: int, what: str, sent: bytes) -> bytes:
+        """:func:`read_exactly`; a controller silent after it answered before is said to be so."""
+        try:
+            return read_exactly(self.port, count, what, sent)
+        except DeviceTimeout as exc:
+            if not (self.connected and self.silence_hint):
+                raise
+            raise DeviceTimeout(f"{self.url}: no answer to {what} within {self.port.timeout:g} s: "
+                                f"{self.silence_hint}") from None
+
+    # --- asking and waiting ----------------------------------------------------------
+    def _drop_stray(self, what: str) -> None:
+        """Drop bytes nobody asked for, before asking ``what``; :attr:`notes` says so."""
+        try:
+            waiting = self.port.in_waiting
+            stray = self.port.read(waiting) if waiting else b""
+        except _port_errors():
+            return  # the question itself will say the port is gone
+        if stray:
+            self.notes.append(f"{self.url}: dropped {len(stray)} byte(s) the controller sent unasked ({shown(stray)}) "
+                              f"before {what}: noise on the line, or the controller reset?")
+
+    def _exchange(self, query: bytes, count: int, what: str) -> bytes:
+        """Send ``query`` and wait for its ``count``-byte reply (see the class's docstring)."""
+        self._wait_pending()
+        for attempt in (1, 2):
+            self._drop_stray(what)
+            write_all(self.port, query, what)
+            data = self._read(count, what, query)
+            time.sleep(STRAY_WAIT)
+            try:
+                extra = self.port.read(self.port.in_waiting) if self.port.in_waiting else b""
+            except _port_errors():
+                extra = b""
+            if not extra:
+                return data
+            if attempt == 2:
+                raise DeviceError(f"{self.url}: garbled answer to {what}: {data.hex(' ').upper()} — and {len(extra)} "
+                                  "byte(s) more than a reply has, twice: noise on the line, another program on this "
+                                  "port, or not the controller it was taken for?")
+            self.notes.append(f"{self.url}: the answer to {what} came shifted ({shown(data + extra)}: "
+                              f"{len(extra)} byte(s) too many): dropped, and asked again")
+        raise AssertionError("unreachable")
 
     def open(self):
         self.port = open_port(self.url, self.baud)
@@ -148,6 +271,7 @@ class SerialBackend(Backend):
         self.port = None
 
     def close(self) -> None:
+        self._pending = self._ready = None
         if self.port is not None:
             try:
                 self.port.close()

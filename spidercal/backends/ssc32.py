@@ -13,10 +13,12 @@ from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
 from .base import construct, refuse_options
-from .serialport import EchoError, SerialBackend, echo_message, is_echo, read_exactly, require_port, shown, write_all
+from .serialport import EchoError, SerialBackend, echo_message, is_echo, require_port, shown, write_all
 
 MIN_US, MAX_US = 500, 2500
 MAX_TIME_MS = 65535  # the longest T a group move can carry
+LINE_USE = 0.8  # of the line's bytes a tick may fill, frame and read-back together
+QP_BYTES = 4  # "QP11": one channel's share of a read-back question (spaces are not needed)
 
 
 def group_move(targets: dict[int, float], speeds: dict[int, float] | None = None, duration: float | None = None) -> bytes:
@@ -44,6 +46,9 @@ class Ssc32Backend(SerialBackend):
     #: --state too: the rig keeps the targets it sent in that file's folder (targets.json)
     takes = ("port", "baud", "state")
     readback_tolerance_us = 6.0  # QP answers the pulse in 10 µs steps
+    line_checked = False  # plain ASCII, no checksum: what arrived is read back (QP)
+    silence_hint = ("it answered before, and an SSC-32 answers nothing to a command it cannot read: the serial line "
+                    "may be losing or changing bytes (check the cable, its ground and the baud rate); stopped")
     range_hint = "an SSC-32 gives 500–2500 µs only: controller.min_us/max_us in the profile must lie within it"
 
     def __init__(self, port: str, channels: int = 32, baud: int = 9600):
@@ -52,7 +57,7 @@ class Ssc32Backend(SerialBackend):
         super().__init__(port, channels, baud)
         self.speeds: dict[int, float] = {}
         self.version = ""
-
+        self._frame_bytes = 0  # the last group move's length
     @classmethod
     def from_options(cls, profile, port=None, baud=None, device_number=None, state=None) -> "Ssc32Backend":
         """``--port`` (needed), ``--baud`` (default: the profile's controller.baud when the
@@ -91,6 +96,38 @@ class Ssc32Backend(SerialBackend):
             except ValueError as exc:
                 raise DeviceError(f"{self.url}: {exc}") from None
             write_all(self.port, frame, "a group move")
+            self._frame_bytes = len(frame)
+
+    def readback_room(self, period: float) -> int:
+        """How many channels one tick's read-back may ask for: what is left of the line (at
+        LINE_USE of its bytes) after the last group move, at least one."""
+        free = self.baud / 10.0 * period * LINE_USE - self._frame_bytes - 1
+        return max(1, int(free // QP_BYTES))
+
+    def _asked_channels(self, channels: list[int]) -> list[int]:
+        for ch in channels:
+            self._check_channel(ch)
+        return channels
+
+    def _question(self, channels: list[int]) -> tuple[bytes, int, str]:
+        if not channels:
+            return b"Q\r", 1, "Q"
+        return ("".join(f"QP{ch}" for ch in channels) + "\r").encode("ascii"), len(channels), "QP"
+
+    def _reply(self, data: bytes, query: bytes, channels: list[int], what: str) -> dict[int, float | None]:
+        if is_echo(data, query):
+            raise EchoError(echo_message(self.url, what, data))
+        if not channels:
+            if data not in (b".", b"+"):
+                raise DeviceError(f"{self.url}: garbled answer to Q: {shown(data)} (expected . or +)")
+            return {}
+        return self._pulses(data, channels)
+
+    def _pulses(self, data: bytes, channels: list[int]) -> dict[int, float | None]:
+        bad = [b for b in data if b and not MIN_US // 10 <= b <= MAX_US // 10]
+        if bad:
+            raise DeviceError(f"{self.url}: garbled answer to QP: {data.hex(' ')} (a pulse is 0 or 50–250 tens of µs)")
+        return {ch: (None if b == 0 else b * 10.0) for ch, b in zip(channels, data)}
 
     def set_speed(self, channel: int, us_per_s: float) -> None:
         self._check_channel(channel)
@@ -103,16 +140,10 @@ class Ssc32Backend(SerialBackend):
         if not channels:
             return {}
         sent = (" ".join(f"QP {ch}" for ch in channels) + "\r").encode("ascii")
-        write_all(self.port, sent, "QP")
-        data = read_exactly(self.port, len(channels), "QP", sent)
-        bad = [b for b in data if b and not MIN_US // 10 <= b <= MAX_US // 10]
-        if bad:
-            raise DeviceError(f"{self.url}: garbled answer to QP: {data.hex(' ')} (a pulse is 0 or 50–250 tens of µs)")
-        return {ch: (None if b == 0 else b * 10.0) for ch, b in zip(channels, data)}
+        return self._pulses(self._exchange(sent, len(channels), "QP"), channels)
 
     def moving(self) -> bool:
-        write_all(self.port, b"Q\r", "Q")
-        reply = read_exactly(self.port, 1, "Q", b"Q\r")
+        reply = self._exchange(b"Q\r", 1, "Q")
         if reply not in (b".", b"+"):
             raise DeviceError(f"{self.url}: garbled answer to Q: {shown(reply)} (expected . or +)")
         return reply == b"+"

@@ -112,6 +112,7 @@ class Controller:
     min_us: float | None = None
     max_us: float | None = None
     channels: int | None = None
+    crc: bool | None = None  # a Maestro's "Enable CRC": every packet carries its CRC-7 (None: off)
 
     @property
     def pulse_range(self) -> tuple[float, float]:

@@ -149,23 +149,26 @@ def test_moving_is_true_while_moving_then_false(connected):
 def test_set_speed_slows_a_move_measurably(connected):
     """250 µs/s: a 100 µs move is not done after 0.1 s, is done after 0.6 s."""
     b, res = connected.backend, connected.resolution
+    # the backend's own clock: the dry-run's is the wall clock, which the system may be slewing
+    # (0.5 % fast on this machine once), an emulator's the monotonic one
+    now = getattr(b, "clock", time.monotonic)
     b.set_targets({2: 1500.0})
     b.set_speed(2, 250.0)
-    sent = time.monotonic()
+    sent = now()
     b.set_targets({2: 1600.0})
     assert b.moving() is True  # a round trip: the controller has the target now
-    started_by = time.monotonic()
+    started_by = now()
     time.sleep(0.1)
-    asked = time.monotonic()
+    asked = now()
     pos = b.positions([2])[2]
-    answered = time.monotonic()
+    answered = now()
     # where a 250 µs/s servo can be, given when the move began and when it was asked
     low = 1500.0 + 250.0 * max(0.0, asked - started_by) - res
     high = min(1600.0, 1500.0 + 250.0 * (answered - sent)) + res
     assert low <= pos <= high, (pos, low, high)
     if answered - sent < 0.38:  # always, unless the machine stalled for over a quarter second
         assert pos < 1600.0, "arrived within 0.1 s: the speed limit did nothing"
-    time.sleep(max(0.0, started_by + 0.6 - time.monotonic()))
+    time.sleep(max(0.0, started_by + 0.6 - now()))
     assert b.positions([2]) == {2: 1600.0}
     assert b.moving() is False
 

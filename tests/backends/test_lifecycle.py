@@ -33,6 +33,8 @@ CALLS = {
     "check": (),
     "relax": ([0],),
     "home": (),
+    "ask": ([0],),
+    "answer": (),
 }
 
 

@@ -267,7 +267,7 @@ def test_a_controller_that_hangs_mid_walk_stops_it_within_a_second(fake_clock, t
     assert frozen_at, "the walk never streamed 25 frames"
     assert proc.returncode == 3, out + err
     assert ended - frozen_at[0] < 1.0 + 0.3  # 1 s, and a little for the process to end
-    assert f"{line.port}: no answer to Get Errors" in err
+    assert f"{line.port}: the controller has not answered how it is" in err  # (Get Errors, asked behind a frame)
     assert "walked" not in out
     assert_no_pulse_past_a_limit(robot, line)
 
@@ -349,7 +349,8 @@ def test_an_ssc32_that_hangs_mid_walk_stops_it(fake_clock, tmp_path, robot, line
     ended = time.monotonic()
     assert frozen_at and r.returncode == 3, r.stdout + r.stderr
     assert ended - frozen_at[0] < 1.0 + 0.3
-    assert f"{line.port}: no answer to Q" in one_error_line(r)
+    # the read-back asked behind each frame (QP) is what goes unanswered
+    assert f"{line.port}: the controller has not answered the pulses it was asked for" in one_error_line(r)
 
 
 def test_an_ssc32_move_longer_than_its_t_can_time_is_refused():

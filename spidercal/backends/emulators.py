@@ -618,6 +618,39 @@ class Lossy:
         return self.emulator.feed(bytes(kept))
 
 
+class Slow:
+    """A controller that answers ``delay`` s late (a busy controller, a slow USB hub, a chained
+    line at a low baud rate): each reply leaves ``delay`` s after the bytes that asked for it
+    arrived; commands act at once. :func:`serve_pty` sends what is :meth:`due`."""
+
+    def __init__(self, emulator: Emulator, delay: float, clock: Clock = time.monotonic):
+        if not (math.isfinite(delay) and delay >= 0):
+            raise ValueError(f"delay must be a number of seconds ≥ 0, not {delay!r}")
+        self.emulator, self.delay, self.clock = emulator, float(delay), clock
+        self._queue: list[tuple[float, bytes]] = []
+        self._lock = threading.Lock()
+
+    @property
+    def frozen(self) -> bool:
+        return bool(getattr(self.emulator, "frozen", False))
+
+    def feed(self, data: bytes) -> bytes:
+        reply = self.emulator.feed(data)
+        if reply:
+            with self._lock:
+                self._queue.append((self.clock() + self.delay, reply))
+        return self.due()
+
+    def due(self) -> bytes:
+        """The replies whose time has come, in order."""
+        now = self.clock()
+        out = bytearray()
+        with self._lock:
+            while self._queue and self._queue[0][0] <= now:
+                out += self._queue.pop(0)[1]
+        return bytes(out)
+
+
 # ---------------------------------------------------------------------------------------
 # Pseudo-terminal server
 
@@ -644,11 +677,15 @@ def serve_pty(
         if log:
             log(f"pty ready at {path}")
         on_ready(path)
+        late = getattr(emulator, "due", None)
         while not stop_event.is_set():
             if getattr(emulator, "frozen", False):  # a hung controller reads nothing more
                 stop_event.wait(0.01)
                 continue
-            readable, _, _ = select.select([master], [], [], 0.005)
+            readable, _, _ = select.select([master], [], [], 0.001 if late else 0.005)
+            held = late() if late else b""  # replies held back (Slow) whose time has come
+            while held:
+                held = held[os.write(master, held) :]
             if not readable:
                 continue
             try:

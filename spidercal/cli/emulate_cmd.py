@@ -29,6 +29,7 @@ app.add_typer(emulate_app, name="emulate")
 ECHO_HELP = "Fault: the port sends back every byte it receives, before any answer."
 DROP_HELP = "Fault: the line loses every N-th byte it carries to the controller."
 LOG_HELP = "Write every decoded command to this file."
+DELAY_HELP = "Fault: every answer leaves MS milliseconds after its question (a busy controller, a slow hub)."
 
 #: the Maestro's own options, which an SSC-32 refuses: (parameter, option, takes a value)
 MAESTRO_ONLY = (
@@ -54,7 +55,8 @@ spidercal emulate maestro --lie-position 0:2150 --log maestro.log"""
 
 SSC32_EXAMPLES = """Examples:
 spidercal emulate ssc32                     # prints /dev/pts/N; Ctrl-C stops it
-spidercal emulate ssc32 --drop-every 50 --log ssc32.log"""
+spidercal emulate ssc32 --drop-every 50 --log ssc32.log
+spidercal emulate ssc32 --reply-delay 150       # a controller that answers 150 ms late"""
 
 
 @emulate_app.command("maestro", epilog=MAESTRO_EXAMPLES)
@@ -70,6 +72,7 @@ def maestro(
     freeze_after: Optional[float] = typer.Option(None, "--freeze-after", metavar="S", help="Fault: it stops reading S seconds after the first byte (a hung controller)."),
     echo: bool = typer.Option(False, "--echo", help=ECHO_HELP),
     drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help=DROP_HELP),
+    reply_delay: float = typer.Option(0.0, "--reply-delay", metavar="MS", help=DELAY_HELP),
     log: Optional[Path] = typer.Option(None, "--log", help=LOG_HELP),
 ) -> None:
     """A virtual Pololu Maestro on a pseudo-terminal. It behaves as a real one does (speed 0
@@ -99,7 +102,7 @@ def maestro(
         except ValueError as exc:
             raise BadInput(f"emulate maestro: {exc}") from None
 
-    _serve("maestro", "a Pololu Maestro", build, echo, drop_every, log)
+    _serve("maestro", "a Pololu Maestro", build, echo, drop_every, log, reply_delay)
 
 
 def refuses_maestro_options(command):
@@ -135,6 +138,7 @@ def refuses_maestro_options(command):
 def ssc32(
     echo: bool = typer.Option(False, "--echo", help=ECHO_HELP),
     drop_every: Optional[int] = typer.Option(None, "--drop-every", metavar="N", help=DROP_HELP),
+    reply_delay: float = typer.Option(0.0, "--reply-delay", metavar="MS", help=DELAY_HELP),
     log: Optional[Path] = typer.Option(None, "--log", help=LOG_HELP),
 ) -> None:
     """A virtual Lynxmotion SSC-32 on a pseudo-terminal. 32 channels, 500–2500 µs, group
@@ -142,10 +146,12 @@ def ssc32(
     --backend ssc32 --port PATH."""
     from ..backends import emulators
 
-    _serve("ssc32", "an SSC-32", lambda write_log: emulators.Ssc32Emulator(log=write_log), echo, drop_every, log)
+    _serve("ssc32", "an SSC-32", lambda write_log: emulators.Ssc32Emulator(log=write_log), echo, drop_every, log,
+           reply_delay)
 
 
-def _serve(kind: str, name: str, build, echo: bool, drop_every: Optional[int], log: Optional[Path]) -> None:
+def _serve(kind: str, name: str, build, echo: bool, drop_every: Optional[int], log: Optional[Path],
+           reply_delay: float = 0.0) -> None:
     """Build the emulator (``build(write_log)``), wrap it in the line's faults, serve it on a
     pty until Ctrl-C."""
     import threading
@@ -156,6 +162,8 @@ def _serve(kind: str, name: str, build, echo: bool, drop_every: Optional[int], l
 
     if drop_every is not None and drop_every < 2:
         raise BadInput(f"--drop-every: must be 2 or more, got {drop_every}")
+    if not (0 <= reply_delay <= 10_000):  # (NaN fails this too)
+        raise BadInput(f"--reply-delay: must be 0–10000 ms, got {reply_delay:g}")
     if log is not None:
         output_path(log, "--log")
     try:
@@ -174,6 +182,8 @@ def _serve(kind: str, name: str, build, echo: bool, drop_every: Optional[int], l
             emu = emulators.Lossy(emu, drop_every)
         if echo:
             emu = emulators.Echo(emu)
+        if reply_delay:
+            emu = emulators.Slow(emu, reply_delay / 1000.0)
         out = console()
 
         def ready(path: str) -> None:

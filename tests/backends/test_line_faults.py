@@ -1,0 +1,336 @@
+"""A line that loses bytes, a controller that answers late, a stray byte: none of them turns
+into a wrong or a violent move (issue 18, items 1, 2 and 8).
+
+The real serial code talks to the emulators over pseudo-terminals, in real time (the
+answers' deadlines are real time); the line's faults are wrappers around the emulators
+(``Lossy``, ``Slow``, and the ones below). What the emulators executed is read from their
+own logs, so "no pulse past a limit went unnoticed" is measured at the controller.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+
+pytest.importorskip("pty", reason="needs POSIX ptys")
+
+import spidercal.rig as rigmod  # noqa: E402
+from spidercal.backends.emulators import Lossy, MaestroEmulator, Slow, Ssc32Emulator, start_pty_thread  # noqa: E402
+from spidercal.backends.maestro import MaestroBackend  # noqa: E402
+from spidercal.backends.ssc32 import Ssc32Backend  # noqa: E402
+from spidercal.errors import DeviceError, DeviceTimeout  # noqa: E402
+from spidercal.gait.ticks import stance_q  # noqa: E402
+from spidercal.kinematics import JOINTS, LEGS  # noqa: E402
+from spidercal.profile import load  # noqa: E402
+from spidercal.rig import Rig  # noqa: E402
+from spidercal.watch import REPLY_LIMIT, LineFault, Watch  # noqa: E402
+
+
+@pytest.fixture
+def serve():
+    stops = []
+
+    def start(emulator):
+        path, stop = start_pty_thread(emulator)
+        stops.append(stop)
+        return path
+
+    yield start
+    for stop in reversed(stops):
+        stop()
+
+
+@pytest.fixture
+def quick_power_up(monkeypatch):
+    monkeypatch.setattr(rigmod, "POWER_UP_PAUSE", 0.02)
+
+
+PROFILE = load()
+STAND = {(leg, j): float(stance_q(PROFILE)[i][j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+HOME = {servo: 0.0 for servo in STAND}
+
+
+class Clean:
+    """A line that carries its first ``clean`` bytes whole, then goes the way of ``fault``."""
+
+    def __init__(self, emulator, clean: int, fault):
+        self.emulator, self.left, self.fault = emulator, clean, fault
+
+    def feed(self, data: bytes) -> bytes:
+        k = min(self.left, len(data))
+        self.left -= k
+        out = self.emulator.feed(data[:k]) if k else b""
+        return out + (self.fault.feed(data[k:]) if k < len(data) else b"")
+
+
+class DropOne:
+    """A line that loses one byte: the first ``S`` after ``after`` bytes (the speed's digits then
+    run into the pulse's: ``#1P1451S318`` arrives as ``#1P1451318``)."""
+
+    def __init__(self, emulator, after: int = 0):
+        self.emulator, self.after, self.dropped = emulator, after, b""
+
+    def feed(self, data: bytes) -> bytes:
+        out = bytearray()
+        for byte in data:
+            self.after -= 1
+            if self.after < 0 and not self.dropped and byte == ord("S"):
+                self.dropped = bytes([byte])
+                continue
+            out.append(byte)
+        return self.emulator.feed(bytes(out))
+
+
+def executed(log: list[tuple[float, str]]) -> list[tuple[float, int, int]]:
+    """(time, channel, µs) of every target the SSC-32 emulator took, from its log."""
+    out = []
+    for t, line in log:
+        if line.startswith("group move"):
+            out += [(t, int(ch), int(us)) for ch, us in re.findall(r"#(\d+)P(\d+)", line)]
+    return out
+
+
+def bring_up(path: str, poses, log_frames: list) -> DeviceError | None:
+    """Stand up from off, then home and stand again, on an SSC-32 at ``path``; every frame sent
+    is logged with its time. The error it stopped with, or None."""
+    rig = Rig(PROFILE, Ssc32Backend(path, baud=115200))
+    send = rig.backend.set_targets
+
+    def logged(targets, duration=None):
+        log_frames.append((time.monotonic(), dict(targets)))
+        return send(targets, duration)
+
+    rig.backend.set_targets = logged
+    try:
+        rig.connect()
+        for pose in poses:
+            rig.move(pose, speed_limit=2.0)
+    except DeviceError as exc:
+        return exc
+    finally:
+        try:
+            rig.close()
+        except DeviceError:
+            pass
+    return None
+
+
+@pytest.mark.parametrize("every", [3, 7, 13, 25, 40, 50])
+def test_a_lossy_ssc32_line_is_caught_by_the_tick_after_a_wrong_pulse(serve, quick_power_up, every):
+    """However the line loses bytes, either every pulse the SSC-32 executed was one sent (and the
+    moves ended read back), or the rig stopped (exit 3) with at most one frame after the first
+    wrong one executed — a line without a checksum cannot keep the first from running."""
+    log: list[tuple[float, str]] = []
+    emulator = Ssc32Emulator(log=lambda text: log.append((time.monotonic(), text)))
+    frames: list = []
+    # whole while it connects and the first servos power up, then every N-th byte lost
+    path = serve(Clean(emulator, 600 + 53 * every, Lossy(emulator, every)))
+    error = bring_up(path, (STAND, HOME, STAND), frames)
+    sent = {}
+    for _, frame in frames:
+        for ch, us in frame.items():
+            sent.setdefault(ch, set()).add(int(round(us)))
+    wrong = [(t, ch, us) for t, ch, us in executed(log) if us and int(us) not in sent.get(ch, ())]
+    if error is None:
+        assert not wrong, f"completed, but the controller executed pulses never sent: {wrong[:3]}"
+    else:
+        assert isinstance(error, (LineFault, DeviceTimeout)), error
+        if wrong:
+            after = sum(1 for t, _ in frames if t > wrong[0][0])
+            assert after <= 1, f"{after} frames went out after the first wrong pulse ({wrong[0]}): {error}"
+
+
+def test_a_lost_s_that_runs_a_speed_into_a_pulse_stops_stand_naming_the_servo(serve, quick_power_up):
+    """The fault the campaign found: ``stand`` said "all twelve servos in place" (exit 0) while
+    the SSC-32 ran #1P500 on RF.2 (limits 820–2180 µs). Now the power-up is read back at once."""
+    log: list[tuple[float, str]] = []
+    emulator = Ssc32Emulator(log=lambda text: log.append((time.monotonic(), text)))
+    line = DropOne(emulator, after=200)  # past VER and the first read-back: a power-up's S
+    error = bring_up(serve(line), (STAND,), [])
+    assert line.dropped == b"S"
+    assert isinstance(error, LineFault), error
+    text = str(error)
+    assert re.match(r"[RL][FB]\.[123]: sent \d+\.\d µs, the controller holds ", text), text
+    assert "the serial line may have lost or changed a command" in text and "checksum" in text
+
+
+def test_a_lost_s_mid_stream_is_caught_at_the_next_tick(serve, quick_power_up):
+    """Mid-stream (home → stand), one lost S: LineFault, with at most one frame after the wrong
+    one — the read-back behind each frame, not the one at the move's end, caught it."""
+    log: list[tuple[float, str]] = []
+    emulator = Ssc32Emulator(log=lambda text: log.append((time.monotonic(), text)))
+    frames: list = []
+    line = Clean(emulator, 0, emulator)
+    path = serve(line)
+    rig_error = bring_up(path, (STAND,), frames)
+    assert rig_error is None
+    # the same controller, now behind a line that will lose the next S it carries
+    dropper = DropOne(emulator)
+    line.fault, line.left = dropper, 0
+    frames.clear()
+    error = bring_up(path, (HOME,), frames)
+    assert dropper.dropped == b"S"
+    assert isinstance(error, LineFault), error
+    sent = {ch for _, frame in frames for ch in frame}
+    last = executed(log)[-1]
+    wrong_at = [t for t, ch, us in executed(log) if ch in sent and us in (500, 2500)]
+    assert wrong_at, "the lost S made no wild pulse: the test's fault did not happen"
+    assert sum(1 for t, _ in frames if t > wrong_at[0]) <= 1, last
+    # the watch's words (a frame's read-back), not the move's final read-back ("the controller holds")
+    assert "the controller outputs" in str(error) and "the serial line lost or changed a command" in str(error)
+
+
+@pytest.mark.parametrize("kind", ["maestro", "ssc32"])
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.15, 0.25])
+def test_a_slow_controller_never_gets_a_burst_and_one_too_slow_stops_the_walk(serve, quick_power_up, kind, delay):
+    """Answers 0–250 ms late: the frames keep a period apart (no target change within 18 ms
+    above what max_speed allows in 20 ms); a controller slower than REPLY_LIMIT stops (exit 3)
+    naming the late answer."""
+    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200) if kind == "maestro" else Ssc32Emulator()
+    path = serve(Slow(emulator, delay))
+    backend = (MaestroBackend(path) if kind == "maestro" else Ssc32Backend(path, baud=115200))
+    rig = Rig(PROFILE, backend)
+    frames = []
+    send = backend.set_targets
+
+    def logged(targets, duration=None):
+        frames.append((time.monotonic(), dict(targets)))
+        return send(targets, duration)
+
+    backend.set_targets = logged
+    error = None
+    try:
+        rig.connect()
+        rig.move(STAND)
+        frames.clear()
+        rig.move(HOME, speed_limit=0.5)  # ~0.8 s of frames: liveness is asked on the way
+    except DeviceError as exc:
+        error = exc
+    finally:
+        try:
+            rig.close()
+        except DeviceError:
+            pass
+    if delay > REPLY_LIMIT:
+        assert isinstance(error, DeviceTimeout), error
+        assert "has not answered" in str(error) or "no Maestro answered" in str(error) or "no SSC-32 answered" in str(error)
+    else:
+        assert error is None, error
+        assert len(frames) > 10
+    gate = rig.gate
+    allowed = {gate.joints[s].channel: gate.speed_for(s, None) * gate.joints[s].us_per_rad / gate.rate_hz for s in gate.joints}
+    changes: dict[int, list] = {}
+    last: dict[int, float] = {}
+    for t, frame in frames:
+        for ch, us in frame.items():
+            if ch in last:
+                changes.setdefault(ch, []).append((t, abs(us - last[ch])))
+            last[ch] = us
+    for ch, items in changes.items():
+        for i, (t, _) in enumerate(items):
+            within = sum(d for u, d in items[i:] if u - t < 0.018)
+            assert within <= allowed[ch] * 1.0001, (ch, within, allowed[ch])
+
+
+class StrayAt:
+    """A Maestro whose ``n``-th reply comes with a stray byte before it (noise, in the reply's
+    direction)."""
+
+    def __init__(self, emulator, n: int, byte: bytes = b"\x02"):
+        self.emulator, self.n, self.byte, self.replies = emulator, n, byte, 0
+
+    def feed(self, data: bytes) -> bytes:
+        reply = self.emulator.feed(data)
+        if reply:
+            self.replies += 1
+            if self.replies == self.n:
+                return self.byte + reply
+        return reply
+
+
+def test_a_stray_byte_before_a_reply_is_dropped_not_read_as_an_error(serve):
+    """One stray 0x02 ahead of Get Errors' reply used to read as "serial overrun … servos are
+    limp" (the reply shifted by a byte). Now the shifted reply is dropped, asked again, and the
+    notes say what really happened; the replies after it are aligned."""
+    emulator = MaestroEmulator(channels=12)
+    backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
+    backend.connect()  # reply 1
+    try:
+        backend.check()  # reply 2: the stray byte comes with it
+        assert any("shifted" in note and "02" in note for note in backend.notes), backend.notes
+        backend.set_targets({3: 1500.0})
+        assert backend.positions([3]) == {3: 1500.0}
+        assert backend.errors() == 0
+    finally:
+        backend.close()
+
+
+def test_bytes_nobody_asked_for_are_dropped_before_a_question(serve):
+    emulator = MaestroEmulator(channels=12)
+    line = StrayAt(emulator, n=0)
+    path = serve(line)
+    backend = MaestroBackend(path)
+    backend.connect()
+    try:
+        emulator_reply = emulator.feed  # the stray bytes: a reply to nothing, before the next question
+
+        def noisy(data: bytes) -> bytes:
+            return emulator_reply(data) + b"\x7f"  # every reply followed by one byte more, later read as stray
+
+        line.emulator = type("Noisy", (), {"feed": staticmethod(noisy)})()
+        time.sleep(0.01)
+        with pytest.raises(DeviceError, match="garbled answer to Get Errors: 00 00 — and 1 byte"):
+            backend.check()  # a byte too many after every reply, twice: the line is not to be believed
+    finally:
+        backend.close()
+
+
+# --- the watch itself, without a line -------------------------------------------------------
+
+
+class Answers:
+    """A backend whose answers the test writes: the pulses it reads back, or None (not yet)."""
+
+    name = "fake"
+    line_checked = False
+    readback_tolerance_us = 6.0
+
+    def __init__(self):
+        self.reading: dict | None = {}
+        self.asked: list = []
+
+    def readback_room(self, period):
+        return 12
+
+    def ask(self, channels=()):
+        self.asked.append(list(channels))
+
+    def answer(self, wait=0.0):
+        if self.reading is None and wait:
+            time.sleep(min(wait, 0.2))
+        return self.reading
+
+
+def test_the_watch_takes_a_pulse_within_the_last_frames_and_refuses_one_outside():
+    backend = Answers()
+    watch = Watch(backend, {1: "RF.2"}, 0.02, time.monotonic, 0.25, before={1: 1500.0})
+    watch.frame({1: 1510.0})
+    backend.reading = {1: 1500.0}  # still where it was: within the last frames
+    watch.ready()
+    watch.frame({1: 1520.0})
+    backend.reading = {1: 1530.0}  # 10 µs past the newest target: more than QP's resolution
+    with pytest.raises(LineFault, match=r"RF\.2 \(channel 1\): the controller outputs 1530 µs, but it was sent 1500–1520 µs"):
+        watch.ready()
+
+
+def test_the_watch_stops_a_stream_whose_read_back_does_not_come():
+    backend = Answers()
+    watch = Watch(backend, {1: "RF.2"}, 0.02, time.monotonic, 0.25, before={1: 1500.0})
+    watch.frame({1: 1510.0})
+    backend.reading = None  # no answer, ever
+    started = time.monotonic()
+    with pytest.raises(DeviceTimeout, match="has not answered the pulses it was asked for"):
+        watch.ready()
+    assert time.monotonic() - started < REPLY_LIMIT + 0.15

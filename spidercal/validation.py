@@ -131,6 +131,9 @@ class _Checker:
             self.error("structure", ("controller", "baud"), f"baud must be positive, got {p.controller.baud}")
         if count <= 0:
             self.error("structure", ("controller", "channels"), f"channels must be positive, got {count}")
+        if p.controller.crc and p.controller.type != "maestro":
+            self.error("structure", ("controller", "crc"), f"crc: an {p.controller.type} has no CRC mode (a Maestro's "
+                       "Enable CRC; an SSC-32's commands carry no checksum, and spidercal reads its pulses back instead)")
         self._positive(("body", "height"), p.body.height, "body height")
         if p.body.foot_radius is not None and not p.body.foot_radius >= 0:
             self.error("structure", ("body", "foot_radius"), f"foot_radius must not be negative, got {p.body.foot_radius:g}")

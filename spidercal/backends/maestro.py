@@ -195,7 +195,9 @@ class MaestroBackend(SerialBackend):
                       else f": is {self.device_number} the board's device number? Maestro Control Center, Serial Settings")
             raise DeviceTimeout(
                 f"{self.url}: no Maestro answered Get Errors within {READ_TIMEOUT:g} s ({self.protocol}, {self.baud} baud{device}). "
-                f"Is it the Maestro's command port (the first of its two)? {SERIAL_MODE_HINT}"
+                f"Is it the Maestro's command port (the first of its two)? {SERIAL_MODE_HINT}; "
+                + ("with CRC on (controller.crc), is Enable CRC on in its Serial Settings too?" if self.crc else
+                   "if its Serial Settings have Enable CRC on, set controller.crc: true in the profile")
             ) from None
         except DeviceError as exc:
             self._drop_port()

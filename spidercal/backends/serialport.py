@@ -221,7 +221,7 @@ class SerialBackend(Backend):
         """:func:`read_exactly`; a controller silent after it answered before is said to be so."""
         try:
             return read_exactly(self.port, count, what, sent)
-        except DeviceTimeout as exc:
+        except DeviceTimeout:
             if not (self.connected and self.silence_hint):
                 raise
             raise DeviceTimeout(f"{self.url}: no answer to {what} within {self.port.timeout:g} s: "

@@ -184,6 +184,12 @@ class _Reader:
             return None
         return value
 
+    def boolean(self, value: Any, path: KeyPath):
+        if not isinstance(value, bool):
+            self.problem(path, f"expected true or false, got {_kind(value)}")
+            return None
+        return value
+
     def text(self, value: Any, path: KeyPath):
         if not isinstance(value, str):
             self.problem(path, f"expected text, got {_kind(value)}")
@@ -372,6 +378,7 @@ def parse_profile(text: str, filename: str) -> Profile:
                     "min_us": (w(number, 0, 4095.75, "µs", "pulse"), None),
                     "max_us": (w(number, 0, 4095.75, "µs", "pulse"), None),
                     "channels": (w(r.integer, 1, 32, "", "channel count"), None),
+                    "crc": (r.boolean, None),
                 },
                 "controller settings",
                 Controller,

@@ -210,6 +210,7 @@ def dump_profile(profile: Profile) -> str:
         ("min_us", "pulse range the controller is configured for, µs"),
         ("max_us", None),
         ("channels", None),
+        ("crc", "a Maestro's Enable CRC: every command carries its CRC-7"),
     ):
         value = getattr(c, key)
         if value is not None:

@@ -334,3 +334,72 @@ def test_the_watch_stops_a_stream_whose_read_back_does_not_come():
     with pytest.raises(DeviceTimeout, match="has not answered the pulses it was asked for"):
         watch.ready()
     assert time.monotonic() - started < REPLY_LIMIT + 0.15
+
+
+# --- a Maestro's CRC mode -------------------------------------------------------------------------
+
+
+class FlipBit:
+    """A line that flips bit 6 of the high byte of the next Set Target it carries: 1500 µs
+    (``84 01 70 2E``) arrives as ``84 01 70 6E``, 2048 µs more, which the Maestro clamps to its
+    channel's maximum — unless the packet's CRC-7 gives it away."""
+
+    def __init__(self, emulator):
+        self.emulator, self.at, self.flipped = emulator, None, False
+
+    def feed(self, data: bytes) -> bytes:
+        out = bytearray(data)
+        for i, byte in enumerate(out):
+            if self.flipped:
+                break
+            if self.at is None and byte == 0x84:
+                self.at = 0
+            elif self.at is not None:
+                self.at += 1
+                if self.at == 3:
+                    out[i] ^= 0x40
+                    self.flipped = True
+        return self.emulator.feed(bytes(out))
+
+
+@pytest.mark.parametrize("crc", [False, True])
+def test_with_crc_on_a_target_the_line_changed_never_executes(serve, crc):
+    emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200, crc=crc)
+    line = FlipBit(emulator)
+    backend = MaestroBackend(serve(line), crc=crc)
+    assert backend.connect().endswith("no errors") and ("CRC-7" in backend.protocol) is crc
+    try:
+        backend.set_targets({1: 1500.0})  # a single target: Set Target
+        time.sleep(0.02)
+        assert line.flipped
+        if crc:
+            # dropped, and flagged: the next question says so (and a Maestro sends its servos home)
+            assert emulator.target_us(1) == 0.0
+            with pytest.raises(DeviceError, match="serial CRC error"):
+                backend.check()
+        else:
+            assert emulator.target_us(1) == 2200.0  # what a line without CRC does: the wrong target ran
+    finally:
+        backend.close()
+
+
+def test_controller_crc_is_a_profile_field_a_maestro_takes_and_an_ssc32_refuses(tmp_path, reference_text):
+    from spidercal.profile import load as load_profile
+    from spidercal.validation import validate_profile
+
+    text = reference_text.replace("  channels: 12\n", "  channels: 12\n  crc: true\n", 1)
+    assert text != reference_text
+    path = tmp_path / "crc.yaml"
+    path.write_text(text, encoding="utf-8")
+    profile = load_profile(path)
+    assert profile.controller.crc is True
+    assert MaestroBackend.from_options(profile, port="/dev/null").crc is True
+    assert not validate_profile(profile).errors
+    path.write_text(text.replace("type: maestro", "type: ssc32", 1), encoding="utf-8")
+    errors = validate_profile(load_profile(path)).errors
+    assert any(e.path == "controller.crc" and "no CRC mode" in e.message for e in errors), errors
+    path.write_text(text.replace("crc: true", "crc: yes-please"), encoding="utf-8")
+    from spidercal.errors import ProfileError
+
+    with pytest.raises(ProfileError, match="crc: expected true or false"):
+        load_profile(path)

@@ -29,6 +29,7 @@ from .fileio import atomic_write
 from .kinematics import JOINTS, LEGS, sigma_to_q, us_to_sigma
 from .profile.model import Profile
 from .units import no_negative_zero
+from .untrusted import read_regular
 
 STEPS = ("channel", "direction", "zero", "negative_limit", "positive_limit")
 WIGGLE = 0.05  # rad either side of the zero, for the channel check
@@ -73,7 +74,7 @@ class CalibrationSession:
         if not path.exists():
             return None
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
+            doc = json.loads(read_regular(path, 10_000_000).decode("utf-8"))  # a FIFO or a device: refused
             digest, done, changes = doc.get("profile_digest"), doc.get("done", []), doc.get("changes", [])
             if doc.get("spidercal_calibrate") != 1 or not isinstance(digest, (str, type(None))) \
                     or not isinstance(done, list) or not all(isinstance(d, str) for d in done) or not isinstance(changes, list):

@@ -46,6 +46,7 @@ from .fileio import atomic_write, locked
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
+from .untrusted import read_regular
 
 ALL_SERVOS: list[Servo] = [(leg, j) for leg in LEGS for j in JOINTS]
 POWER_UP_PAUSE = 0.25  # s between servos coming on
@@ -79,7 +80,7 @@ class TargetMemory:
         if self.path is None or not self.path.exists():
             return {}
         try:
-            doc = json.loads(self.path.read_text(encoding="utf-8"))
+            doc = json.loads(read_regular(self.path, 1_000_000).decode("utf-8"))
             return {int(ch): float(us) for ch, us in doc.get(self.key, {}).items() if math.isfinite(float(us))}
         except (OSError, ValueError, TypeError, AttributeError):
             return {}  # a memory that cannot be read is no memory: readings are then checked by limits only

@@ -8,7 +8,7 @@ profile; the expected line numbers are computed from the edited text.
 from __future__ import annotations
 
 import math
-import pathlib
+import os
 import re
 
 import pytest
@@ -616,10 +616,14 @@ def test_unreadable_file(tmp_path, monkeypatch, error, expected):
     path = tmp_path / "robot.yaml"
     path.write_text(REFERENCE, encoding="utf-8")
 
-    def refuse(self):
-        raise error
+    real_open = os.open
 
-    monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
+    def refuse(where, *args, **kwargs):
+        if str(where) == str(path):
+            raise error
+        return real_open(where, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", refuse)
     with pytest.raises(ProfileError) as info:
         read_profile(path)
     (problem,) = info.value.problems

@@ -36,10 +36,12 @@ from typing import Iterable
 from .. import clock as clocks
 from ..errors import DeviceError
 from ..fileio import atomic_write, locked
+from ..untrusted import read_regular
 from .base import Backend, construct, refuse_options
 
 #: a servo's own pace when no speed is set: 60° in 0.16 s at 1000 µs per 90°
 FREE_SPEED_US = (1000.0 / 90.0) * 60.0 / 0.16
+MAX_STATE = 1_000_000  # bytes of a state file (32 channels hold ~3 kB)
 
 
 def default_state_path() -> Path:
@@ -108,7 +110,7 @@ class DryRunBackend(Backend):
 
     def _load(self) -> None:
         try:
-            doc = json.loads(self.state_path.read_text(encoding="utf-8"))
+            doc = json.loads(read_regular(self.state_path, MAX_STATE).decode("utf-8"))  # a FIFO or a device: refused
             if doc.get("spidercal_dry_run") != 1:
                 raise ValueError("not a format-1 dry-run state file")
             saved_at = float(doc["saved_at"])
@@ -153,7 +155,7 @@ class DryRunBackend(Backend):
 
     def _read_digest(self) -> str | None:
         try:
-            return hashlib.sha256(self.state_path.read_bytes()).hexdigest()
+            return hashlib.sha256(read_regular(self.state_path, MAX_STATE)).hexdigest()
         except OSError:
             return None
 

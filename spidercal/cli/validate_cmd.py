@@ -82,14 +82,17 @@ def validate(
 
 
 def _profiles_in(folder: Path) -> tuple[list[Path], list[Path]]:
+    from ..profile.yamltree import MAX_BYTES
+    from ..untrusted import read_regular
+
     found, other = [], []
     for path in sorted(folder.rglob("*")):
         if path.suffix not in (".yaml", ".yml") or not path.is_file():
             continue
         if any(part.startswith(".") for part in path.relative_to(folder).parts):
             continue
-        try:
-            head = path.read_text(encoding="utf-8", errors="replace")
+        try:  # what a profile may hold at most (a larger file is refused by the validator)
+            head = read_regular(path, MAX_BYTES, head=True).decode("utf-8", errors="replace")
         except OSError:
             found.append(path)  # let the validator say why it can't be read
             continue

@@ -31,6 +31,7 @@ from ..errors import BadInput
 
 DEADMAN = 0.5  # s without a line from standard input before the robot slows to a stop
 FIELDS = ("t", "vx", "vz", "wz")
+MAX_FILE = 50_000_000  # bytes of a command file
 MAX_SPEED = 1000.0  # cm/s or °/s: beyond this a value is surely a mistake (the gait clips far below)
 
 
@@ -89,12 +90,17 @@ def _short(text: str, n: int = 40) -> str:
 def read_file(path: Path, where: str | None = None) -> list[Command]:
     """Every command of a file, checked (times non-decreasing); :class:`BadInput` names the line."""
     where = where or str(path)
+    from ..untrusted import NotRead, read_regular
+
     try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
-        raise BadInput(f"--input: cannot read {path}: {exc.strerror or exc}") from None
-    if len(raw) > 50_000_000:
-        raise BadInput(f"--input: {path} is {len(raw) / 1e6:.0f} MB; a command file is at most 50 MB")
+        raw = read_regular(path, MAX_FILE)  # never more than the bound; a FIFO or a device: refused
+    except NotRead as exc:
+        if exc.kind == "too-big":
+            raise BadInput(f"--input: {path} is {exc.size / 1e6:.0f} MB; a command file is at most {MAX_FILE / 1e6:.0f} MB") from None
+        if exc.kind == "special":
+            raise BadInput(f"--input: {path}: {exc.reason} (--input - reads standard input)") from None
+        reason = exc.reason.removeprefix("cannot read: ")
+        raise BadInput(f"--input: cannot read {path}: {reason}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

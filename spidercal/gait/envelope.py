@@ -37,6 +37,7 @@ import numpy as np
 
 from ..kinematics import LEGS
 from ..profile.model import Profile
+from ..untrusted import read_regular
 
 #: the grid: headings of the translation, and the share of turning (elevation of the twist)
 HEADING_STEP = math.radians(22.5)
@@ -158,7 +159,7 @@ class Envelope:
         if self._file is None or not self._file.exists():
             return
         try:
-            doc = json.loads(self._file.read_text(encoding="utf-8"))
+            doc = json.loads(read_regular(self._file, 10_000_000).decode("utf-8"))
             for key, g in doc.get("gaits", {}).items():
                 h, e = (int(v) for v in key.split(","))
                 self._gaits[(h, e)] = Gait(g["heading"], g["elevation"], tuple(g["order"]), tuple(g["swing"]),

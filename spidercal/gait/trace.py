@@ -128,6 +128,7 @@ def write_jsonl(path, records: list[dict], option: str = "--trace") -> None:
 
 # -- reading a JSON Lines trace back (trace convert) ---------------------------------------
 
+MAX_TRACE = 1_000_000_000  # bytes: a JSON Lines trace of hours (a walk writes ~90 kB a second)
 _MCAP_MAGIC = b"\x89MCAP"
 
 
@@ -223,15 +224,19 @@ def read_trace(path) -> list[dict]:
     """The records of a JSON Lines trace (SPEC §3.3), every line checked: a header first,
     frames whose ``t`` increases, a summary last. A file that cannot be read or a line
     that is not such a record is :class:`BadInput` naming the file and the line."""
+    from ..untrusted import NotRead, read_regular
+
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise BadInput(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise BadInput(f"{path}: is a folder, not a trace") from None
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read it ({exc.strerror or exc})") from None
+        data = read_regular(path, MAX_TRACE)  # never more than the bound; a FIFO or a device: refused
+    except NotRead as exc:
+        if exc.kind == "folder":
+            raise BadInput(f"{path}: is a folder, not a trace") from None
+        if exc.kind == "too-big":
+            raise BadInput(f"{path}: is {exc.size / 1e6:,.0f} MB, more than a trace may be ({MAX_TRACE / 1e6:,.0f} MB)") from None
+        if exc.kind == "error":
+            raise BadInput(f"{path}: cannot read it ({exc.reason.removeprefix('cannot read: ')})") from None
+        raise BadInput(f"{path}: {exc.reason}") from None
     if data.startswith(_MCAP_MAGIC):
         raise BadInput(f"{path}: is an MCAP file already; give the JSON Lines trace (walk --trace FILE.jsonl)")
     try:

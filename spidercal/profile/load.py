@@ -20,6 +20,7 @@ from typing import Any, Callable
 from ..errors import Problem, ProfileError
 from ..kinematics import LEGS
 from ..units import ANGLE, LENGTH, ExpressionError, evaluate
+from ..untrusted import NotRead, read_regular
 from .model import (
     SERVO_KEYS,
     Body,
@@ -33,7 +34,7 @@ from .model import (
     ServoSpec,
 )
 from .yamltree import KeyPath
-from .yamltree import REJECTED, format_path, load_tree
+from .yamltree import MAX_BYTES, REJECTED, format_path, load_tree
 
 FORMAT_VERSION = 1
 
@@ -477,15 +478,15 @@ def read_profile(path: str | Path) -> Profile:
     path = Path(path)
     name = str(path)
     try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ProfileError([Problem(name, None, "", "no such file")]) from None
-    except IsADirectoryError:
-        raise ProfileError([Problem(name, None, "", "is a folder, not a profile file")]) from None
-    except PermissionError:
-        raise ProfileError([Problem(name, None, "", "permission denied")]) from None
-    except OSError as exc:
-        raise ProfileError([Problem(name, None, "", f"cannot read: {exc.strerror or exc}")]) from None
+        raw = read_regular(path, MAX_BYTES)  # never more than the bound; a FIFO or a device: refused
+    except NotRead as exc:
+        if exc.kind == "folder":
+            reason = "is a folder, not a profile file"
+        elif exc.kind == "too-big":
+            reason = f"the file is {exc.size:,} bytes, more than a profile may be ({MAX_BYTES:,})"
+        else:
+            reason = exc.reason
+        raise ProfileError([Problem(name, None, "", reason)]) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

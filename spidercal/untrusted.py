@@ -131,3 +131,24 @@ def escaped(value: object, newlines: bool = False) -> str:
 def escaped_lines(text: str) -> list[str]:
     """``text`` cut at its line breaks, each line :func:`escaped` (a carriage return too)."""
     return [escaped(line) for line in text.split("\n")]
+
+
+def _json_escape(ch: str) -> str:
+    code = ord(ch)
+    if code < 0x10000:
+        return f"\\u{code:04x}"
+    code -= 0x10000  # a surrogate pair, as JSON writes a character beyond the BMP
+    return f"\\u{0xD800 + (code >> 10):04x}\\u{0xDC00 + (code & 0x3FF):04x}"
+
+
+def json_text(doc: object, **options) -> str:
+    """``json.dumps(doc, ensure_ascii=False, **options)`` with every control character that
+    JSON leaves raw (DEL, C1 controls, bidirectional overrides, line separators) written as
+    its ``\\uXXXX`` escape: the same JSON, letters still readable, nothing for a terminal
+    to act on. (Outside strings JSON is ASCII: such a character can only be in a string.)"""
+    import json
+
+    text = json.dumps(doc, ensure_ascii=False, **options)
+    if text.replace("\n", " ").isprintable():
+        return text
+    return "".join(_json_escape(ch) if ch != "\n" and unicodedata.category(ch) in _HIDDEN else ch for ch in text)

@@ -111,7 +111,10 @@ install_help(app)
 
 
 def _error_line(message: str) -> None:
-    first, *rest = message.splitlines() or [""]
+    from ..untrusted import escaped_lines
+
+    # a message may quote a file or a device: every control character in it shows as an escape
+    first, *rest = escaped_lines(message.rstrip("\n")) if message else [""]
     sys.stderr.write(f"spidercal: error: {first}\n")
     for line in rest:
         sys.stderr.write(f"  {line}\n")
@@ -143,7 +146,9 @@ def _interrupted(exc: BaseException | None = None) -> int:
 
     from ..errors import Interrupted
 
-    told = str(exc) if isinstance(exc, Interrupted) else ""
+    from ..untrusted import escaped
+
+    told = escaped(str(exc)) if isinstance(exc, Interrupted) else ""
     held = " (any servos that were moving hold where they are, powered; `spidercal relax` turns them off)"
     if not _signalled:
         sys.stderr.write(f"spidercal: {told or 'interrupted' + held}\n")
@@ -211,7 +216,9 @@ def _show_warnings() -> None:
     import warnings
 
     def show(message, category, filename, lineno, file=None, line=None):
-        sys.stderr.write(f"spidercal: warning: {message}\n")
+        from ..untrusted import escaped
+
+        sys.stderr.write(f"spidercal: warning: {escaped(str(message))}\n")
 
     warnings.showwarning = show
 
@@ -256,8 +263,10 @@ def main(argv: list[str] | None = None) -> int:
     except ProfileError as exc:
         if debug:
             raise
+        from ..untrusted import escaped
+
         for problem in exc.problems:
-            sys.stderr.write(f"{problem}\n")
+            sys.stderr.write(f"{escaped(str(problem))}\n")
         from ..units import count
 
         sys.stderr.write(f"spidercal: error: {count(len(exc.problems), 'problem')} reading the profile\n")

@@ -41,8 +41,10 @@ def stand_up(rig, q0, out, say: bool = True) -> None:
 
 def print_notes(rig) -> None:
     """What the controller's readings said that was not believed, on stderr."""
+    from ..untrusted import escaped
+
     for note in rig.notes:
-        console(stderr=True).print(f"spidercal: note: {note}", soft_wrap=True, highlight=False)
+        console(stderr=True).print(f"spidercal: note: {escaped(note)}", soft_wrap=True, highlight=False)
     rig.notes.clear()
 
 
@@ -71,6 +73,7 @@ def profile_lock(path):
 def ports() -> None:
     """List serial ports, marking known servo controllers (Pololu Maestro: USB vendor 0x1FFB)."""
     from ..backends.ports import list_ports
+    from ..untrusted import escaped
 
     out = console()
     found = list_ports()
@@ -79,7 +82,7 @@ def ports() -> None:
         return
     for p in found:
         mark = f"  <- {p.controller}" if p.controller else ""
-        out.print(f"{p.device}  {p.description}  {p.vid_pid}{mark}")
+        out.print(f"{escaped(p.device)}  {escaped(p.description)}  {p.vid_pid}{mark}")  # the device's own words
 
 
 @app.command("jog", **NUMBERS)

@@ -83,9 +83,36 @@ def output_path(path, option: str):
     return path
 
 
+_Console = None
+
+
+def _console_class():
+    """A rich Console that shows every control character of the text it prints as its escape
+    (:func:`~spidercal.untrusted.escaped`): the last guard, behind each command escaping the
+    values it shows, so that nothing from a file or a device can drive the terminal. Only
+    text is escaped: the styles and the cursor moves rich itself writes are left alone."""
+    global _Console
+    if _Console is None:
+        from rich.console import Console
+        from rich.segment import Segment
+
+        from ..untrusted import escaped
+
+        class EscapingConsole(Console):
+            def _render_buffer(self, buffer):
+                return super()._render_buffer(
+                    segment if segment.control or segment.text.isprintable()
+                    else Segment(escaped(segment.text, newlines=True), segment.style, segment.control)
+                    for segment in buffer)
+
+        _Console = EscapingConsole
+    return _Console
+
+
 def console(stderr: bool = False):
-    """A rich console; plain text when the output is not a terminal."""
-    from rich.console import Console
+    """A rich console; plain text when the output is not a terminal; every control character
+    in what it prints shown as an escape (``\\x1b``)."""
+    Console = _console_class()
 
     # markup off: paths and messages may hold [brackets]; styling is built with Text
     # soft_wrap: lines are never hard-wrapped (a long path must stay whole); tables are

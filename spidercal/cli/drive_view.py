@@ -25,6 +25,7 @@ import numpy as np
 
 from ..kinematics import LEGS
 from ..robot import turn
+from ..untrusted import escaped
 from .keys import cbreak, split_keys
 
 KEYS_HELP = ("↑/↓ forward/back   ←/→ sideways   , . (a d) turn   space stop   + − speed step   q stop and quit")
@@ -145,9 +146,9 @@ def build_view(state: DriveState):
         _row("tick", f"{state.t:7.2f} s   {state.phase:<22} compute p99 {state.p99_ms:.2f} ms"),
     ]
     body = Text("\n".join(lines))
-    msg = Text(state.message or " ", style="yellow")
+    msg = Text(escaped(state.message or " "), style="yellow")
     keys = Text(KEYS_HELP + f"   step {state.step:g}", style="dim")
-    return Panel(Group(body, Text(""), msg, keys), title="spidercal drive" + (f" — {state.identity}" if state.identity else ""),
+    return Panel(Group(body, Text(""), msg, keys), title="spidercal drive" + (f" — {escaped(state.identity)}" if state.identity else ""),
                  width=80, expand=False)
 
 

@@ -40,7 +40,9 @@ def write_model(text: str, output: Path | None, what: str) -> None:
     from ..fileio import atomic_write
 
     if output is None or str(output) == "-":
-        sys.stdout.write(text)
+        from ..untrusted import escaped
+
+        sys.stdout.write(escaped(text, newlines=True))  # a name from the profile must not drive the terminal
         return
     try:
         atomic_write(output, text.encode("utf-8"), like=output)

@@ -9,6 +9,7 @@ from typing import Optional
 
 import typer
 
+from ..untrusted import escaped
 from . import app
 from .common import console
 from .common import one_profile, profile_argument, profile_option
@@ -48,20 +49,20 @@ def render_profile(p, deg: bool, width: int = 100):
 
     def written(value) -> str:
         text = getattr(value, "text", None)
-        return f" ({text})" if text and not deg else ""
+        return f" ({escaped(text)})" if text and not deg else ""
 
     unit = "°" if deg else "rad"
     head = Text()
-    head.append(p.name, style="bold")
-    head.append(f"  {p.source}", style="dim")
+    head.append(escaped(p.name), style="bold")
+    head.append(f"  {escaped(p.source)}", style="dim")
     parts = [head]
     if p.description:
-        parts.append(Text(p.description.strip(), style="dim"))
+        parts.append(Text(escaped(p.description.strip(), newlines=True), style="dim"))
     s, c, b, g = p.servo, p.controller, p.body, p.gait
     lo_us, hi_us = c.pulse_range
     parts.append(
         Text(
-            f"servo {s.model}: centre {s.center_us:g} µs, {s.us_per_rad:g} µs/rad, usable ±{ang(s.range).lstrip('+')}, "
+            f"servo {escaped(s.model)}: centre {s.center_us:g} µs, {s.us_per_rad:g} µs/rad, usable ±{ang(s.range).lstrip('+')}, "
             f"travel {math.degrees(s.travel):.0f}°, {s.max_speed:g} rad/s, {s.spline_teeth} teeth\n"
             f"controller {c.type}: {c.channel_count} channels, {c.baudrate} baud, pulses {lo_us:g}–{hi_us:g} µs\n"
             f"body height H {float(b.height):g} cm, centre of mass ({', '.join(f'{float(v):g}' for v in b.com)}) cm\n"
@@ -114,7 +115,7 @@ def render_profile(p, deg: bool, width: int = 100):
         for col in ("when", "what", "old", "new", "note"):
             hist.add_column(col)
         for e in p.history[-10:]:
-            hist.add_row(e.when, e.what, str(e.old), str(e.new), e.note or "")
+            hist.add_row(*(escaped(v) for v in (e.when, e.what, e.old, e.new, e.note or "")))
         parts.append(hist)
         if len(p.history) > 10:
             parts.append(Text(f"(last 10 of {len(p.history)} changes)", style="dim"))
@@ -141,7 +142,7 @@ def new(
 
     output_path(path, "NAME")
     p = load(source)
-    origin = p.name
+    origin = escaped(p.name)
     p.history = []
     p.record("name", profile_name, note=f"created from {origin} ({p.source})")
     p.source, p.digest = None, None
@@ -157,13 +158,13 @@ def list_profiles() -> None:
     out = console()
     for name, path in bundled_profiles().items():
         mark = " (default)" if name == DEFAULT_PROFILE else ""
-        out.print(f"{name}{mark}  {path}")
+        out.print(f"{escaped(name)}{mark}  {escaped(path)}")
         try:
             p = read_profile(path)
         except Exception:  # noqa: BLE001 - listing must not fail on one bad file
             continue
         if p.description:
-            out.print(f"  {p.description.strip().splitlines()[0]}", style="dim")
+            out.print(f"  {escaped(p.description.strip().splitlines()[0])}", style="dim")
 
 
 # --- diff and restore ------------------------------------------------------------------
@@ -203,7 +204,7 @@ def render_differences(differences, a_title: str, b_title: str):
     table.add_column(b_title, overflow="fold")
     table.add_column("unit")
     for d in differences:
-        table.add_row(d.section, _label(d), shown(d.a, d.a_default), shown(d.b, d.b_default), d.unit)
+        table.add_row(d.section, escaped(_label(d)), escaped(shown(d.a, d.a_default)), escaped(shown(d.b, d.b_default)), d.unit)
     return table
 
 
@@ -227,20 +228,19 @@ def diff(
     servo, controller, gait, history), in the profile's units. The parsed values are
     compared, not the text: comments, layout and how a number is written do not count.
     Exit 0 when they are the same, 1 when they differ (like diff)."""
-    import json
-
     from ..profile.diff import diff_profiles
+    from ..untrusted import json_text
 
     pa, pb = _profile_argument(a, "A"), _profile_argument(b, "B")
     found = diff_profiles(pa, pb)
     if as_json:
         doc = {"a": {"name": pa.name, "path": str(pa.source)}, "b": {"name": pb.name, "path": str(pb.source)},
                "equal": not found, "differences": differences_json(found)}
-        typer.echo(json.dumps(doc, indent=1, ensure_ascii=False))
+        typer.echo(json_text(doc, indent=1))
         return 1 if found else 0
     out = console()
-    out.print(f"A: {pa.name}  {pa.source}")
-    out.print(f"B: {pb.name}  {pb.source}")
+    out.print(f"A: {escaped(pa.name)}  {escaped(pa.source)}")
+    out.print(f"B: {escaped(pb.name)}  {escaped(pb.source)}")
     if not found:
         out.print("the same profile (no field differs)")
         return 0
@@ -282,7 +282,7 @@ def restore(
     elif plan.current is None:
         out.print(f"{plan.path} does not read as a profile ({len(plan.current_problems)} problem(s)); the backup replaces it whole:")
         for line in plan.current_problems[:5]:
-            out.print(f"  {line}", soft_wrap=True)
+            out.print(f"  {escaped(line)}", soft_wrap=True)
     elif not plan.differences:
         out.print("the same profile in both (only comments or layout differ)")
     else:

@@ -51,10 +51,10 @@ def status(
     finally:
         reader.close()
     if as_json:
-        import json
+        from ..untrusted import json_text
 
         doc = {"profile": {"name": p.name, "path": str(p.source)}, **now.to_json()}
-        typer.echo(json.dumps(doc, indent=1, ensure_ascii=False))
+        typer.echo(json_text(doc, indent=1))
         return 0
     console().print(render_status(now, deg))
     return 0
@@ -110,8 +110,10 @@ def render_status(now, deg: bool = False, watching: bool = False):
     from rich.table import Table
     from rich.text import Text
 
+    from ..untrusted import escaped
+
     unit = "°" if deg else "rad"
-    head = Text(now.identity or now.backend)
+    head = Text(escaped(now.identity or now.backend))  # the controller's own words: escaped
     errors = Text("controller errors" + (" (since the view started)" if watching else "") + ": ")
     errors.append(str(now.errors), style="bold red" if now.errors.bits else "green")
     # two-line headings and one space between columns: 75 columns wide, so that at 80 no value is cut
@@ -135,7 +137,7 @@ def render_status(now, deg: bool = False, watching: bool = False):
     parts = [head, errors, table]
     notes = [s for s in now.servos if s.note]
     for s in notes:
-        parts.append(Text(f"{s.name}: {s.note}", style="bold red" if s.state == "not there" or "past" in s.note else "dim"))
+        parts.append(Text(f"{s.name}: {escaped(s.note)}", style="bold red" if s.state == "not there" or "past" in s.note else "dim"))
     if now.moving:
         parts.append(Text("the controller says servos are moving", style="cyan"))
     return Group(*parts)

@@ -13,6 +13,7 @@ import typer
 
 from . import app
 from ..units import count
+from ..untrusted import escaped
 from .common import console, profile_option
 
 
@@ -188,14 +189,14 @@ def github_lines(reports, strict: bool) -> list[str]:
     for r in reports:
         for f in r.findings:
             level = "error" if f.severity == "error" or strict else "warning"
-            props = f"file={_escape_property(r.file)}"
+            props = f"file={escaped(_escape_property(r.file))}"
             if f.line is not None:
                 props += f",line={f.line}"
             props += f",title={_escape_property('spidercal ' + f.check)}"
             message = f"{f.path}: {f.message}" if f.path else f.message
-            lines.append(f"::{level} {props}::{_escape_data(message)}")
+            lines.append(f"::{level} {props}::{escaped(_escape_data(message))}")
         status = r.status(strict)
-        lines.append(f"{r.file}: {status} ({count(len(r.errors), 'error')}, {count(len(r.warnings), 'warning')})")
+        lines.append(f"{escaped(r.file)}: {status} ({count(len(r.errors), 'error')}, {count(len(r.warnings), 'warning')})")
     return lines
 
 
@@ -212,7 +213,7 @@ def _deg(value: float) -> str:
 
 def _where(report, f) -> str:
     place = report.file if f.line is None else f"{report.file}:{f.line}"
-    return f"{place}: {f.path}: " if f.path else f"{place}: "
+    return escaped(f"{place}: {f.path}: " if f.path else f"{place}: ")
 
 
 def render_header(report, strict: bool = False):
@@ -221,8 +222,8 @@ def render_header(report, strict: bool = False):
 
     status = report.status(strict)
     head = Text()
-    head.append(report.name or Path(report.file).name, style="bold")
-    head.append(f"  {report.file}  ", style="dim")
+    head.append(escaped(report.name or Path(report.file).name), style="bold")
+    head.append(f"  {escaped(report.file)}  ", style="dim")
     head.append(status.upper(), style=_STYLE[status])
     counts = []
     if report.errors:
@@ -317,7 +318,7 @@ def render_findings(report) -> list:
     for f in report.findings:
         line = Text("  ")
         line.append(f.severity, style="red" if f.severity == "error" else "yellow")
-        line.append(f" {_where(report, f)}{f.message}")
+        line.append(f" {_where(report, f)}{escaped(f.message)}")
         lines.append(line)
     return lines
 

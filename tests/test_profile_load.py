@@ -628,3 +628,20 @@ def test_unreadable_file(tmp_path, monkeypatch, error, expected):
         read_profile(path)
     (problem,) = info.value.problems
     assert (problem.file, problem.line, problem.path, problem.message) == (str(path), None, "", expected)
+
+
+# --- issue 18, item 10: the smaller holes ------------------------------------------------
+
+
+def test_the_size_bound_counts_bytes_not_characters(tmp_path):
+    # 600 000 two-byte letters: 1.2 MB, though fewer than a million characters
+    text = REFERENCE + "# " + "é" * 600_000 + "\n"
+    assert len(text) < 1_000_000 < len(text.encode("utf-8"))
+    size = len(text.encode("utf-8"))
+    check(only_problem(text), 1, "", f"the file is {size:,} bytes, more than a profile may be (1,000,000)")
+    path = tmp_path / "long.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ProfileError) as info:
+        read_profile(path)
+    (problem,) = info.value.problems
+    assert problem.message == f"the file is {size:,} bytes, more than a profile may be (1,000,000)"

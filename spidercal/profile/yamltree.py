@@ -15,7 +15,7 @@ YAML and cannot be crashed or exhausted by a file:
   (dates) are plain text, which the field then refuses with its line;
 - **no anchors, aliases or tags** (``&a``, ``*a``, ``!!int``): each is a problem
   with its line, nothing is expanded (no alias bombs);
-- **bounds**: at most ``MAX_BYTES`` of text, ``MAX_DEPTH`` levels of nesting,
+- **bounds**: at most ``MAX_BYTES`` bytes of text (UTF-8, not characters), ``MAX_DEPTH`` levels of nesting,
   ``MAX_NODES`` values, numbers of at most ``MAX_DIGITS`` digits.
 """
 
@@ -200,8 +200,9 @@ def load_tree(text: str, filename: str, spans: dict | None = None) -> tuple[Any,
     the one problem). Duplicate keys are problems but parsing goes on, so that
     every problem of the file is reported at once.
     """
-    if len(text) > MAX_BYTES:
-        return None, {}, [Problem(filename, 1, "", f"the file is {len(text):,} characters, more than a profile may be ({MAX_BYTES:,})")]
+    size = len(text.encode("utf-8", "surrogatepass")) if len(text) > MAX_BYTES // 4 else len(text)  # bytes, not characters
+    if size > MAX_BYTES:
+        return None, {}, [Problem(filename, 1, "", f"the file is {size:,} bytes, more than a profile may be ({MAX_BYTES:,})")]
     try:
         loader = ProfileLoader(text)
         node = loader.get_single_node()

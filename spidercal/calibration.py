@@ -463,7 +463,7 @@ class CalibrationPass:
             answer = self.io.ask(f"  which channel is {name} plugged into? (number; enter skips {name})")
             if not answer:
                 return
-            if not answer.isdigit() or int(answer) >= p.controller.channel_count:
+            if not (answer.isascii() and answer.isdigit()) or int(answer) >= p.controller.channel_count:
                 self.say(f"  not a channel of this {p.controller.channel_count}-channel controller", "yellow")
                 continue
             wanted, current = int(answer), p.joint(leg, j).channel

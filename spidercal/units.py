@@ -60,8 +60,9 @@ class Quantity:
     dimension: str | None
 
 
+# ASCII digits and spaces only: Python's \d and float() would take '３.22' (full-width) as 3.22
 _TOKEN = re.compile(
-    r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_°µ]+)|(?P<op>[-+*/()]))"
+    r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_°µ]+)|(?P<op>[-+*/()]))", re.ASCII
 )
 
 

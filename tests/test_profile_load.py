@@ -645,3 +645,18 @@ def test_the_size_bound_counts_bytes_not_characters(tmp_path):
         read_profile(path)
     (problem,) = info.value.problems
     assert problem.message == f"the file is {size:,} bytes, more than a profile may be (1,000,000)"
+
+
+@pytest.mark.parametrize("written", ["'３.22'", "３.22", "'3.2２'", "'٣.22'", "'0.34π'", "'1e٣'"])
+def test_digits_other_than_ascii_are_not_numbers(written):
+    # Python's float() and \d take full-width and Arabic-Indic digits; a profile does not
+    text, line = edit_line(REFERENCE, "d1: 3.22", f"d1: {written}")
+    check(only_problem(text), line, "legs.RF.d1", "cannot read", "as a length")
+
+
+def test_an_expression_of_full_width_digits_is_refused_on_the_command_line():
+    from spidercal.units import ExpressionError, evaluate
+
+    with pytest.raises(ExpressionError, match="unexpected '３'"):
+        evaluate("３.22")
+    assert evaluate("3.22").value == 3.22

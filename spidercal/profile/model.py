@@ -331,7 +331,7 @@ def _plain(value: Any) -> Any:
     return value
 
 
-_PATH_PART = re.compile(r"([A-Za-z_][A-Za-z_0-9]*)|\[(\d+)\]")
+_PATH_PART = re.compile(r"([A-Za-z_][A-Za-z_0-9]*)|\[(\d+)\]", re.ASCII)
 
 
 def _resolve(profile: Profile, what: str):

@@ -660,3 +660,14 @@ def test_an_expression_of_full_width_digits_is_refused_on_the_command_line():
     with pytest.raises(ExpressionError, match="unexpected '３'"):
         evaluate("３.22")
     assert evaluate("3.22").value == 3.22
+
+
+@pytest.mark.parametrize("written", ["! komaromi", "!<!> komaromi", "! 3"])
+def test_the_non_specific_tag_is_refused_like_any_tag(written):
+    text, line = edit_line(REFERENCE, "name: komaromi-2022", f"name: {written}")
+    check(only_problem(text), line, "name", "the tag ! is not allowed in a profile")
+
+
+def test_a_non_specific_tag_on_a_mapping_is_refused():
+    text, line = edit_line(REFERENCE, "servo:", "servo: !")
+    check(only_problem(text), line, "servo", "the tag ! is not allowed in a profile")

@@ -108,7 +108,7 @@ class ProfileLoader(yaml.composer.Composer, _Events, yaml.constructor.SafeConstr
             self._refuse(line, where, f"the anchor &{anchor} is not allowed in a profile")
             event.anchor = None  # composed as a plain value: nothing can refer to it
         tag = getattr(event, "tag", None)
-        if tag not in (None, "!"):
+        if tag is not None:  # any tag, the non-specific ``!`` too (it makes ``! 3`` text)
             shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
             self._refuse(line, where, f"the tag {shown} is not allowed in a profile (write the plain value)")
             event.tag = None

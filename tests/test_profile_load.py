@@ -671,3 +671,26 @@ def test_the_non_specific_tag_is_refused_like_any_tag(written):
 def test_a_non_specific_tag_on_a_mapping_is_refused():
     text, line = edit_line(REFERENCE, "servo:", "servo: !")
     check(only_problem(text), line, "servo", "the tag ! is not allowed in a profile")
+
+
+def test_true_and_1_are_two_keys_not_one():
+    # to Python True == 1; to YAML they are two keys, each unknown here, neither a duplicate
+    text, line = insert_after(REFERENCE, "name: komaromi-2022", "true: a\n1: b\nfalse: c\n0: d")
+    problems = problems_of(text)
+    assert not any("duplicate" in p.message for p in problems), "\n".join(map(str, problems))
+    assert [(p.line, p.path, p.message.split(" (")[0]) for p in problems] == [
+        (line, "true", "unknown key true"), (line + 1, "1", "unknown key 1"),
+        (line + 2, "false", "unknown key false"), (line + 3, "0", "unknown key 0")]
+
+
+def test_equal_numbers_as_keys_are_still_duplicates():
+    text, line = insert_after(REFERENCE, "name: komaromi-2022", "1: a\n1: b")
+    assert any(p.line == line + 1 and "duplicate key (first at line" in p.message for p in problems_of(text))
+
+
+@pytest.mark.parametrize("key", ["null", "~", "Null"])
+def test_a_null_key_is_named_null_not_none(key):
+    text, line = insert_after(REFERENCE, "name: komaromi-2022", f"{key}: 1")
+    problem = only_problem(text)
+    check(problem, line, "null", "unknown key null (")
+    assert "None" not in str(problem)

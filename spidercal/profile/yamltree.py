@@ -176,6 +176,46 @@ def format_path(path: KeyPath) -> str:
     return text
 
 
+class ScalarKey:
+    """A mapping key that is not text (``true``, ``1``, ``null``, ``0.5``), told apart by its
+    kind as YAML does: to Python ``true`` and ``1`` are one key (``True == 1``), in YAML they
+    are two. Shown as the file wrote it (``null``, never ``None``); never equal to a field's
+    name (no profile key is anything but text)."""
+
+    __slots__ = ("kind", "value", "text")
+
+    def __init__(self, value: Any):
+        if value is None:
+            self.kind, self.text = "null", "null"
+        elif isinstance(value, bool):
+            self.kind, self.text = "bool", "true" if value else "false"
+        elif isinstance(value, int):
+            self.kind, self.text = "int", str(value)
+        else:
+            self.kind, self.text = type(value).__name__, getattr(value, "text", None) or repr(value)
+            value = float(value) if isinstance(value, float) else value
+        self.value = value
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ScalarKey) and (self.kind, self.value) == (other.kind, other.value)
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self.value))
+
+    def __str__(self) -> str:
+        return self.text
+
+    __repr__ = __str__
+
+
+def _key(loader, key_node) -> Any:
+    """The key of a mapping entry: text as it is, any other scalar as a :class:`ScalarKey`."""
+    key = loader.construct_object(key_node, deep=True)
+    if isinstance(key, (str, list, dict)):
+        return key  # (a list or a mapping as a key is refused where it is met)
+    return ScalarKey(key)
+
+
 class Rejected:
     """Stands for a collection whose tag was refused; its problem is already reported."""
 
@@ -277,7 +317,7 @@ def _walk(loader, node, path: KeyPath, lines, problems, filename, spans=None, ke
         for key_node, _ in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":
                 continue
-            key = loader.construct_object(key_node, deep=True)
+            key = _key(loader, key_node)
             line = key_node.start_mark.line + 1
             try:
                 hash(key)
@@ -298,7 +338,7 @@ def _walk(loader, node, path: KeyPath, lines, problems, filename, spans=None, ke
         loader.flatten_mapping(node)
         result: dict[Any, Any] = {}
         for key_node, value_node in node.value:
-            key = loader.construct_object(key_node, deep=True)
+            key = _key(loader, key_node)
             try:
                 hash(key)
             except TypeError:

@@ -52,6 +52,9 @@ def edit_in_place(text: str, filename: str, old: Profile, new: Profile) -> str |
     if set(old.legs) != set(new.legs):
         return None
     edits: list[tuple[int, int, str]] = []  # (start, end, replacement) in text
+    # new lines end as the file's lines do (a CRLF file stays CRLF): its first line break says
+    first_break = text.find("\n")
+    newline = "\r\n" if first_break > 0 and text[first_break - 1] == "\r" else "\n"
     if old.name != new.name:
         span = spans.get(("name",))
         if span is None:
@@ -70,11 +73,11 @@ def edit_in_place(text: str, filename: str, old: Profile, new: Profile) -> str |
                 before, after = getattr(jo, key), getattr(jn, key)
                 if _same(before, after):
                     continue
-                edit = _joint_edit(text, spans, ("legs", leg, "joints", i), key, after)
+                edit = _joint_edit(text, spans, ("legs", leg, "joints", i), key, after, newline)
                 if edit is None:
                     return None
                 edits.append(edit)
-    history = _history_edit(text, spans, old, new)
+    history = _history_edit(text, spans, old, new, newline)
     if history is None:
         return None
     edits.extend(history)
@@ -106,7 +109,8 @@ def _line_start(text: str, index: int) -> int:
     return text.rfind("\n", 0, index) + 1
 
 
-def _joint_edit(text: str, spans: dict, joint: tuple, key: str, value: Any) -> tuple[int, int, str] | None:
+def _joint_edit(text: str, spans: dict, joint: tuple, key: str, value: Any,
+                newline: str = "\n") -> tuple[int, int, str] | None:
     path = joint + (key,)
     if path in spans:
         start, end, key_start, key_column = spans[path]
@@ -128,17 +132,18 @@ def _joint_edit(text: str, spans: dict, joint: tuple, key: str, value: Any) -> t
     if at == len(text) and not text.endswith("\n"):
         return None
     rendered = _number(value) if key not in ("channel", "direction") else str(value)
-    return (at, at, " " * column + f"{key}: {rendered}\n")
+    return (at, at, " " * column + f"{key}: {rendered}{newline}")
 
 
-def _history_edit(text: str, spans: dict, old: Profile, new: Profile) -> list[tuple[int, int, str]] | None:
+def _history_edit(text: str, spans: dict, old: Profile, new: Profile,
+                  newline: str = "\n") -> list[tuple[int, int, str]] | None:
     n = len(old.history)
     if new.history[:n] != old.history:
         return None  # history rewritten (an undo that reached into saved entries): canonical
     added = new.history[n:]
     if not added:
         return []
-    rows = "\n".join(history_rows(added)) + "\n"
+    rows = ("\n".join(history_rows(added)) + "\n").replace("\n", newline)
     if ("history",) not in spans:
         return None
     start, end, key_start, _ = spans[("history",)]

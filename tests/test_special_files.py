@@ -47,6 +47,7 @@ AS_LIMIT = 1_500_000_000  # bytes of address space: numpy and its threads fit, 2
 def measured(*args: str, cwd=None) -> dict:
     env = dict(os.environ)
     env.pop("SPIDERCAL_DEBUG", None)
+    env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # a many-core machine's BLAS buffers fit the limit too
     r = subprocess.run([sys.executable, "-c", _MEASURE, str(AS_LIMIT), sys.executable, "-m", "spidercal", *args],
                        capture_output=True, text=True, timeout=60, env=env, cwd=cwd)
     assert r.returncode == 0, r.stderr

@@ -54,6 +54,7 @@ from .fileio import atomic_write, locked
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
 from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
+from .untrusted import read_regular
 from .watch import LineFault, Watch
 
 ALL_SERVOS: list[Servo] = [(leg, j) for leg in LEGS for j in JOINTS]
@@ -88,7 +89,7 @@ class TargetMemory:
         if self.path is None or not self.path.exists():
             return {}
         try:
-            doc = json.loads(self.path.read_text(encoding="utf-8"))
+            doc = json.loads(read_regular(self.path, 1_000_000).decode("utf-8"))
             return {int(ch): float(us) for ch, us in doc.get(self.key, {}).items() if math.isfinite(float(us))}
         except (OSError, ValueError, TypeError, AttributeError):
             return {}  # a memory that cannot be read is no memory: readings are then checked by limits only

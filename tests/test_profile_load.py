@@ -8,7 +8,7 @@ profile; the expected line numbers are computed from the edited text.
 from __future__ import annotations
 
 import math
-import pathlib
+import os
 import re
 
 import pytest
@@ -616,11 +616,81 @@ def test_unreadable_file(tmp_path, monkeypatch, error, expected):
     path = tmp_path / "robot.yaml"
     path.write_text(REFERENCE, encoding="utf-8")
 
-    def refuse(self):
-        raise error
+    real_open = os.open
 
-    monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
+    def refuse(where, *args, **kwargs):
+        if str(where) == str(path):
+            raise error
+        return real_open(where, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", refuse)
     with pytest.raises(ProfileError) as info:
         read_profile(path)
     (problem,) = info.value.problems
     assert (problem.file, problem.line, problem.path, problem.message) == (str(path), None, "", expected)
+
+
+# --- issue 18, item 10: the smaller holes ------------------------------------------------
+
+
+def test_the_size_bound_counts_bytes_not_characters(tmp_path):
+    # 600 000 two-byte letters: 1.2 MB, though fewer than a million characters
+    text = REFERENCE + "# " + "é" * 600_000 + "\n"
+    assert len(text) < 1_000_000 < len(text.encode("utf-8"))
+    size = len(text.encode("utf-8"))
+    check(only_problem(text), 1, "", f"the file is {size:,} bytes, more than a profile may be (1,000,000)")
+    path = tmp_path / "long.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ProfileError) as info:
+        read_profile(path)
+    (problem,) = info.value.problems
+    assert problem.message == f"the file is {size:,} bytes, more than a profile may be (1,000,000)"
+
+
+@pytest.mark.parametrize("written", ["'３.22'", "３.22", "'3.2２'", "'٣.22'", "'0.34π'", "'1e٣'"])
+def test_digits_other_than_ascii_are_not_numbers(written):
+    # Python's float() and \d take full-width and Arabic-Indic digits; a profile does not
+    text, line = edit_line(REFERENCE, "d1: 3.22", f"d1: {written}")
+    check(only_problem(text), line, "legs.RF.d1", "cannot read", "as a length")
+
+
+def test_an_expression_of_full_width_digits_is_refused_on_the_command_line():
+    from spidercal.units import ExpressionError, evaluate
+
+    with pytest.raises(ExpressionError, match="unexpected '３'"):
+        evaluate("３.22")
+    assert evaluate("3.22").value == 3.22
+
+
+@pytest.mark.parametrize("written", ["! komaromi", "!<!> komaromi", "! 3"])
+def test_the_non_specific_tag_is_refused_like_any_tag(written):
+    text, line = edit_line(REFERENCE, "name: komaromi-2022", f"name: {written}")
+    check(only_problem(text), line, "name", "the tag ! is not allowed in a profile")
+
+
+def test_a_non_specific_tag_on_a_mapping_is_refused():
+    text, line = edit_line(REFERENCE, "servo:", "servo: !")
+    check(only_problem(text), line, "servo", "the tag ! is not allowed in a profile")
+
+
+def test_true_and_1_are_two_keys_not_one():
+    # to Python True == 1; to YAML they are two keys, each unknown here, neither a duplicate
+    text, line = insert_after(REFERENCE, "name: komaromi-2022", "true: a\n1: b\nfalse: c\n0: d")
+    problems = problems_of(text)
+    assert not any("duplicate" in p.message for p in problems), "\n".join(map(str, problems))
+    assert [(p.line, p.path, p.message.split(" (")[0]) for p in problems] == [
+        (line, "true", "unknown key true"), (line + 1, "1", "unknown key 1"),
+        (line + 2, "false", "unknown key false"), (line + 3, "0", "unknown key 0")]
+
+
+def test_equal_numbers_as_keys_are_still_duplicates():
+    text, line = insert_after(REFERENCE, "name: komaromi-2022", "1: a\n1: b")
+    assert any(p.line == line + 1 and "duplicate key (first at line" in p.message for p in problems_of(text))
+
+
+@pytest.mark.parametrize("key", ["null", "~", "Null"])
+def test_a_null_key_is_named_null_not_none(key):
+    text, line = insert_after(REFERENCE, "name: komaromi-2022", f"{key}: 1")
+    problem = only_problem(text)
+    check(problem, line, "null", "unknown key null (")
+    assert "None" not in str(problem)

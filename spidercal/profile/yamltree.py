@@ -15,7 +15,7 @@ YAML and cannot be crashed or exhausted by a file:
   (dates) are plain text, which the field then refuses with its line;
 - **no anchors, aliases or tags** (``&a``, ``*a``, ``!!int``): each is a problem
   with its line, nothing is expanded (no alias bombs);
-- **bounds**: at most ``MAX_BYTES`` of text, ``MAX_DEPTH`` levels of nesting,
+- **bounds**: at most ``MAX_BYTES`` bytes of text (UTF-8, not characters), ``MAX_DEPTH`` levels of nesting,
   ``MAX_NODES`` values, numbers of at most ``MAX_DIGITS`` digits.
 """
 
@@ -108,7 +108,7 @@ class ProfileLoader(yaml.composer.Composer, _Events, yaml.constructor.SafeConstr
             self._refuse(line, where, f"the anchor &{anchor} is not allowed in a profile")
             event.anchor = None  # composed as a plain value: nothing can refer to it
         tag = getattr(event, "tag", None)
-        if tag not in (None, "!"):
+        if tag is not None:  # any tag, the non-specific ``!`` too (it makes ``! 3`` text)
             shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
             self._refuse(line, where, f"the tag {shown} is not allowed in a profile (write the plain value)")
             event.tag = None
@@ -176,6 +176,46 @@ def format_path(path: KeyPath) -> str:
     return text
 
 
+class ScalarKey:
+    """A mapping key that is not text (``true``, ``1``, ``null``, ``0.5``), told apart by its
+    kind as YAML does: to Python ``true`` and ``1`` are one key (``True == 1``), in YAML they
+    are two. Shown as the file wrote it (``null``, never ``None``); never equal to a field's
+    name (no profile key is anything but text)."""
+
+    __slots__ = ("kind", "value", "text")
+
+    def __init__(self, value: Any):
+        if value is None:
+            self.kind, self.text = "null", "null"
+        elif isinstance(value, bool):
+            self.kind, self.text = "bool", "true" if value else "false"
+        elif isinstance(value, int):
+            self.kind, self.text = "int", str(value)
+        else:
+            self.kind, self.text = type(value).__name__, getattr(value, "text", None) or repr(value)
+            value = float(value) if isinstance(value, float) else value
+        self.value = value
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ScalarKey) and (self.kind, self.value) == (other.kind, other.value)
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self.value))
+
+    def __str__(self) -> str:
+        return self.text
+
+    __repr__ = __str__
+
+
+def _key(loader, key_node) -> Any:
+    """The key of a mapping entry: text as it is, any other scalar as a :class:`ScalarKey`."""
+    key = loader.construct_object(key_node, deep=True)
+    if isinstance(key, (str, list, dict)):
+        return key  # (a list or a mapping as a key is refused where it is met)
+    return ScalarKey(key)
+
+
 class Rejected:
     """Stands for a collection whose tag was refused; its problem is already reported."""
 
@@ -200,8 +240,9 @@ def load_tree(text: str, filename: str, spans: dict | None = None) -> tuple[Any,
     the one problem). Duplicate keys are problems but parsing goes on, so that
     every problem of the file is reported at once.
     """
-    if len(text) > MAX_BYTES:
-        return None, {}, [Problem(filename, 1, "", f"the file is {len(text):,} characters, more than a profile may be ({MAX_BYTES:,})")]
+    size = len(text.encode("utf-8", "surrogatepass")) if len(text) > MAX_BYTES // 4 else len(text)  # bytes, not characters
+    if size > MAX_BYTES:
+        return None, {}, [Problem(filename, 1, "", f"the file is {size:,} bytes, more than a profile may be ({MAX_BYTES:,})")]
     try:
         loader = ProfileLoader(text)
         node = loader.get_single_node()
@@ -276,7 +317,7 @@ def _walk(loader, node, path: KeyPath, lines, problems, filename, spans=None, ke
         for key_node, _ in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":
                 continue
-            key = loader.construct_object(key_node, deep=True)
+            key = _key(loader, key_node)
             line = key_node.start_mark.line + 1
             try:
                 hash(key)
@@ -297,7 +338,7 @@ def _walk(loader, node, path: KeyPath, lines, problems, filename, spans=None, ke
         loader.flatten_mapping(node)
         result: dict[Any, Any] = {}
         for key_node, value_node in node.value:
-            key = loader.construct_object(key_node, deep=True)
+            key = _key(loader, key_node)
             try:
                 hash(key)
             except TypeError:

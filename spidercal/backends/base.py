@@ -172,6 +172,7 @@ class Backend(abc.ABC):
     def __init__(self, channels: int):
         self.channels = channels
         self.connected = False
+        self.notes: list[str] = []  # what the line did that was not an error (stray bytes dropped), for a person
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)

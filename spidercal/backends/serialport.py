@@ -154,7 +154,6 @@ class SerialBackend(Backend):
         self.port = None
         self._pending = None  # an ask on its way: (query, reply length, channels, what, bytes so far)
         self._ready = None  # its answer, taken by a question that waited, not yet handed to answer()
-        self.notes: list[str] = []  # what the line did that was not an error (stray bytes dropped)
 
     # --- the subclass's questions ------------------------------------------------
     def _question(self, channels: list[int]) -> tuple[bytes, int, str]:

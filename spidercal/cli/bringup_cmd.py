@@ -40,12 +40,15 @@ def stand_up(rig, q0, out, say: bool = True) -> None:
 
 
 def print_notes(rig) -> None:
-    """What the controller's readings said that was not believed, on stderr."""
+    """What the controller's readings said that was not believed, and what the line did that was
+    not an error (bytes dropped), on stderr."""
     from ..untrusted import escaped
 
-    for note in rig.notes:
+    line = getattr(rig.backend, "notes", [])  # (a third party's backend may not have called Backend.__init__)
+    for note in rig.notes + line:
         console(stderr=True).print(f"spidercal: note: {escaped(note)}", soft_wrap=True, highlight=False)
     rig.notes.clear()
+    line.clear()
 
 
 def profile_lock(path):

@@ -247,7 +247,15 @@ class MaestroBackend(SerialBackend):
         out: dict[int, float | None] = {}
         for ch in channels:
             self._check_channel(ch)
-            lo, hi = self._ask_for(bytes((GET_POSITION, ch)), 2, f"Get Position for channel {ch}")
+            try:
+                lo, hi = self._ask_for(bytes((GET_POSITION, ch)), 2, f"Get Position for channel {ch}")
+            except DeviceTimeout:
+                if not out or ch not in (6, 12, 18):  # channel N is the first a board of N has not
+                    raise
+                raise DeviceTimeout(
+                    f"{self.url}: no answer to Get Position for channel {ch}, where channels {min(out)}–{ch - 1} "
+                    f"answered: a Maestro says nothing of a channel it does not have — is it a {ch}-channel board, "
+                    f"where the profile says {self.channels} (controller.channels)?") from None
             q = lo | (hi << 8)
             if q > MAX_QUARTER_US:
                 raise DeviceError(f"{self.url}: garbled answer to Get Position for channel {ch}: {lo:02X} {hi:02X}")

@@ -403,3 +403,19 @@ def test_controller_crc_is_a_profile_field_a_maestro_takes_and_an_ssc32_refuses(
 
     with pytest.raises(ProfileError, match="crc: expected true or false"):
         load_profile(path)
+
+
+def test_a_maestro_in_crc_mode_without_controller_crc_is_told_so(serve):
+    backend = MaestroBackend(serve(MaestroEmulator(channels=12, crc=True)))
+    with pytest.raises(DeviceTimeout, match="Enable CRC on, set controller.crc: true in the profile"):
+        backend.connect()
+
+
+def test_a_maestro_with_fewer_channels_than_the_profile_is_named(serve):
+    backend = MaestroBackend(serve(MaestroEmulator(channels=6)), channels=12)
+    backend.connect()
+    try:
+        with pytest.raises(DeviceTimeout, match=r"channels 0–5 answered: .* is it a 6-channel board, where the profile says 12"):
+            backend.positions(range(12))
+    finally:
+        backend.close()

@@ -87,9 +87,13 @@ def locked(target: Path, wait: float = LOCK_WAIT):
     """Hold the save lock of ``target``'s folder (an ``flock`` on the folder itself: no lock
     file to leave behind, and it works where nothing can be written) around a
     read-modify-write, so that two commands saving there run one after the other;
-    re-entrant within a process. Raises :class:`LockTimeout` after ``wait`` seconds."""
+    re-entrant within a process. Raises :class:`LockTimeout` after ``wait`` seconds.
+
+    A symbolic link is locked where it points: a command given the link and one given the
+    file itself take the same lock (and saves write the file the link points to)."""
     target = Path(target)
-    folder = target.parent if str(target.parent) else Path(".")
+    real = Path(os.path.realpath(target))
+    folder = real.parent
     key = str(folder.resolve())
     if _held.get(key):
         _held[key] += 1

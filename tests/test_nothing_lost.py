@@ -68,8 +68,7 @@ def test_a_profile_that_cannot_be_written_is_exit_2_and_nothing_changes(robot, c
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(fileio, "atomic_write", refuse)
-    monkeypatch.setattr("spidercal.profile.save.atomic_write", refuse)
+    monkeypatch.setattr(fileio, "write_temp", refuse)
     code = main(["record", "RF.2", "zero", "--at", "0.01", "--profile", str(robot)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2

@@ -452,19 +452,27 @@ def test_refusal_leaves_an_existing_backup_alone(robot):
     assert backup_path(robot).read_bytes() == theirs
 
 
-@pytest.mark.parametrize("failing", ["every", "final"], ids=["backup-rename-fails", "final-rename-fails"])
+@pytest.mark.parametrize("failing", ["every", "final"], ids=["every-rename-fails", "final-rename-fails"])
 def test_failed_rename_leaves_the_original_and_no_temp_files(robot, monkeypatch, failing):
+    from spidercal import fileio
+
     original = robot.read_bytes()
     p = read_profile(robot)
     p.record("legs.RF.joints[1].assembly_offset", 0.05)
-    real_replace = os.replace
+    real_replace, real_exchange = os.replace, fileio.exchange
 
     def replace(src, dst):
         if failing == "every" or Path(dst) == robot:
             raise OSError(28, "No space left on device")
         return real_replace(src, dst)
 
+    def exchange(a, b):  # the final step where the filesystem can swap two names
+        if failing == "every" or robot in (Path(a), Path(b)):
+            raise OSError(28, "No space left on device")
+        return real_exchange(a, b)
+
     monkeypatch.setattr(save_module.os, "replace", replace)
+    monkeypatch.setattr(fileio, "exchange", exchange)
     from spidercal.errors import NotWritable
 
     with pytest.raises(NotWritable, match=r"cannot write here \(No space left on device\); nothing was saved, the file is as it was"):
@@ -472,11 +480,8 @@ def test_failed_rename_leaves_the_original_and_no_temp_files(robot, monkeypatch,
     monkeypatch.undo()
     assert robot.read_bytes() == original
     assert read_profile(robot) == REFERENCE_PROFILE
-    if failing == "every":
-        assert folder_names(robot.parent) == {"robot.yaml"}
-    else:
-        assert folder_names(robot.parent) == {"robot.yaml", "robot.yaml.bak"}
-        assert backup_path(robot).read_bytes() == original
+    # a save that fails leaves the backup as it was: here, none (issue 18 §4: it used to make one)
+    assert folder_names(robot.parent) == {"robot.yaml"}
 
 
 KILLED_SAVE = textwrap.dedent(

@@ -33,6 +33,223 @@ WHEN = datetime(2026, 12, 13, 22, 15, tzinfo=timezone.utc)  # every run writes t
 OPS = ("write", "fsync", "replace", "rename", "unlink", "chmod", "link")
 
 
+class Killed(BaseException):
+    """The process ends here: nothing after it runs (the folder was copied first)."""
+
+
+class Faults:
+    """Counts the steps; before step ``at`` (1-based) runs, calls ``action(name)``."""
+
+    def __init__(self, monkeypatch, at: int | None = None, action=None):
+        self.count, self.at, self.action, self.names = 0, at, action, []
+        for name in OPS:
+            monkeypatch.setattr(os, name, self._wrap(name, getattr(os, name)))
+        if hasattr(fileio, "exchange"):
+            monkeypatch.setattr(fileio, "exchange", self._wrap("exchange", fileio.exchange))
+
+    def _wrap(self, name, real):
+        def step(*args, **kwargs):
+            self.count += 1
+            self.names.append(name)
+            if self.count == self.at:
+                self.action(name)
+            return real(*args, **kwargs)
+
+        return step
+
+
+def no_exchange(monkeypatch):
+    """A filesystem without RENAME_EXCHANGE: the fallback sequence."""
+
+    def unsupported(a, b):
+        raise OSError(errno.EINVAL, "Invalid argument")
+
+    monkeypatch.setattr(fileio, "exchange", unsupported, raising=False)
+    if hasattr(fileio, "_NO_EXCHANGE"):
+        monkeypatch.setattr(fileio, "_NO_EXCHANGE", set())
+
+
+def files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+def snapshot(folder: Path, into: Path) -> Path:
+    """What a kill at this instant leaves: the folder's files, copied."""
+    into.mkdir()
+    for p in folder.iterdir():
+        if p.is_file():
+            shutil.copy2(p, into / p.name)
+    return into
+
+
+def saved_versions(tmp_path: Path, reference_text: str):
+    """A folder with robot.yaml (V1) and its backup (V0), and a profile whose save writes V2."""
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    path = folder / "robot.yaml"
+    path.write_text(reference_text, encoding="utf-8")
+    p = read_profile(path)
+    p.record("legs.RF.joints[1].assembly_offset", 0.05, note="the first save", when=WHEN)
+    save_profile(p)
+    p = read_profile(path)
+    p.record("legs.LB.joints[2].direction", -1, note="the save under test", when=WHEN)
+    return path, p
+
+
+MODES = ["exchange", "no-exchange"]
+
+
+def fresh(tmp_path, reference_text, name):
+    where = tmp_path / name
+    where.mkdir()
+    return saved_versions(where, reference_text)
+
+
+def learn_save(tmp_path, reference_text, monkeypatch, mode):
+    """(V0, V1, V2, steps) of the save under test, from a run without faults."""
+    path, p = fresh(tmp_path, reference_text, "clean")
+    v0, v1 = backup_path(path).read_bytes(), path.read_bytes()
+    with monkeypatch.context() as m:
+        if mode == "no-exchange":
+            no_exchange(m)
+        faults = Faults(m)
+        save_profile(p)
+    v2 = path.read_bytes()
+    assert backup_path(path).read_bytes() == v1 and len({v0, v1, v2}) == 3
+    assert set(files(path.parent)) == {"robot.yaml", "robot.yaml.bak"}
+    return v0, v1, v2, faults.count
+
+
+def pending_versions(folder: Path) -> list[bytes]:
+    return [p.read_bytes() for p in folder.glob(".robot.yaml.bak.*.pending")]
+
+
+# --- item 4: a save that fails keeps the previous backup -------------------------------------
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("fault", ["ctrl-c", "sigterm", "enospc"])
+def test_a_save_interrupted_or_failing_at_any_step_keeps_both_versions(tmp_path, reference_text, monkeypatch, mode, fault):
+    v0, v1, v2, steps = learn_save(tmp_path, reference_text, monkeypatch, mode)
+    assert steps >= 6
+    for k in range(1, steps + 1):
+        path, p = fresh(tmp_path, reference_text, f"{fault}-{k}")
+        raised = None
+
+        def act(name):
+            if fault == "enospc":
+                raise OSError(errno.ENOSPC, "No space left on device")
+            raise KeyboardInterrupt() if fault == "ctrl-c" else Stopped(signal.SIGTERM)
+
+        with monkeypatch.context() as m:
+            if mode == "no-exchange":
+                no_exchange(m)
+            Faults(m, k, act)
+            try:
+                save_profile(p)
+            except (KeyboardInterrupt, NotWritable) as exc:
+                raised = exc
+        now = files(path.parent)
+        where = f"{fault} at step {k} of {steps}"
+        if fault == "enospc" and raised is not None:
+            assert "nothing was saved, the file is as it was" in str(raised), where
+        assert now["robot.yaml"] in (v1, v2), where
+        if now["robot.yaml"] == v1:  # not saved: the file and its backup as they were
+            assert now["robot.yaml.bak"] == v0, where
+        else:
+            assert now["robot.yaml.bak"] == v1 or (now["robot.yaml.bak"] == v0 and v1 in pending_versions(path.parent)), where
+        if raised is not None and now["robot.yaml"] == v1:
+            assert set(now) == {"robot.yaml", "robot.yaml.bak"}, where  # and nothing left behind
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_a_save_killed_at_any_step_keeps_every_version(tmp_path, reference_text, monkeypatch, mode):
+    v0, v1, v2, steps = learn_save(tmp_path, reference_text, monkeypatch, mode)
+    for k in range(1, steps + 1):
+        path, p = fresh(tmp_path, reference_text, f"kill-{k}")
+        left = tmp_path / f"left-{k}"
+
+        def act(name):
+            snapshot(path.parent, left)
+            raise Killed()
+
+        with monkeypatch.context() as m:
+            if mode == "no-exchange":
+                no_exchange(m)
+            Faults(m, k, act)
+            with contextlib.suppress(Killed):
+                save_profile(p)
+        now, where = files(left), f"killed at step {k} of {steps} ({mode})"
+        assert now["robot.yaml"] in (v1, v2) and now["robot.yaml.bak"] in (v0, v1), where
+        read_profile(left / "robot.yaml")
+        read_profile(left / "robot.yaml.bak")
+        if now["robot.yaml"] == v1:
+            assert now["robot.yaml.bak"] == v0, where  # the save did not happen: the backup as it was
+        elif now["robot.yaml.bak"] == v0:
+            assert v1 in pending_versions(left), where  # the version it replaced, one rename from .bak
+        # what the next save (or restore) does first, under the lock
+        from spidercal.profile.save import finish_interrupted
+
+        finish_interrupted(left / "robot.yaml")
+        now = files(left)
+        assert (now["robot.yaml"], now["robot.yaml.bak"]) in ((v1, v0), (v2, v1)), where
+        assert not pending_versions(left), where
+        save_profile(read_profile(left / "robot.yaml"))
+        assert set(files(left)) == {"robot.yaml", "robot.yaml.bak"}, where
+
+
+# --- item 5: a hand edit while a save runs is never lost -------------------------------------
+
+
+@pytest.mark.parametrize("style", ["in-place", "renamed-over"])
+def test_a_hand_edit_at_any_step_of_a_save_is_kept(tmp_path, reference_text, monkeypatch, style):
+    v0, v1, v2, steps = learn_save(tmp_path, reference_text, monkeypatch, "exchange")
+    for k in range(1, steps + 1):
+        path, p = fresh(tmp_path, reference_text, f"edit-{k}")
+        edit = v1.replace(b"d1: 3.22", b"d1: 3.25", 1) + b"# my hand edit\n"
+
+        def act(name):
+            if style == "in-place":
+                with open(path, "r+b") as fh:
+                    fh.write(edit)
+                    fh.truncate()
+            else:
+                (path.parent / "editor.swp").write_bytes(edit)
+                real_rename(path.parent / "editor.swp", path)
+
+        real_rename = os.rename
+        with monkeypatch.context() as m:
+            Faults(m, k, act)
+            try:
+                save_profile(p)
+                saved = True
+            except Refused as exc:
+                assert "changed on disk" in str(exc)
+                saved = False
+        where = f"edited at step {k} of {steps} ({style})"
+        assert path.read_bytes() == edit, where  # the edit is the file: never overwritten
+        if not saved:
+            assert backup_path(path).read_bytes() == v0, where
+
+
+def test_a_record_during_which_the_file_is_edited_refuses_and_keeps_the_edit(tmp_path, reference_text, monkeypatch, cli):
+    path, _ = fresh(tmp_path, reference_text, "record")
+    edit = path.read_bytes() + b"# my hand edit\n"
+    real_fsync, calls = os.fsync, []
+
+    def fsync(fd):
+        calls.append(fd)
+        if len(calls) == 1:  # the first step of the save: the file was read and checked already
+            path.write_bytes(edit)
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    r = cli("record", "RF.2", "zero", "--at", "0.01", "--profile", str(path))
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "changed on disk since it was read" in r.stderr and "Traceback" not in r.stderr
+    assert path.read_bytes() == edit
+
+
 # --- item 9: a symlinked profile is locked where it is -------------------------------------
 
 

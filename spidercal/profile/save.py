@@ -4,17 +4,21 @@ Layout: keys in a fixed order, one joint per block, each with a comment naming
 the servo; units in comments; numbers written as they were read (``0.34pi-0.1``
 stays an expression). ``parse_profile(dump_profile(p)) == p`` for every profile.
 
-Writing (:func:`save_profile`) never leaves a half-written file:
+Writing (:func:`save_profile`) never leaves a half-written file, and never loses a version
+(:func:`~spidercal.fileio.replace_keeping_backup` has the steps):
 
 1. the new text is checked by parsing it back;
-2. it is written to a temporary file beside the target and fsync'ed;
-3. the current file, if any, is copied to ``NAME.yaml.bak`` (through a
-   temporary file and a rename as well);
-4. the temporary file is renamed over the target (atomic on POSIX) and the
-   folder is fsync'ed.
+2. under the folder's save lock, the file is read (and refused if it changed since the
+   profile was loaded); the new text is written to a hidden file beside it and fsync'ed;
+3. the file is checked again and swapped with the new text in one atomic step; the bytes it
+   held, compared with the bytes read, become ``NAME.yaml.bak`` (only now is the previous
+   backup replaced, by a whole file); the folder is fsync'ed.
 
-A kill at any point leaves either the old file or the new one, whole.
-If the file changed on disk since it was loaded, nothing is written.
+A failure (a full disk) or an interrupt before the swap leaves the file and its backup as they
+were; an interrupt after it finishes the save. After a kill, the next save's first step
+(:func:`finish_interrupted`) puts the replaced version, which waits whole in a hidden file,
+where it belongs. An edit made on disk while the save ran is never overwritten: the save is
+refused.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from typing import Any
 import yaml
 
 from ..errors import NotWritable, ProfileError, Refused
-from ..fileio import LockTimeout, atomic_write, locked, remove_stale_temps
+from ..fileio import Changed, LockTimeout, finish_interrupted, locked, replace_keeping_backup
 from ..kinematics import LEGS
 from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
 from .yamltree import plain_load
@@ -323,24 +327,26 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
         raise RuntimeError(f"internal error: the canonical text of {profile.name!r} does not read back the same")
     text = canonical
 
+    changed = Refused(
+        f"{target}: changed on disk since it was read; not overwriting it. "
+        "Nothing was saved: read it again and repeat the change."
+    )
     try:
         with locked(target):  # the check and the write, one saver at a time
-            same_file = profile.source is not None and target.exists() and Path(profile.source).resolve() == target.resolve()
+            finish_interrupted(target)  # what a save or a restore that was stopped left
+            raw = target.read_bytes() if target.exists() else None
+            same_file = profile.source is not None and raw is not None and Path(profile.source).resolve() == target.resolve()
             if same_file and not overwrite_changed and profile.digest is not None:
-                raw = target.read_bytes()
                 if hashlib.sha256(raw).hexdigest() != profile.digest:
-                    raise Refused(
-                        f"{target}: changed on disk since it was read; not overwriting it. "
-                        "Nothing was saved: read it again and repeat the change."
-                    )
+                    raise changed
                 # the user's file, edited where the values changed: comments, order and
                 # expressions stay as they were written
                 text = in_place_text(raw, str(target), profile) or canonical
             data = text.encode("utf-8")
-            remove_stale_temps(target)  # left by a save that was killed
-            if target.exists():
-                atomic_write(backup_path(target), target.read_bytes(), like=target)
-            atomic_write(target, data, like=target)
+            # the bytes read become the backup, and only while the file still holds them
+            replace_keeping_backup(target, data, raw, like=target)
+    except Changed:
+        raise changed from None
     except LockTimeout as exc:
         raise Refused(f"{exc}; nothing was saved: try again when it is done") from None
     except OSError as exc:

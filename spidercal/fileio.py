@@ -6,8 +6,9 @@ target (atomic on POSIX), then the folder fsync'ed. At any moment the target is
 either the old file or the new one, whole.
 
 :func:`replace_keeping_backup` (a profile's save) also keeps the version it replaces as
-``NAME.bak``. It never removes a version before its successor is whole under its name,
-whatever stops it (an interrupt, a full disk, a kill): see it for the steps.
+``NAME.bak``, and :func:`swap_with_backup` (a restore) swaps a file and its backup. Neither
+removes a version before its successor is whole under its name, whatever stops them (an
+interrupt, a full disk, a kill): see each for the steps.
 """
 
 from __future__ import annotations
@@ -351,3 +352,63 @@ def replace_keeping_backup(target: Path, data: bytes, old: bytes | None, like: P
         _settle(target)
         raise
 
+
+def swap_with_backup(target: Path, data: bytes, current: bytes | None, previous: bytes,
+                     like: Path | None = None) -> None:
+    """A restore: ``target`` (holding ``current``; None: no file) := ``data`` (the backup's
+    version, with its history grown), and ``NAME.bak`` (holding ``previous``) := ``current``.
+
+    Raises :class:`Changed` (nothing written) when either file does not hold what the caller
+    read, OSError when it cannot write (the files as they were, or both versions swapped but
+    without ``data``: the caller checks).
+
+    Steps: ``data`` is written and fsync'ed to a temporary file; both files are checked; their
+    names are swapped in one atomic step (``renameat2``), so that each version is whole under
+    a visible name at every instant; ``data`` is renamed over ``target``; the folder is
+    fsync'ed. An interrupt after the swap finishes the restore; a kill leaves the swapped pair
+    (the backup's version without the restore's history entry). Where the filesystem cannot
+    swap names, it is :func:`replace_keeping_backup`: the replaced version waits whole under
+    its pending name for one rename.
+    """
+    target = Path(target)
+    folder = _folder(target)
+    backup = backup_of(target)
+    if current is None or not _can_exchange(folder):
+        if not _holds(backup, previous):
+            raise Changed(backup)
+        replace_keeping_backup(target, data, current, like)
+        return
+    tmp = write_temp(target, data, like)
+
+    def swapped() -> bool:  # from the files, not a flag: an interrupt may come just after the swap
+        return _holds(target, previous) and _holds(backup, current)
+
+    try:
+        if not _holds(target, current):
+            raise Changed(target)
+        if not _holds(backup, previous):
+            raise Changed(backup)
+        if _swap(target, backup):
+            if not swapped():  # one of them was written in the instant before the swap
+                exchange(target, backup)
+                raise Changed(target)
+            os.replace(tmp, target)
+            fsync_dir(folder)
+            return
+    except OSError:
+        if os.path.lexists(tmp) and swapped():  # the restore cannot finish: the files as they were
+            with contextlib.suppress(OSError):
+                exchange(target, backup)
+        _discard(tmp)
+        raise
+    except BaseException:
+        if os.path.lexists(tmp) and swapped():  # interrupted after the swap: finish it
+            with contextlib.suppress(OSError):
+                os.replace(tmp, target)
+                fsync_dir(folder)
+        _discard(tmp)
+        raise
+    _discard(tmp)
+    if not _holds(backup, previous):
+        raise Changed(backup)
+    replace_keeping_backup(target, data, current, like)

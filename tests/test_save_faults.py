@@ -198,6 +198,112 @@ def test_a_save_killed_at_any_step_keeps_every_version(tmp_path, reference_text,
         assert set(files(left)) == {"robot.yaml", "robot.yaml.bak"}, where
 
 
+# --- item 3: a restore interrupted at any step keeps both versions, visible --------------------
+
+
+def restorable(where: Path, reference_text: str) -> Path:
+    """robot.yaml saved over once: (current, backup) = (V1, B)."""
+    where.mkdir()
+    path = where / "robot.yaml"
+    path.write_text(reference_text, encoding="utf-8")
+    p = read_profile(path)
+    p.record("legs.RF.joints[1].direction", -1, note="a record", when=WHEN)
+    save_profile(p)
+    return path
+
+
+def learn_restore(tmp_path, reference_text, monkeypatch, mode):
+    path = restorable(tmp_path / "clean", reference_text)
+    v1, b = path.read_bytes(), backup_path(path).read_bytes()
+    plan = plan_restore(path)
+    with monkeypatch.context() as m:
+        if mode == "no-exchange":
+            no_exchange(m)
+        faults = Faults(m)
+        restore(plan, when=WHEN)
+    b2 = path.read_bytes()  # the backup with the restore in its history
+    assert backup_path(path).read_bytes() == v1 and b2.startswith(b.partition(b"history:")[0])
+    return v1, b, b2, faults.count
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("fault", ["ctrl-c", "sigterm", "enospc", "kill"])
+def test_a_restore_stopped_at_any_step_keeps_both_versions(tmp_path, reference_text, monkeypatch, mode, fault):
+    v1, b, b2, steps = learn_restore(tmp_path, reference_text, monkeypatch, mode)
+    for k in range(1, steps + 1):
+        path = restorable(tmp_path / f"{fault}-{k}", reference_text)
+        plan = plan_restore(path)
+        left = tmp_path / f"left-{fault}-{k}"
+
+        def act(name):
+            if fault == "kill":
+                snapshot(path.parent, left)
+                raise Killed()
+            if fault == "enospc":
+                raise OSError(errno.ENOSPC, "No space left on device")
+            raise KeyboardInterrupt() if fault == "ctrl-c" else Stopped(signal.SIGHUP)
+
+        with monkeypatch.context() as m:
+            if mode == "no-exchange":
+                no_exchange(m)
+            Faults(m, k, act)
+            try:
+                restore(plan, when=WHEN)
+            except (Killed, KeyboardInterrupt) as exc:
+                pass
+            except NotWritable as exc:
+                assert "nothing restored, the files are as they were" in str(exc)
+                assert (path.read_bytes(), backup_path(path).read_bytes()) == (v1, b)
+        folder = left if fault == "kill" else path.parent
+        now, where = files(folder), f"{fault} at step {k} of {steps} ({mode})"
+        visible = {now.get("robot.yaml"), now.get("robot.yaml.bak")}
+        assert now["robot.yaml"] in (v1, b, b2) and now["robot.yaml.bak"] in (v1, b), where
+        if mode == "exchange" or fault in ("ctrl-c", "sigterm"):  # both under their own names at every instant
+            assert v1 in visible and (b in visible or b2 in visible), where
+        else:  # no RENAME_EXCHANGE, killed or the last rename failing: the replaced version waits one rename away
+            assert v1 in visible | set(pending_versions(folder)) and (b in visible or b2 in visible), where
+            from spidercal.profile.save import finish_interrupted
+
+            finish_interrupted(folder / "robot.yaml")
+            now = files(folder)
+            assert v1 in {now["robot.yaml"], now["robot.yaml.bak"]}, where
+
+
+RESTORE_SIGNALLED = textwrap.dedent(
+    """
+    import os, signal, sys
+    from spidercal.cli import main
+
+    path, at = sys.argv[1], int(sys.argv[2])
+    real, calls = os.fsync, []
+
+    def fsync(fd):
+        calls.append(fd)
+        if len(calls) == at:
+            os.kill(os.getpid(), signal.SIGTERM)  # a real signal, in the middle of the restore
+        real(fd)
+
+    os.fsync = fsync
+    sys.exit(main(["profile", "restore", path, "--yes"]))
+    """
+)
+
+
+def test_a_restore_signalled_at_each_fsync_keeps_both_versions(tmp_path, reference_text):
+    for at in (1, 2, 3):
+        path = restorable(tmp_path / f"sig-{at}", reference_text)
+        v1, b = path.read_bytes(), backup_path(path).read_bytes()
+        env = {k: v for k, v in os.environ.items() if k != "SPIDERCAL_DEBUG"}
+        done = subprocess.run([sys.executable, "-c", RESTORE_SIGNALLED, str(path), str(at)],
+                              capture_output=True, text=True, timeout=120, env=env)
+        assert done.returncode in (0, 143), done.stderr
+        assert "Traceback" not in done.stderr
+        now = files(path.parent)
+        visible = {now["robot.yaml"], now["robot.yaml.bak"]}
+        assert v1 in visible, (at, done.stderr)
+        assert b in visible or read_profile(path).history[-1].what == "restore", (at, done.stderr)
+
+
 # --- item 5: a hand edit while a save runs is never lost -------------------------------------
 
 

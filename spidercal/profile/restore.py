@@ -5,22 +5,24 @@
 does it, under the folder's save lock, only if neither file changed since the
 plan was made:
 
-1. the current file's bytes go to a temporary file beside the backup (fsync'ed);
-2. the backup's text, with a history entry for the restore appended in place
-   (comments and layout kept; the canonical layout if that cannot be done), is
-   written atomically over the profile;
-3. the temporary file is renamed over the backup.
+1. the backup's text, with a history entry for the restore appended in place
+   (comments and layout kept; the canonical layout if that cannot be done), is written to a
+   temporary file and fsync'ed;
+2. both files are checked again, and their names swapped in one atomic step
+   (``renameat2``): the backup is the profile, the file it replaced the backup;
+3. the temporary file (the same version, with the history entry) is renamed over the
+   profile, and the folder fsync'ed.
 
-So the file that was replaced is the new backup and a second restore undoes the
-first. At every moment both versions exist whole on disk: a kill after (1)
-leaves the files as they were (and a stale temporary file, which the next save
-removes); after (2) the replaced version waits in the temporary file for one
-rename.
+So the file that was replaced is the new backup and a second restore undoes the first. At
+every instant both versions are whole, each under its own name: an interrupt after (2)
+finishes the restore, a kill there leaves the backup's version restored without its history
+entry. (Where the filesystem cannot swap two names, the replaced version waits whole in a
+hidden file for one rename, which the next save or restore does if a kill came first.) See
+:func:`~spidercal.fileio.swap_with_backup`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 from dataclasses import dataclass
@@ -28,7 +30,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..errors import BadInput, NotWritable, ProfileError, Refused
-from ..fileio import LockTimeout, atomic_write, fsync_dir, locked, remove_stale_temps, write_temp
+from ..fileio import Changed, LockTimeout, finish_interrupted, locked, swap_with_backup
 from .diff import Difference, diff_profiles
 from .load import parse_profile
 from .model import HistoryEntry, Profile
@@ -124,8 +126,10 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
         new=bak.name,
         note=f"{note}: put back the backup of {path.name}" + (f" (the file it replaced is now {bak.name})" if plan.current_digest else ""),
     )
+    raw = bak_raw = None
     try:
         with locked(path):
+            finish_interrupted(path)  # what a save or a restore that was stopped left
             bak_raw = bak.read_bytes() if bak.exists() else b""
             if _digest(bak_raw) != plan.backup_digest:
                 raise Refused(f"{bak}: changed since it was read; nothing restored (run the restore again)")
@@ -140,22 +144,22 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
                 text = dump_profile(new)
                 if parse_profile(text, str(path)) != new:  # pragma: no cover - a writer bug, never the user's
                     raise RuntimeError("internal error: the restored profile does not read back the same")
-            remove_stale_temps(path)  # left by a save that was killed
-            keep = None
-            if raw is not None:
-                keep = write_temp(bak, raw, like=path)
-            try:
-                atomic_write(path, text.encode("utf-8"), like=path if path.exists() else bak)
-                if keep is not None:
-                    os.replace(keep, bak)
-                    keep = None
-                    fsync_dir(bak.parent if str(bak.parent) else Path("."))
-            finally:
-                if keep is not None:
-                    with contextlib.suppress(OSError):
-                        os.unlink(keep)
+            swap_with_backup(path, text.encode("utf-8"), raw, bak_raw, like=path if path.exists() else bak)
+    except Changed as exc:
+        raise Refused(f"{exc.path}: changed since it was read; nothing restored (run the restore again)") from None
     except LockTimeout as exc:
         raise Refused(f"{exc}; nothing restored: try again when it is done") from None
     except OSError as exc:
-        raise NotWritable(f"{path}: cannot write here ({exc.strerror or exc}); nothing restored, the files are as they were") from None
+        reason = exc.strerror or exc
+        if raw is not None and _holds(path, bak_raw) and _holds(bak, raw):  # swapped, the history entry not written
+            raise NotWritable(f"{path}: cannot write here ({reason}); it holds the backup's version, without the "
+                              f"restore's history entry, and {bak.name} the file it replaced") from None
+        raise NotWritable(f"{path}: cannot write here ({reason}); nothing restored, the files are as they were") from None
     return path
+
+
+def _holds(path: Path, expected: bytes) -> bool:
+    try:
+        return path.read_bytes() == expected
+    except OSError:
+        return False

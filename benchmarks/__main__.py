@@ -147,8 +147,17 @@ START_UP_TARGETS_MS = {"spidercal --help": 100.0, "spidercal validate": 300.0}
 
 
 def bench_streaming(quick: bool) -> dict:
-    from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
+    """A walk streamed at 50 Hz into the Maestro emulator, and (``ssc32``) into the SSC-32's,
+    whose pulses are read back behind every frame: lateness against the schedule, slips, bytes."""
+    out = _stream_into("maestro", quick)
+    out["ssc32"] = _stream_into("ssc32", quick)
+    return out
+
+
+def _stream_into(kind: str, quick: bool) -> dict:
+    from spidercal.backends.emulators import MaestroEmulator, Ssc32Emulator, start_pty_thread
     from spidercal.backends.maestro import MaestroBackend
+    from spidercal.backends.ssc32 import Ssc32Backend
     from spidercal.gait.ticks import stance_q
     from spidercal.gait.walk import plan_walk
     from spidercal.kinematics import JOINTS, LEGS
@@ -157,10 +166,11 @@ def bench_streaming(quick: bool) -> dict:
 
     p = load()
     rx: list[bytes] = []
-    emulator = MaestroEmulator(channels=12, min_us=500, max_us=2500)
+    emulator = MaestroEmulator(channels=12, min_us=500, max_us=2500) if kind == "maestro" else Ssc32Emulator()
     path, stop = start_pty_thread(emulator, log=lambda line: rx.append(bytes.fromhex(line[3:])) if line.startswith("rx ") else None)
     try:
-        rig = Rig(p, MaestroBackend(path, channels=12, baud=115200))
+        backend = MaestroBackend(path, channels=12, baud=115200) if kind == "maestro" else Ssc32Backend(path, baud=115200)
+        rig = Rig(p, backend)
         ticks = plan_walk(p, 0.0, 12.0 if quick else 110.0, 0.0).ticks  # ~10 s at full size
         stamps: list[float] = []
         with rig:
@@ -170,14 +180,18 @@ def bench_streaming(quick: bool) -> dict:
             rx.clear()
             t0 = time.perf_counter()
             rig.stream(ticks.q)
-            rig.backend.errors()  # a round trip: everything sent has arrived
+            rig.backend.moving()  # a round trip: everything sent has arrived
         period = 1.0 / float(p.gait.rate_hz)
         # against the schedule the first frame set: frame k is due k periods after it
         # (each stamp is taken once the frame has been written and drained to the port)
         lateness = np.array([s - (stamps[0] + k * period) for k, s in enumerate(stamps)]) * 1000
+        gaps = np.diff(stamps) * 1000
         stream = b"".join(rx)
-        frames_seen = stream.count(bytes([0x9F, 12, 0]))
-        frame_bytes = (len(stream) - 1) / max(1, frames_seen)  # less the final Get Errors
+        if kind == "maestro":
+            frames_seen = stream.count(bytes([0x9F, 12, 0]))
+        else:
+            frames_seen = stream.count(b"#0P")
+        frame_bytes = len(stream) / max(1, frames_seen)  # frames and the questions behind them
     finally:
         stop()
     return {
@@ -185,6 +199,8 @@ def bench_streaming(quick: bool) -> dict:
         "seconds": stamps[-1] - t0 if stamps else 0.0,
         "achieved_hz": (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0,
         "lateness_ms": {"p50": float(np.percentile(lateness, 50)), "p99": float(np.percentile(lateness, 99)), "max": float(lateness.max())},
+        "min_gap_ms": float(gaps.min()) if len(gaps) else 0.0,
+        "slips": rig.slips,
         "frames_received": frames_seen,
         "bytes_per_frame": frame_bytes,
         "link_use": frame_bytes * 10 / 115200 / period,  # 10 bits a byte on the wire
@@ -486,6 +502,11 @@ def main() -> int:
           f"({st['achieved_hz']:.1f} Hz); lateness p50 {st['lateness_ms']['p50']:.2f} ms, p99 {st['lateness_ms']['p99']:.2f} ms, "
           f"max {st['lateness_ms']['max']:.2f} ms; {st['frames_received']} frames received, {st['bytes_per_frame']:.0f} bytes each, "
           f"{st['link_use']:.0%} of a 115200-baud link")
+    if "ssc32" in st:
+        ss = st["ssc32"]
+        print(f"  … and into the SSC-32's, every pulse read back behind every frame: {ss['frames']} frames ({ss['achieved_hz']:.1f} Hz); "
+              f"lateness p50 {ss['lateness_ms']['p50']:.2f} ms, p99 {ss['lateness_ms']['p99']:.2f} ms, max {ss['lateness_ms']['max']:.2f} ms; "
+              f"{ss['slips']} slips; {ss['bytes_per_frame']:.0f} bytes a tick with the read-back, {ss['link_use']:.0%} of a 115200-baud link")
     print("gait (the crawl's dry-run plans, bundled robot)")
     for row in results["gait"]:
         c = row["crawl"]

@@ -28,6 +28,7 @@ import numpy as np
 from . import clock as clocks
 from .errors import Refused
 from .gait.commands import DEADMAN
+from .rig import MIN_GAP
 
 
 @dataclass
@@ -145,7 +146,7 @@ def run_drive(rig, engine, source, realtime: bool = True, on_tick: Callable | No
         if not steers:
             tick.cmd = tuple(engine.followed)  # the command in force now (the gait takes it up at the next touchdown)
         if realtime:
-            due = (t0 + k * period) if last_sent is None else max(t0 + k * period, last_sent + period)
+            due = (t0 + k * period) if last_sent is None else max(t0 + k * period, last_sent + period * MIN_GAP)
             rig.wait_live(max(0.0, due - clk.now()))  # the controller's last answer, taken while the tick is not due
             wait = due - clk.now()
             if wait > 0:

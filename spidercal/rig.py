@@ -31,8 +31,8 @@ Bring-up rules, all here:
   every stream reads pulses back as it goes (:mod:`spidercal.watch`), every move is read back
   when it ends; a pulse that is not one sent stops with :class:`~spidercal.watch.LineFault`
   (exit 3) — "all in place" is said only of pulses read back;
-- **time**: frames leave at least a period apart; a frame that is late (the machine was busy)
-  goes when it can and the ones after keep a period from it — the motion slips, it never
+- **time**: frames leave a period apart (never closer than ``MIN_GAP`` of one); a frame that
+  is late (the machine was busy) goes when it can and the ones after keep a period from it — the motion slips, it never
   catches up in a burst (:attr:`Rig.slips` counts them). Questions to the controller never hold
   up a frame (:class:`~spidercal.watch.Watch`).
 """
@@ -62,6 +62,9 @@ POWER_UP_PAUSE = 0.25  # s between servos coming on
 POLL_PERIOD = 0.25  # s: the controller is checked at least this often while streaming
 SETTLE_TIME = 0.5  # s a move's pulses may take, beyond the move itself, to read back at their targets
 READBACK_POLL = 0.02  # s between readings while waiting for them to settle
+#: of a period, the least time between two frames: a frame a little late (a sleep that overslept)
+#: is made up for over the next ones, never by sending two frames closer than this
+MIN_GAP = 0.95
 
 
 @dataclass(frozen=True)
@@ -402,7 +405,7 @@ class Rig:
         last = None
         for k, frame in enumerate(frames):
             if self.realtime:
-                due = t0 + k * period if last is None else max(t0 + k * period, last + period)
+                due = t0 + k * period if last is None else max(t0 + k * period, last + period * MIN_GAP)
                 # the last answer, waited for while the frame is not due yet (on a line without a
                 # checksum, for as long as it takes: no frame goes out behind one not read back)
                 watch.ready(budget=max(0.0, due - self.clock()))

@@ -273,5 +273,9 @@ def test_a_tick_waited_for_while_the_robot_stands_still_is_not_late(fake_clock):
     result = run_drive(rig, Engine(), Source(), realtime=True, clock=fake_clock)
     assert result.waited_still == 1 and result.late == 1  # tick 6 after still ones; tick 12 while moving
     assert 70 < result.worst_late_ms < 90  # 100 ms, less the period it had anyway
+    from spidercal.rig import MIN_GAP
+
     gaps = np.diff(sent)
-    assert gaps.min() > 0.02 - 1e-6  # a period at least between any two, even after a late one
+    # never closer than MIN_GAP of a period, even after a late one (a tick a little late is made
+    # up over the next ones: a sleep that overslept does not drift the whole drive later)
+    assert gaps.min() > 0.02 * MIN_GAP - 1e-6

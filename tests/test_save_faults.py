@@ -249,7 +249,7 @@ def test_a_restore_stopped_at_any_step_keeps_both_versions(tmp_path, reference_t
             Faults(m, k, act)
             try:
                 restore(plan, when=WHEN)
-            except (Killed, KeyboardInterrupt) as exc:
+            except (Killed, KeyboardInterrupt):
                 pass
             except NotWritable as exc:
                 assert "nothing restored, the files are as they were" in str(exc)

@@ -419,3 +419,19 @@ def test_a_maestro_with_fewer_channels_than_the_profile_is_named(serve):
             backend.positions(range(12))
     finally:
         backend.close()
+
+
+def test_cli_stand_on_a_line_that_lost_an_s_exits_3_in_one_line(cli, serve, quick_power_up, tmp_path, reference_text):
+    """The campaign's case through the command line: ``stand`` on an SSC-32 whose line loses a
+    byte. It used to print "all twelve servos in place", exit 0."""
+    profile = tmp_path / "robot.yaml"
+    profile.write_text(reference_text, encoding="utf-8")
+    line = DropOne(Ssc32Emulator(), after=200)
+    r = cli("stand", "--profile", str(profile), "--backend", "ssc32", "--port", serve(line), "--baud", "115200",
+            "--state", str(tmp_path / "state.json"))
+    assert line.dropped == b"S"
+    assert r.returncode == 3, r.stdout + r.stderr
+    assert "all twelve servos in place" not in r.stdout
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("spidercal: error: ")]
+    assert len(errors) == 1 and "the serial line may have lost or changed a command" in errors[0], r.stderr
+    assert "Traceback" not in r.stderr

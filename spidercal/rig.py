@@ -23,8 +23,8 @@ Bring-up rules, all here:
   — whatever the servo's real position, no pulse past a limit leaves and nothing
   turns faster than that. :attr:`Rig.notes` says so;
 - **liveness**: while frames stream the controller is asked how it is
-  (:meth:`Backend.check`) at least every ``POLL_PERIOD``; no answer or an error
-  stops the stream (exit 3);
+  (:meth:`Backend.check`) behind every frame, and after every servo powered up; no answer
+  or an error stops the stream (exit 3);
 - **readback**: :meth:`Rig.verify` reads the pulses back after a move and says
   where they differ from the targets, and why;
 - **a line without a checksum** (an SSC-32): every servo powered up is read back at once,
@@ -326,6 +326,8 @@ class Rig:
                 self.sleep(POWER_UP_PAUSE)
             if not self.backend.line_checked:
                 self._confirm([servo], "powered up")  # a servo off jumps to its first pulse: read it back now
+            else:
+                self._check(force=True)  # a command the controller found garbled stops the power-up here
         if unknown:
             # one target each; the controller's speed limit paces it from the true position
             self._send({s: target[s] for s in unknown})
@@ -393,8 +395,10 @@ class Rig:
 
     def _watch(self) -> Watch:
         names = {spec.channel: f"{leg}.{j}" for (leg, j), spec in self.gate.joints.items()}
-        return Watch(self.backend, names, 1.0 / self.gate.rate_hz, self.clock, POLL_PERIOD,
-                     blocking=not self.realtime, before=self.sent)
+        # liveness behind every frame: a Maestro flags a garbled command (a protocol or CRC error)
+        # and the stream stops at the next tick, before more of a bad line's commands arrive
+        period = 1.0 / self.gate.rate_hz
+        return Watch(self.backend, names, period, self.clock, period, blocking=not self.realtime, before=self.sent)
 
     def _stream(self, frames: list[dict[Servo, float]], progress: Callable[[int], None] | None = None) -> None:
         """Send ``frames`` at ``rate_hz`` (or as fast as they go without real time), checking

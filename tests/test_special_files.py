@@ -151,3 +151,16 @@ def test_escaped_shows_control_characters_as_escapes():
     assert escaped("a\rb\tc\nd\x7f\x9b\u202e\u2028") == "a\\rb\\tc\\nd\\x7f\\x9b\\u202e\\u2028"
     assert escaped("two\nlines\x07", newlines=True) == "two\nlines\\x07"
     assert escaped(3.5) == "3.5"
+
+
+def test_a_backup_that_is_a_fifo_is_refused_by_restore_not_waited_on(tmp_path, reference_text):
+    """``profile restore`` read the backup without bound or care: a FIFO there hung it."""
+    profile = tmp_path / "robot.yaml"
+    profile.write_text(reference_text, encoding="utf-8")
+    os.mkfifo(tmp_path / "robot.yaml.bak")
+    started = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "spidercal", "profile", "restore", str(profile), "--yes"],
+                       capture_output=True, text=True, timeout=20, cwd=tmp_path)
+    assert time.monotonic() - started < 10
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "robot.yaml.bak: cannot read the backup (is a named pipe (FIFO)" in r.stderr and "nothing restored" in r.stderr

@@ -79,10 +79,13 @@ def plan_restore(path: str | Path) -> RestorePlan:
     if not bak.exists():
         raise Refused(f"{path}: no backup to restore ({bak.name} does not exist: a save keeps one, "
                       "so this profile has not been saved over yet); nothing changed")
+    from ..untrusted import NotRead, read_regular
+    from .yamltree import MAX_BYTES
+
     try:
-        bak_raw = bak.read_bytes()
-    except OSError as exc:
-        raise BadInput(f"{bak}: cannot read the backup ({exc.strerror or exc}); nothing restored") from None
+        bak_raw = read_regular(bak, MAX_BYTES)  # a FIFO or a device is refused, never waited on
+    except NotRead as exc:
+        raise BadInput(f"{bak}: cannot read the backup ({exc.reason}); nothing restored") from None
     try:
         restored = parse_profile(bak_raw.decode("utf-8"), str(bak))
     except UnicodeDecodeError:
@@ -96,9 +99,11 @@ def plan_restore(path: str | Path) -> RestorePlan:
     current, problems, digest = None, [], None
     if path.exists():
         try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise NotWritable(f"{path}: cannot read it ({exc.strerror or exc}); nothing restored") from None
+            raw = read_regular(path, MAX_BYTES)
+        except NotRead as exc:
+            if exc.kind in ("special", "too-big", "folder"):
+                raise BadInput(f"{path}: {exc.reason}; nothing restored") from None
+            raise NotWritable(f"{path}: cannot read it ({exc.reason}); nothing restored") from None
         digest = _digest(raw)
         try:
             current = parse_profile(raw.decode("utf-8"), str(path))

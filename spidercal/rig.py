@@ -351,8 +351,8 @@ class Rig:
         missed = self.verify(servos)
         if missed:
             raise LineFault(f"{missed[0]} — after it was {what}: the serial line may have lost or changed a command "
-                            f"(an {self.backend.name or 'this controller'}'s carry no checksum); check the cable, its ground "
-                            "and the baud rate; stopped")
+                            "(this controller's commands carry no checksum); check the cable, its ground and the baud rate; "
+                            "stopped")
 
     def _await(self, seconds: float) -> None:
         """Let a controller-paced move run (checking the controller) until it is done or

@@ -68,8 +68,6 @@ class Watch:
         self._span: dict[int, tuple[float, float, float]] = {}  # channel asked → (low, high, last sent)
         self._next = clock()  # when the next liveness question is due
         self._turn = 0  # round robin over the channels read back
-        self.answers = 0  # answers checked, for the record
-        self.read_back = 0  # pulses read back and found to be ones sent
 
     def ready(self, budget: float = 0.0) -> None:
         """Before a frame goes out: the answer to the last question taken and checked, waited for
@@ -115,18 +113,28 @@ class Watch:
         self._span = {}
         for ch in channels:
             recent = self.sent[ch]
-            self._span[ch] = (min(recent), max(recent), recent[-1])
+            self._span[ch] = (min(recent), max(recent), recent[-1])  # (blocking: lowest, highest, last)
         self.backend.ask(channels)
         self._asked_at = time.monotonic()
         if now >= self._next:
             self._next = now + self.poll_period
 
     def _remember(self, ch: int, us: float) -> None:
-        if ch not in self.sent:
-            self.sent[ch] = deque(maxlen=None if self.blocking else SPAN)
+        """``us`` sent to ``ch``: the last SPAN targets kept (without real time, every target since
+        the stream began: kept as the lowest, the highest and the last); off forgets them."""
+        recent = self.sent.setdefault(ch, deque(maxlen=SPAN))
         if not us:
-            self.sent[ch].clear()  # off: nothing before counts
-        self.sent[ch].append(float(us))
+            recent.clear()  # off: nothing before counts, and an off channel is not read back
+            return
+        us = float(us)
+        if self.blocking and recent:
+            low, high, _ = recent
+            recent.clear()
+            recent.extend((min(low, us), max(high, us), us))
+        elif self.blocking:
+            recent.extend((us, us, us))
+        else:
+            recent.append(us)
 
     def finish(self) -> None:
         """The stream ended: wait for the last answer and check it."""
@@ -135,7 +143,7 @@ class Watch:
 
     def _pick(self) -> list[int]:
         """The channels this tick reads back: as many as the line has room for, round robin."""
-        channels = sorted(ch for ch, recent in self.sent.items() if recent[-1])
+        channels = sorted(ch for ch, recent in self.sent.items() if recent)
         if not channels:
             return []
         room = max(1, min(len(channels), self.backend.readback_room(self.period)))
@@ -145,20 +153,18 @@ class Watch:
 
     def _check(self, got: dict) -> None:
         self._asked_at = None
-        self.answers += 1
         tolerance = self.backend.readback_tolerance_us
         for ch, (low, high, last) in self._span.items():
             us = got.get(ch)
             if us is not None and low - tolerance <= us <= high + tolerance:
-                self.read_back += 1
                 continue
             held = "no pulses (off)" if us is None else f"{us:.0f} µs"
             over = "since the stream began" if self.blocking else f"over the last {SPAN} frames"
             span = f"{last:.0f} µs" if high - low < 0.5 else f"{low:.0f}–{high:.0f} µs {over}"
             raise LineFault(
                 f"{self.names.get(ch, f'channel {ch}')} (channel {ch}): the controller outputs {held}, but it was sent "
-                f"{span}: the serial line lost or changed a command (an SSC-32's carry no checksum) — check the "
-                "cable, its ground and the baud rate; stopped, the servos hold what the controller has")
+                f"{span}: the serial line lost or changed a command (this controller's commands carry no checksum) — check "
+                "the cable, its ground and the baud rate; stopped, the servos hold what the controller has")
         self._span = {}
 
     def _url(self) -> str:

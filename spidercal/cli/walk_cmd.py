@@ -211,6 +211,9 @@ def walk(
     if report is not None:
         for line in report.lines():
             out.print(f"sim: {line}", soft_wrap=True)
+    if rig.slips:
+        out.print(f"note: {rig.slips} frame(s) left late, the motion slipping (never caught up in a burst): the "
+                  "machine was busy, or the controller answered slowly", soft_wrap=True)
 
 
 def _stopped_where(w, k: int) -> str:

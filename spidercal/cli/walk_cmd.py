@@ -212,8 +212,9 @@ def walk(
         for line in report.lines():
             out.print(f"sim: {line}", soft_wrap=True)
     if rig.slips:
-        out.print(f"note: {rig.slips} frame(s) left late, the motion slipping (never caught up in a burst): the "
-                  "machine was busy, or the controller answered slowly", soft_wrap=True)
+        console(stderr=True).print(f"spidercal: note: {rig.slips} frame(s) left late, the motion slipping (never "
+                                   "caught up in a burst): the machine was busy, or the controller answered slowly",
+                                   soft_wrap=True, highlight=False)
 
 
 def _stopped_where(w, k: int) -> str:

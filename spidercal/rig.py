@@ -59,7 +59,7 @@ from .watch import LineFault, Watch
 
 ALL_SERVOS: list[Servo] = [(leg, j) for leg in LEGS for j in JOINTS]
 POWER_UP_PAUSE = 0.25  # s between servos coming on
-POLL_PERIOD = 0.25  # s: the controller is checked at least this often while streaming
+POLL_PERIOD = 0.25  # s: the controller is checked at least this often while it paces a move itself (streams: every frame)
 SETTLE_TIME = 0.5  # s a move's pulses may take, beyond the move itself, to read back at their targets
 READBACK_POLL = 0.02  # s between readings while waiting for them to settle
 #: of a period, the least time between two frames: a frame a little late (a sleep that overslept)

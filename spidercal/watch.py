@@ -158,6 +158,10 @@ class Watch:
             us = got.get(ch)
             if us is not None and low - tolerance <= us <= high + tolerance:
                 continue
+            extra = self.backend.stray_after()
+            if extra:
+                raise DeviceError(f"{self._url()}: the read-back came with {len(extra)} byte(s) more than it has: an "
+                                  "unexpected byte on the line (noise? a reset?) shifted it; stopped")
             held = "no pulses (off)" if us is None else f"{us:.0f} µs"
             over = "since the stream began" if self.blocking else f"over the last {SPAN} frames"
             span = f"{last:.0f} µs" if high - low < 0.5 else f"{low:.0f}–{high:.0f} µs {over}"

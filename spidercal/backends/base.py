@@ -286,6 +286,11 @@ class Backend(abc.ABC):
         self.check()
         return self.positions(channels) if channels and not self.line_checked else {}
 
+    def stray_after(self) -> bytes:
+        """Bytes the controller sent beyond its last reply (a reply a stray byte shifted); none
+        for a backend without a line."""
+        return b""
+
     def relax(self, channels: Iterable[int]) -> None:
         """Pulses off: the servos go limp."""
         self.set_targets({ch: 0.0 for ch in channels})

@@ -21,7 +21,7 @@ from typing import Iterable
 
 from ..errors import DeviceError, DeviceTimeout
 from .base import construct, refuse_options
-from .serialport import READ_TIMEOUT, EchoError, SerialBackend, echo_message, is_echo, require_port, write_all
+from .serialport import READ_TIMEOUT, EchoError, SerialBackend, Shifted, echo_message, is_echo, require_port, write_all
 
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
@@ -207,8 +207,9 @@ class MaestroBackend(SerialBackend):
         return f"Pololu Maestro on {self.url}: {self.channels} channels, {self.protocol}, {self.baud} baud, {state}"
 
     def check(self) -> None:
-        """Get Errors, answered in time and zero; else stop: any error has sent the servos home."""
-        self._raise_errors(self.errors())
+        """Get Errors, answered in time and zero; else stop: any error has sent the servos home
+        (unless the reply came shifted by an unexpected byte: then that is what is said)."""
+        self._taken(self._get_errors(), b"", [], "Get Errors")
 
     def set_targets(self, targets: dict[int, float], duration: float | None = None) -> None:
         # Contiguous runs go out as Set Multiple Targets on a Mini Maestro (12+ channels).
@@ -269,7 +270,21 @@ class MaestroBackend(SerialBackend):
         return state == 1
 
     def errors(self) -> int:
-        return self._error_bits(self._ask_for(bytes((GET_ERRORS,)), 2, "Get Errors"))
+        data = self._get_errors()
+        try:
+            return self._error_bits(data)
+        except DeviceError:
+            self._shifted(data, "Get Errors")
+            raise
+
+    def _get_errors(self) -> bytes:
+        """Get Errors' two bytes, asked once (asking clears them); a reply that came shifted is an
+        error naming the unexpected byte — or, when its bytes are no error bits at all, garbled."""
+        try:
+            return self._exchange(self._packet(bytes((GET_ERRORS,))), 2, "Get Errors", again=False)
+        except Shifted as exc:
+            self._error_bits(exc.data)  # garbled (bits a Maestro does not have): said so
+            raise
 
     def home(self) -> None:
         self._send(bytes((GO_HOME,)), "Go Home")

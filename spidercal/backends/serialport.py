@@ -53,6 +53,14 @@ def describe_open_error(url: str, exc: Exception) -> str:
     return f"{url}: cannot open: {text}"
 
 
+class Shifted(DeviceError):
+    """A reply that came with bytes too many (a stray byte shifted it); ``data`` is what was read."""
+
+    def __init__(self, message: str, data: bytes):
+        super().__init__(message)
+        self.data = data
+
+
 class EchoError(DeviceError):
     """The port sent back what we wrote: a loopback, a terminal with echo on, not a controller."""
 
@@ -141,7 +149,9 @@ class SerialBackend(Backend):
     for :meth:`answer`), then drops bytes nobody asked for — a stray byte (noise, a reset) would
     otherwise shift every reply after it, and a Maestro's Get Errors would read a shifted
     position as "serial overrun" — and says so in :attr:`notes`. Bytes beyond a reply mean it
-    was shifted: they are dropped and the question asked once more.
+    was shifted: they are dropped and the question asked once more (Get Errors, which clears
+    what it reports, is not asked again: that is an error naming the unexpected byte). An
+    answer that spells an error is first checked for such a shift.
     """
 
     #: said after "no answer" once the controller has answered before (a subclass's words)
@@ -205,7 +215,7 @@ class SerialBackend(Backend):
         if len(got) < count:
             return None
         self._pending = None
-        return self._reply(bytes(got), query, chs, what)
+        return self._taken(bytes(got), query, chs, what)
 
     def _wait_pending(self) -> None:
         """Wait for the reply to an ask on its way (at most the read timeout) and keep its answer."""
@@ -214,7 +224,35 @@ class SerialBackend(Backend):
         query, count, chs, what, got = self._pending
         self._pending = None
         got += self._read(count - len(got), what, b"" if got else query)
-        self._ready = self._reply(bytes(got), query, chs, what)
+        self._ready = self._taken(bytes(got), query, chs, what)
+
+    def _taken(self, data: bytes, query: bytes, channels: list[int], what: str) -> dict[int, float | None]:
+        """:meth:`_reply`; where it finds an error, first whether the reply came shifted by a byte
+        nobody asked for — then that is what is said, not the error the shifted bytes spell."""
+        try:
+            return self._reply(data, query, channels, what)
+        except DeviceError:
+            self._shifted(data, what)
+            raise
+
+    def stray_after(self) -> bytes:
+        """Bytes waiting beyond the last reply (after a moment for them to come): a reply shifted by
+        a byte nobody asked for leaves its last byte(s) here."""
+        time.sleep(STRAY_WAIT)
+        try:
+            waiting = self.port.in_waiting
+            return self.port.read(waiting) if waiting else b""
+        except _port_errors():
+            return b""
+
+    def _shifted(self, data: bytes, what: str) -> None:
+        """Raise DeviceError naming the unexpected byte(s) if the reply ``data`` came shifted."""
+        extra = self.stray_after()
+        if extra:
+            raise DeviceError(
+                f"{self.url}: the answer to {what} came with {len(extra)} byte(s) more than a reply has "
+                f"({shown(data + extra)}): an unexpected byte on the line (noise? a reset?) shifted it, so what the "
+                "controller answered cannot be told; stopped")
 
     def _read(self, count: int, what: str, sent: bytes) -> bytes:
         """:func:`read_exactly`; a controller silent after it answered before is said to be so."""
@@ -238,20 +276,24 @@ class SerialBackend(Backend):
             self.notes.append(f"{self.url}: dropped {len(stray)} byte(s) the controller sent unasked ({shown(stray)}) "
                               f"before {what}: noise on the line, or the controller reset?")
 
-    def _exchange(self, query: bytes, count: int, what: str) -> bytes:
-        """Send ``query`` and wait for its ``count``-byte reply (see the class's docstring)."""
+    def _exchange(self, query: bytes, count: int, what: str, again: bool = True) -> bytes:
+        """Send ``query`` and wait for its ``count``-byte reply (see the class's docstring). A reply
+        that came shifted is asked for again — unless ``again`` is False (a question whose asking
+        changes the answer: Get Errors clears the errors it reports), which raises naming it."""
         self._wait_pending()
         for attempt in (1, 2):
             self._drop_stray(what)
             write_all(self.port, query, what)
             data = self._read(count, what, query)
-            time.sleep(STRAY_WAIT)
-            try:
-                extra = self.port.read(self.port.in_waiting) if self.port.in_waiting else b""
-            except _port_errors():
-                extra = b""
+            extra = self.stray_after()
             if not extra:
                 return data
+            if not again:
+                raise Shifted(
+                    f"{self.url}: the answer to {what} came with {len(extra)} byte(s) more than a reply has "
+                    f"({shown(data + extra)}): an unexpected byte on the line (noise? a reset?) shifted it, and asking "
+                    "again would find the errors cleared, so whether the controller had one cannot be told; stopped",
+                    data)
             if attempt == 2:
                 raise DeviceError(f"{self.url}: garbled answer to {what}: {data.hex(' ').upper()} — and {len(extra)} "
                                   "byte(s) more than a reply has, twice: noise on the line, another program on this "

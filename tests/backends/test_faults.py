@@ -148,8 +148,7 @@ def test_maestro_garbled_answer(pty_servers, closing):
     message = str(info.value)
     assert f"{path}: garbled answer to Get Errors: FF FF" in message
     assert "no Maestro answered" in message
-    # it asked, dropped the reply that had bytes too many and asked once more; nothing else went out
-    assert bytes(server.fed) == b"\xa1\xa1"
+    assert bytes(server.fed) == b"\xa1"  # it asked once (Get Errors is never asked twice), and nothing else went out
     assert backend.port is None
 
 

@@ -250,19 +250,45 @@ class StrayAt:
         return reply
 
 
-def test_a_stray_byte_before_a_reply_is_dropped_not_read_as_an_error(serve):
+def test_a_stray_byte_before_get_errors_reply_is_named_not_read_as_an_error(serve):
     """One stray 0x02 ahead of Get Errors' reply used to read as "serial overrun … servos are
-    limp" (the reply shifted by a byte). Now the shifted reply is dropped, asked again, and the
-    notes say what really happened; the replies after it are aligned."""
+    limp" (the reply shifted by a byte) while the Maestro had no error. Asking again would find
+    its errors cleared, so it stops — naming the unexpected byte, not an error it did not have."""
     emulator = MaestroEmulator(channels=12)
     backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
     backend.connect()  # reply 1
     try:
-        backend.check()  # reply 2: the stray byte comes with it
-        assert any("shifted" in note and "02" in note for note in backend.notes), backend.notes
+        with pytest.raises(DeviceError) as info:
+            backend.check()  # reply 2: the stray byte comes with it
+        text = str(info.value)
+        assert "an unexpected byte on the line" in text and "02 00 00" in text, text
+        assert "overrun" not in text and "limp" not in text
+    finally:
+        backend.close()
+
+
+def test_a_stray_byte_before_a_position_is_dropped_and_the_question_asked_again(serve):
+    emulator = MaestroEmulator(channels=12)
+    backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
+    backend.connect()  # reply 1
+    try:
         backend.set_targets({3: 1500.0})
-        assert backend.positions([3]) == {3: 1500.0}
-        assert backend.errors() == 0
+        assert backend.positions([3]) == {3: 1500.0}  # reply 2 came shifted; asked again, aligned
+        assert any("came shifted" in note and "02" in note for note in backend.notes), backend.notes
+        assert backend.errors() == 0 and backend.positions([3, 4]) == {3: 1500.0, 4: None}
+    finally:
+        backend.close()
+
+
+def test_a_stray_byte_ahead_of_a_streamed_liveness_answer_is_named(serve):
+    """Behind frames too (Backend.ask): a shifted Get Errors is named, not read as an error."""
+    emulator = MaestroEmulator(channels=12)
+    backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
+    backend.connect()
+    try:
+        backend.ask()
+        with pytest.raises(DeviceError, match="an unexpected byte on the line"):
+            backend.answer(wait=None)
     finally:
         backend.close()
 
@@ -281,8 +307,8 @@ def test_bytes_nobody_asked_for_are_dropped_before_a_question(serve):
 
         line.emulator = type("Noisy", (), {"feed": staticmethod(noisy)})()
         time.sleep(0.01)
-        with pytest.raises(DeviceError, match="garbled answer to Get Errors: 00 00 — and 1 byte"):
-            backend.check()  # a byte too many after every reply, twice: the line is not to be believed
+        with pytest.raises(DeviceError, match=r"Get Errors came with 1 byte\(s\) more than a reply has \(bytes 00 00 7f\)"):
+            backend.check()  # a byte too many after the reply: Get Errors is not asked twice (it clears them)
     finally:
         backend.close()
 
@@ -303,6 +329,9 @@ class Answers:
 
     def readback_room(self, period):
         return 12
+
+    def stray_after(self):
+        return b""
 
     def ask(self, channels=()):
         self.asked.append(list(channels))

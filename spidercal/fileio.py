@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import glob
 import hashlib
 import os
 import sys
@@ -145,7 +146,8 @@ def stale_temps(target: Path) -> list[Path]:
     left behind; under the lock, any there are stale."""
     target = Path(target)
     folder = target.parent if str(target.parent) else Path(".")
-    return sorted(folder.glob(f".{target.name}.*.tmp")) + sorted(folder.glob(f".{target.name}.bak.*.tmp"))
+    name = glob.escape(target.name)  # a profile named robot[1].yaml is no pattern
+    return sorted(folder.glob(f".{name}.*.tmp")) + sorted(folder.glob(f".{name}.bak.*.tmp"))
 
 
 def remove_stale_temps(target: Path) -> None:
@@ -254,24 +256,37 @@ def pending_of(target: Path, data: bytes) -> Path:
 def finish_interrupted(target: Path) -> None:
     """What a save or a restore of ``target`` that was stopped left, settled (under the lock,
     before the next one): the version it replaced, waiting under its pending name, becomes
-    ``NAME.bak`` if ``target`` holds what replaced it (the one rename the save did not get to
-    do); a pending file of a save that never happened (``target`` does not hold its bytes) is
-    removed, as are half-written temporary files (:func:`stale_temps`)."""
+    ``NAME.bak`` (the one rename the save did not get to do) — also when ``target`` was edited
+    since: the version is never thrown away. A pending file that holds the new data itself (a
+    save stopped before its swap: its bytes are the digest in its name), or a copy of what
+    ``target`` holds (a save without swapping, stopped before its rename), is removed, as are
+    half-written temporary files (:func:`stale_temps`)."""
     target = Path(target)
     folder = _folder(target)
-    pending = sorted(folder.glob(PENDING.format(name=target.name, digest="*")))
+    prefix, suffix = PENDING.format(name=target.name, digest="\0").split("\0")
+    pending = sorted(folder.glob(glob.escape(prefix) + "*" + glob.escape(suffix)))
+    pending = [p for p in pending if _is_digest(p.name[len(prefix):len(p.name) - len(suffix)])]
     if pending:
         try:
-            mine = pending_of(target, target.read_bytes()).name
+            current = target.read_bytes()
         except FileNotFoundError:
-            mine = None
+            current = None
         for path in pending:
-            if path.name == mine:
+            try:
+                held = path.read_bytes()
+            except OSError:
+                continue
+            named = path.name[len(prefix):len(path.name) - len(suffix)]
+            if hashlib.sha256(held).hexdigest()[:16] == named or held == current:
+                _discard(path)  # new data never swapped in, or a copy of what the file holds: nothing lost
+            else:  # a version the file held before: it is the backup now (even if the file was edited since)
                 os.replace(path, backup_of(target))
                 fsync_dir(folder)
-            else:
-                _discard(path)
     remove_stale_temps(target)
+
+
+def _is_digest(text: str) -> bool:
+    return len(text) == 16 and all(c in "0123456789abcdef" for c in text)
 
 
 def _settle(target: Path) -> None:

@@ -97,6 +97,9 @@ def read_regular(path: str | Path, limit: int, head: bool = False) -> bytes:
 #: overrides, zero-width ones), line and paragraph separators, lone surrogates
 _HIDDEN = {"Cc", "Cf", "Zl", "Zp", "Cs"}
 _NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+#: format characters that are part of writing, not a trick: the zero-width non-joiner and
+#: joiner (Persian, Indic scripts, emoji sequences) and the soft hyphen
+_SHOWN = {"\u200c", "\u200d", "\u00ad"}
 
 
 def _escape(ch: str) -> str:
@@ -121,7 +124,7 @@ def escaped(value: object, newlines: bool = False) -> str:
     for ch in text:
         if ch == "\n" and newlines:
             out.append(ch)
-        elif unicodedata.category(ch) in _HIDDEN:
+        elif unicodedata.category(ch) in _HIDDEN and ch not in _SHOWN:
             out.append(_escape(ch))
         else:
             out.append(ch)

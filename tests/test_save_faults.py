@@ -416,3 +416,69 @@ def test_the_lock_of_a_link_is_the_lock_of_its_target(tmp_path):
                 pass
     finally:
         other.communicate(timeout=30)
+
+
+# --- what a review found ---------------------------------------------------------------------
+
+
+def test_a_replaced_version_waiting_to_be_the_backup_survives_a_hand_edit(tmp_path):
+    """A save killed after its swap leaves the version it replaced under its pending name. If the
+    file is then edited by hand, the next save or restore used to delete that version; now it
+    becomes the backup."""
+    from spidercal.fileio import backup_of, finish_interrupted, pending_of
+
+    target = tmp_path / "robot.yaml"
+    v0, v1, v2, v3 = b"v0\n", b"v1\n", b"v2\n", b"v3 (a hand edit)\n"
+    backup_of(target).write_bytes(v0)
+    target.write_bytes(v2)  # the swap happened: the file holds the new version …
+    pending_of(target, v2).write_bytes(v1)  # … and the one it replaced waits
+    target.write_bytes(v3)  # edited by hand before anything else ran
+    finish_interrupted(target)
+    assert backup_of(target).read_bytes() == v1
+    assert target.read_bytes() == v3
+    assert not list(tmp_path.glob(".*.pending"))
+
+
+def test_a_pending_file_of_new_data_or_of_a_copy_is_removed(tmp_path):
+    from spidercal.fileio import backup_of, finish_interrupted, pending_of
+
+    target = tmp_path / "robot.yaml"
+    backup_of(target).write_bytes(b"v0\n")
+    target.write_bytes(b"v1\n")
+    pending_of(target, b"v2\n").write_bytes(b"v2\n")  # a save stopped before its swap
+    finish_interrupted(target)
+    assert backup_of(target).read_bytes() == b"v0\n" and target.read_bytes() == b"v1\n"
+    pending_of(target, b"v2\n").write_bytes(b"v1\n")  # without swapping: the old copy, before its rename
+    finish_interrupted(target)
+    assert backup_of(target).read_bytes() == b"v0\n"
+    assert not list(tmp_path.glob(".*.pending"))
+
+
+def test_a_profile_whose_name_is_a_glob_pattern_touches_no_other_profiles_files(tmp_path):
+    """robot[1].yaml's save swept robot1.yaml's pending backup (the only copy of a version)."""
+    from spidercal.fileio import backup_of, finish_interrupted, pending_of
+
+    other = tmp_path / "robot1.yaml"
+    other.write_bytes(b"o2\n")
+    waiting = pending_of(other, b"o2\n")
+    waiting.write_bytes(b"o1\n")
+    (tmp_path / ".robot1.yaml.x.tmp").write_bytes(b"half")
+    mine = tmp_path / "robot[1].yaml"
+    mine.write_bytes(b"m1\n")
+    finish_interrupted(mine)
+    assert waiting.read_bytes() == b"o1\n" and (tmp_path / ".robot1.yaml.x.tmp").exists()
+    finish_interrupted(other)
+    assert backup_of(other).read_bytes() == b"o1\n"
+
+
+def test_a_save_over_a_fifo_is_refused_not_waited_on(tmp_path):
+    import time
+
+    fifo = tmp_path / "f.yaml"
+    os.mkfifo(fifo)
+    started = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "spidercal", "profile", "new", str(fifo), "--force"],
+                       capture_output=True, text=True, timeout=20, cwd=tmp_path)
+    assert time.monotonic() - started < 10
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "named pipe" in r.stderr and "Traceback" not in r.stderr

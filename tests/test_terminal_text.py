@@ -122,3 +122,12 @@ def test_every_console_escapes_what_it_prints():
     written = out.file.getvalue()
     assert_clean(written)
     assert "plain \\x1b[31m [red]x[/red] \\x9b" in written and "cell\\x1b[2J" in written
+
+
+def test_joiners_and_the_soft_hyphen_are_writing_not_tricks():
+    from spidercal.untrusted import escaped
+
+    persian = "\u0645\u06cc\u200c\u062e\u0648\u0627\u0647\u0645"  # a zero-width non-joiner inside a word
+    family = "\U0001f468\u200d\U0001f469\u200d\U0001f467"
+    assert escaped(persian) == persian and escaped(family) == family and escaped("co\u00adop") == "co\u00adop"
+    assert escaped("a\u202eb") == "a\\u202eb"  # a bidirectional override is still shown as its escape

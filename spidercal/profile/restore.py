@@ -135,10 +135,10 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
     try:
         with locked(path):
             finish_interrupted(path)  # what a save or a restore that was stopped left
-            bak_raw = bak.read_bytes() if bak.exists() else b""
+            bak_raw = _read_now(bak) or b""
             if _digest(bak_raw) != plan.backup_digest:
                 raise Refused(f"{bak}: changed since it was read; nothing restored (run the restore again)")
-            raw = path.read_bytes() if path.exists() else None
+            raw = _read_now(path)
             if (None if raw is None else _digest(raw)) != plan.current_digest:
                 raise Refused(f"{path}: changed since it was read; nothing restored (run the restore again)")
             new = parse_profile(bak_raw.decode("utf-8"), str(path))
@@ -168,3 +168,17 @@ def _holds(path: Path, expected: bytes) -> bool:
         return path.read_bytes() == expected
     except OSError:
         return False
+
+
+def _read_now(path: Path) -> bytes | None:
+    """``path``'s bytes under the lock (None: missing), within the bound, regular files only: a
+    FIFO put there after the plan is refused, never waited on."""
+    from ..untrusted import NotRead, read_regular
+    from .yamltree import MAX_BYTES
+
+    try:
+        return read_regular(path, MAX_BYTES)
+    except NotRead as exc:
+        if exc.kind == "missing":
+            return None
+        raise BadInput(f"{path}: {exc.reason}; nothing restored") from None

@@ -360,16 +360,16 @@ class Rig:
         deadline = self.clock() + seconds
         while self.clock() < deadline:
             self._check(force=True)
-            if not self.backend.moving() or not (self.realtime or hasattr(self.backend, "hold")):
+            if not self.backend.moving() or not (self.realtime or not self.backend.keeps_time):
                 return
             self._pass(POLL_PERIOD)
 
     def _pass(self, seconds: float) -> None:
         """Let ``seconds`` pass for the servos: a simulator's time passes only when asked."""
-        if hasattr(self.backend, "hold"):
-            self.backend.hold(seconds)
-        else:
+        if self.backend.keeps_time:
             self.sleep(seconds)
+        else:
+            self.backend.hold(seconds)
 
     def _check(self, force: bool = False) -> None:
         """The controller's liveness check, at most every POLL_PERIOD unless forced."""

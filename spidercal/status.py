@@ -108,16 +108,15 @@ class RigStatus:
 
 
 def decode_errors(backend: Backend, bits: int) -> ControllerErrors:
-    """The bits with their names where the controller's are known (a Maestro's)."""
+    """The bits with their names where the controller's are known (:attr:`Backend.error_names`: a Maestro's)."""
     if not bits:
         return ControllerErrors(0)
-    if backend.name == "maestro":
-        from .backends.maestro import ERROR_BITS
-
-        names = tuple(text for k, text in enumerate(ERROR_BITS) if bits >> k & 1)
-        unknown = bits >> len(ERROR_BITS)
+    known = backend.error_names
+    if known:
+        names = tuple(text for k, text in enumerate(known) if bits >> k & 1)
+        unknown = bits >> len(known)
         if unknown:
-            names += (f"unknown bits 0x{unknown << len(ERROR_BITS):04X}",)
+            names += (f"unknown bits 0x{unknown << len(known):04X}",)
         return ControllerErrors(bits, names)
     return ControllerErrors(bits)
 

@@ -172,4 +172,4 @@ class Watch:
         self._span = {}
 
     def _url(self) -> str:
-        return getattr(self.backend, "url", None) or self.backend.name or type(self.backend).__name__
+        return self.backend.where or self.backend.name or type(self.backend).__name__

@@ -165,14 +165,31 @@ class Backend(abc.ABC):
     #: the options (:data:`OPTION_FLAGS`) :meth:`from_options` takes; None: read the constructor's
     takes: tuple[str, ...] | None = None
 
+    # --- what a backend can do, declared (a caller asks these, never hasattr or the name) -----
+    #: no servos of metal: a command may run it without real-time pacing (``--fast``)
+    simulated: bool = False
+    #: time passes for the servos by itself (a controller); False (a simulator): only when
+    #: :meth:`hold` is called, and a caller waits by holding, not by sleeping
+    keeps_time: bool = True
+    #: each connect starts afresh (a simulator): nothing sent before is remembered between commands
+    starts_afresh: bool = False
+    #: its state lives in a file other commands write (the dry-run): a view that keeps looking
+    #: connects again each time to see it
+    state_elsewhere: bool = False
+    #: the names of the bits :meth:`errors` reports, bit 0 first (a Maestro's); () where unknown
+    error_names: tuple[str, ...] = ()
+    #: whether closing writes the backend's state where the next command finds it (the dry-run's
+    #: file); a command that only looks sets it False
+    persist: bool = False
+
     connected: bool = False
+    _asked: list[int] | None = None  # the channels of an ask not answered yet (this default's ask)
     _connecting: bool = False  # inside connect(): its own calls may use the backend
     _closed: bool = False  # close() came after a connection
 
     def __init__(self, channels: int):
         self.channels = channels
         self.connected = False
-        self.notes: list[str] = []  # what the line did that was not an error (stray bytes dropped), for a person
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -279,7 +296,7 @@ class Backend(abc.ABC):
         answer. An answer is given once. Every question that waits for its reply (positions,
         moving, errors, check) first takes the answer to an ask on its way, and keeps it for
         this method: replies never cross."""
-        channels = getattr(self, "_asked", None)
+        channels = self._asked
         if channels is None:
             return {}
         self._asked = None
@@ -290,6 +307,26 @@ class Backend(abc.ABC):
         """Bytes the controller sent beyond its last reply (a reply a stray byte shifted); none
         for a backend without a line."""
         return b""
+
+    @property
+    def where(self) -> str:
+        """Where the controller is, for messages and memory keys (a port; the dry-run's file); ""."""
+        return ""
+
+    @property
+    def notes(self) -> list[str]:
+        """What the line did that was not an error (stray bytes dropped), for a person; kept per
+        backend (a third party's that never called ``Backend.__init__`` gets its own too)."""
+        return self.__dict__.setdefault("_notes", [])
+
+    def hold(self, seconds: float) -> None:
+        """Let ``seconds`` pass for the servos where time does not pass by itself
+        (:attr:`keeps_time` False: a simulator); nothing to do for a controller."""
+
+    def report(self, expected: tuple[float, float, float] | None = None):
+        """What a simulator saw of the motion so far (a report with ``lines()`` and
+        ``as_dict()``), for the summary of a walk or a drive; None for a controller."""
+        return None
 
     def relax(self, channels: Iterable[int]) -> None:
         """Pulses off: the servos go limp."""

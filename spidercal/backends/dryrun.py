@@ -67,6 +67,12 @@ class Frame:
 class DryRunBackend(Backend):
     name = "dry-run"
     takes = ("state",)
+    simulated = True  # no servos of metal: --fast may skip real-time pacing
+    state_elsewhere = True  # its state is a file other commands write
+
+    @property
+    def where(self) -> str:
+        return str(self.state_path)
 
     def __init__(self, channels: int = 32, state: str | Path | None = None, clock=None, persist: bool = True):
         super().__init__(channels)

@@ -117,6 +117,7 @@ class MaestroBackend(SerialBackend):
     #: --state too: the rig keeps the targets it sent in that file's folder (targets.json)
     takes = ("port", "baud", "device_number", "state")
     readback_tolerance_us = 0.5  # quarter-µs targets and positions
+    error_names = ERROR_BITS
     range_hint = ("a Maestro clamps every target to its channel's Min and Max (factory 992–2000 µs): "
                   "widen them in Maestro Control Center, Channel Settings")
 

@@ -302,6 +302,10 @@ class SerialBackend(Backend):
                               f"{len(extra)} byte(s) too many): dropped, and asked again")
         raise AssertionError("unreachable")
 
+    @property
+    def where(self) -> str:
+        return self.url
+
     def open(self):
         self.port = open_port(self.url, self.baud)
         return self.port

@@ -44,7 +44,7 @@ def print_notes(rig) -> None:
     not an error (bytes dropped), on stderr."""
     from ..untrusted import escaped
 
-    line = getattr(rig.backend, "notes", [])  # (a third party's backend may not have called Backend.__init__)
+    line = rig.backend.notes
     for note in rig.notes + line:
         console(stderr=True).print(f"spidercal: note: {escaped(note)}", soft_wrap=True, highlight=False)
     rig.notes.clear()

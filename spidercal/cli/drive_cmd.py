@@ -12,6 +12,7 @@ import typer
 
 from . import app
 from .common import console, profile_option
+from .rigopts import refuse_fast_on_metal
 from .rigopts import RigOptions, open_rig, with_rig_options
 
 DRIVE_HELP = """\
@@ -61,8 +62,8 @@ def drive(
     from ..errors import BadInput, Refused
     from .common import output_path
 
-    if fast and rig_options.backend not in ("dry-run", "sim"):
-        raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
+    if fast:
+        refuse_fast_on_metal(rig_options.backend)
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
     for where, option in ((trace, "--trace"), (plot, "--plot")):
@@ -120,11 +121,9 @@ def drive(
                 out.print(f"drive: standing on {rig.identity}; driving (Ctrl-C stops at once)", soft_wrap=True)
                 out.file.flush()
                 result = run_drive(rig, engine, source, realtime=realtime, on_tick=on_tick, say=say)
-            report = getattr(rig.backend, "report", None)
-            if report is not None and result.ticks:
-                report = report(expected=tuple(float(v) for v in result.ticks[-1].body))
-            else:
-                report = None
+            report = None
+            if result.ticks:
+                report = rig.backend.report(expected=tuple(float(v) for v in result.ticks[-1].body))
     except (KeyboardInterrupt, Refused) as why:
         ticks = result.ticks if result is not None else sent
         _write_outputs(p, ticks, trace, plot, out, quiet=True)

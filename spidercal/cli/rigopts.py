@@ -113,7 +113,16 @@ def open_rig(profile, rig_options: RigOptions, realtime: bool = True):
     o = rig_options
     device = backend_for(o.backend, profile, o.port, o.baud, o.device_number, o.state, from_environment=o.from_environment)
     memory = None
-    if o.backend != "sim":
+    if not device.starts_afresh:
         memory = (Path(o.state).parent if o.state else default_state_path().parent) / "targets.json"
-    where = getattr(device, "url", None) or str(getattr(device, "state_path", ""))
-    return Rig(profile, device, realtime=realtime, memory=memory, memory_key=f"{o.backend}:{where}")
+    return Rig(profile, device, realtime=realtime, memory=memory, memory_key=f"{o.backend}:{device.where}")
+
+
+def refuse_fast_on_metal(backend: str) -> None:
+    """``--fast`` only where no servos of metal are driven (:attr:`Backend.simulated`); else
+    :class:`~spidercal.errors.BadInput` (exit 2)."""
+    from ..backends import backend_class
+    from ..errors import BadInput
+
+    if not backend_class(backend).simulated:
+        raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")

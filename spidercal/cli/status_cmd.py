@@ -84,7 +84,7 @@ class StatusReader:
         memory = self.rig.memory.load() if self.rig.memory is not None else {}
         now = read_status(self.profile, self.rig.backend, memory, self.errors_seen, self.identity)
         self.errors_seen = now.errors.bits
-        if self.rig.backend.name == "dry-run":
+        if self.rig.backend.state_elsewhere:  # (the dry-run's file: other commands write it)
             self.close()
         return now
 
@@ -92,8 +92,7 @@ class StatusReader:
         if self.rig is None:
             return
         backend, self.rig = self.rig.backend, None
-        if hasattr(backend, "persist"):
-            backend.persist = False  # a status writes no state: it only looked
+        backend.persist = False  # a status writes no state: it only looked
         backend.close()
 
 

@@ -12,6 +12,7 @@ import typer
 from . import app
 from .bringup_cmd import stand_up
 from .common import angle, console, length, profile_option, write_walk_files
+from .rigopts import refuse_fast_on_metal
 from ..units import count
 from .common import NUMBERS
 from .rigopts import RigOptions, open_rig, with_rig_options
@@ -117,8 +118,8 @@ def walk(
             raise BadInput(f"{name}: {value:g} cm is more than one command should ask (at most 10000 cm)")
     if abs(turn) > 2 * math.pi + 1e-9:
         raise BadInput(f"--phi: {math.degrees(turn):+.1f}° is more than one full turn; split it into commands of at most ±360°")
-    if fast and rig_options.backend not in ("dry-run", "sim"):
-        raise BadInput("--fast: only the dry-run and sim backends may skip real-time pacing")
+    if fast:
+        refuse_fast_on_metal(rig_options.backend)
     if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
         raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
     from ..gait.walk import check_gait
@@ -190,8 +191,7 @@ def walk(
                     bar.update(task, completed=k + 1, description=ticks.phase[k])
 
                 rig.stream(ticks.q, progress=advance)
-            if hasattr(rig.backend, "report"):
-                report = rig.backend.report(expected=w.final_pose)
+            report = rig.backend.report(expected=w.final_pose)
     except KeyboardInterrupt:
         raise Interrupted(_stopped_where(w, sent[0])) from None
     end = w.final_pose

@@ -62,9 +62,8 @@ def walk_live(p, command, rig_options, fast: bool, trace, plot, as_json: bool, o
                 out.file.flush()
             result = run_drive(rig, engine, Errand(engine), realtime=not fast,
                                on_tick=lambda tick, eng: sent.append(tick))
-            backend_report = getattr(rig.backend, "report", None)
-            if backend_report is not None and result.ticks:
-                report = backend_report(expected=tuple(float(v) for v in result.ticks[-1].body))
+            if result.ticks:
+                report = rig.backend.report(expected=tuple(float(v) for v in result.ticks[-1].body))
     except (KeyboardInterrupt, Refused) as why:
         from .drive_cmd import stopped
 

@@ -189,6 +189,9 @@ class SimBackend(Backend):
     """
 
     name = "sim"
+    simulated = True
+    keeps_time = False  # its time passes only when held (hold)
+    starts_afresh = True  # each connect builds the robot anew: nothing to remember between commands
     # positions read back are the simulated joints' true angles: a servo of finite stiffness
     # under the robot's weight sits up to ~0.05 rad (≈30 µs) off its target, as a real one does
     readback_tolerance_us = 40.0

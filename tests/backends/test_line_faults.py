@@ -320,6 +320,7 @@ class Answers:
     """A backend whose answers the test writes: the pulses it reads back, or None (not yet)."""
 
     name = "fake"
+    where = "fake:0"
     line_checked = False
     readback_tolerance_us = 6.0
 

@@ -390,9 +390,9 @@ class _Checker:
             if p.has_masses:
                 up = np.array([[secs[leg].centre[0], secs[leg].ground_y + (p.gait.step_height if leg == lifted else 0.0),
                                 secs[leg].centre[1]] for leg in LEGS])[None]
-                from .gait.ticks import _joint_angles
+                from .gait.ticks import joint_angles
 
-                th = _joint_angles(p, up, lambda k: "the neutral stance")[0]
+                th = joint_angles(p, up, lambda k: "the neutral stance")[0]
                 c = robot_com(p, th)
                 lifted_com[lifted] = np.array([float(c[0]), float(c[2])])
             else:

@@ -9,7 +9,7 @@ the fastest family for the direction, e.g. the lateral sequence walking
 forward), each leg's swing as short as its slowest joint allows at its speed,
 acceleration and jerk limits (:func:`_joint_demand`), and a four-feet gap after
 each swing where the centre of mass has to cross from one support triangle to
-the next (:func:`_cycle_gaps`). The duty factor is at least 0.75. The stride
+the next (:func:`cycle_gaps`). The duty factor is at least 0.75. The stride
 comes from the sectors and a whole number of cycles; a bolder timing (another
 number of cycles) is planned first when it looks quicker (:func:`initial_timings`).
 
@@ -287,7 +287,7 @@ class CrawlPlan:
         return self.loads.sag if self.loads is not None else np.zeros_like(self.theta)
 
 
-class _Designer:
+class Designer:
     """Everything that stays fixed while the timing is searched."""
 
     def __init__(self, profile: Profile, motion: Motion, sag: bool = True):
@@ -391,7 +391,7 @@ class _Designer:
         return theta, ok
 
 
-def _gap_speed(designer: _Designer) -> float:
+def _gap_speed(designer: Designer) -> float:
     """How fast the ZMP reference may cross between triangles in a four-feet gap (cm/s).
 
     A kink of Δv in a piecewise-linear ZMP reference asks ``ω0·Δv/2`` of the
@@ -405,7 +405,7 @@ SWING_CANDIDATES = np.round(np.arange(0.14, 0.9001, 0.02), 3)  # s
 TAU = np.linspace(0.0, 1.0, 25)  # samples of a swing, for the joints' demand
 
 
-def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycle_u: float) -> np.ndarray:
+def _joint_demand(d: Designer, an: Anchors, heading: float, rate_u: float, cycle_u: float) -> np.ndarray:
     """Per swing-time candidate: the worst ratio of joint speed, acceleration and jerk to their limits.
 
     The swing modelled is the cruise's, as :func:`_swing_joints` makes it: the foot lifts
@@ -461,7 +461,7 @@ def _joint_demand(d: _Designer, an: Anchors, heading: float, rate_u: float, cycl
     return np.where(ok0 & ok1, r, np.inf)
 
 
-def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swings, gaps, rate_u: float, inset: float) -> np.ndarray:
+def cycle_gaps(d: Designer, order, an: Anchors, heading: float, swings, gaps, rate_u: float, inset: float) -> np.ndarray:
     """The four-feet gap each transition of ``order`` needs (s), from one cruise cycle.
 
     Lays out one steady cycle at ``heading`` (footholds from the anchors), finds
@@ -520,7 +520,7 @@ def _cycle_gaps(d: _Designer, order, an: Anchors, heading: float, swings, gaps, 
 YAW_RAMP = 1.5  # s the heading takes to reach its cruise rate (and to stop)
 
 
-def _yaw_of(d: _Designer, total: float):
+def _yaw_of(d: Designer, total: float):
     ramp = min(YAW_RAMP, total / 3.0)
 
     def yaw(t):
@@ -529,7 +529,7 @@ def _yaw_of(d: _Designer, total: float):
     return yaw
 
 
-def _problem(d: _Designer, timing: Timing, total: float, margin: float, erosion: float) -> tuple[bodypath.Problem, list]:
+def _problem(d: Designer, timing: Timing, total: float, margin: float, erosion: float) -> tuple[bodypath.Problem, list]:
     """The stances (first and last on C_i, fixed; the others estimated at their anchors) and the rest."""
     m = d.motion
     ramp = min(YAW_RAMP, total / 3.0)
@@ -561,7 +561,7 @@ def _problem(d: _Designer, timing: Timing, total: float, margin: float, erosion:
     return prob, events
 
 
-def build(d: _Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[CrawlPlan, np.ndarray]:
+def build(d: Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[CrawlPlan, np.ndarray]:
     """Every control tick of a solved plan: CoM, body, feet, IK. Unchecked."""
     m = d.motion
     total = sol.spline.total
@@ -695,7 +695,7 @@ def _rolling(radius: float, theta: np.ndarray, body: np.ndarray, runs) -> np.nda
     return out
 
 
-def _swing_joints(d: _Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int, n: int, body: np.ndarray) -> np.ndarray:
+def _swing_joints(d: Designer, leg: int, theta: np.ndarray, a_k: int, b_k: int, n: int, body: np.ndarray) -> np.ndarray:
     """θ (b_k − a_k − 1, 3) of a swing from its last planted tick ``a_k`` to its first ``b_k``
     (:func:`~.swing.swing_joints`: the cruise law in joint space, the femur's lift to eq. 3.1's
     arch along the foot's way)."""
@@ -726,7 +726,7 @@ class Failure:
     message: str  # about the first
 
 
-def check_plan(d: _Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -> list[Failure]:
+def check_plan(d: Designer, plan: CrawlPlan, reach: np.ndarray | None = None) -> list[Failure]:
     """Everything a plan must satisfy, on every tick: one :class:`Failure` per kind that fails.
 
     Planted feet stay in their sectors; every foot, planted or swinging, is
@@ -803,7 +803,7 @@ def _swing_at(events, times: np.ndarray) -> np.ndarray:
     return np.where(inside, k, np.minimum(k + 1, len(events) - 1))
 
 
-def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str]:
+def choose_order(d: Designer, erosion: float = 0.3) -> tuple[str, str, str, str]:
     """The cyclic order whose cruise cycle is shortest for this walk, started by the leg with the
     least room behind its neutral foothold (it lifts before the body has moved much)."""
     heads = d.headings()
@@ -813,7 +813,7 @@ def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str
     span = 2.0 * min(float(a.half_span.min()) for a in ans)
     for cyc in CYCLES:
         rate_u = span / (4 * swing + 0.4 - swing)
-        gaps = np.max([_cycle_gaps(d, cyc, a, h, np.full(4, swing), (0.1,) * 4, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+        gaps = np.max([cycle_gaps(d, cyc, a, h, np.full(4, swing), (0.1,) * 4, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
         length = 4 * swing + float(np.sum(gaps))
         if length < best_len - 1e-9:
             best, best_len = cyc, length
@@ -822,13 +822,13 @@ def choose_order(d: _Designer, erosion: float = 0.3) -> tuple[str, str, str, str
     return tuple(best[first:] + best[:first])
 
 
-def cycle_timing(d: _Designer, order, ans, heads, rate_u: float, cycle: float, gaps) -> tuple[np.ndarray, tuple]:
+def cycle_timing(d: Designer, order, ans, heads, rate_u: float, cycle: float, gaps) -> tuple[np.ndarray, tuple]:
     """One round of a cycle's timing at progress ``rate_u`` per second: each leg's fastest
     swing for a cycle of ``cycle`` s, then the gaps the triangles need between them (for every
     anchor set and heading in ``ans``/``heads``), padded so the duty factor never drops below
     :data:`MIN_DUTY`. Returns (per-leg swings, gaps), s."""
     swings = _fastest_swing(d, ans, heads, rate_u, cycle)
-    need = np.max([_cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+    need = np.max([cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
     gaps = tuple(float(g) for g in need)
     cycle = float(np.sum(swings)) + sum(gaps)
     longest = float(np.max(swings))
@@ -838,7 +838,7 @@ def cycle_timing(d: _Designer, order, ans, heads, rate_u: float, cycle: float, g
     return swings, gaps
 
 
-def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
+def initial_timings(d: Designer, order, erosion: float = 0.3) -> list[Timing]:
     """Timings to plan from: swing times from the joints, gaps from the triangles, cycles from the
     stride the sectors allow.
 
@@ -892,7 +892,7 @@ def initial_timings(d: _Designer, order, erosion: float = 0.3) -> list[Timing]:
     return out
 
 
-def _timing(d: _Designer, order, cycles: int, swings, gaps) -> Timing:
+def _timing(d: Designer, order, cycles: int, swings, gaps) -> Timing:
     lead = HOLD + max(0.2, max(gaps))
     return Timing(tuple(order), float(np.max(swings)), tuple(gaps), cycles, lead, lead, tick=d.dt,
                   leg_swing=tuple(float(v) for v in swings))
@@ -902,7 +902,7 @@ STANCE_HEADROOM = 0.9  # of a joint's top speed a planted leg may use (the progr
 JOINT_HEADROOM = 0.9  # the swing time is chosen for 90 % of the joints' limits: the body's sway varies
 
 
-def _fastest_swing(d: _Designer, ans, heads, rate_u: float, cycle: float) -> np.ndarray:
+def _fastest_swing(d: Designer, ans, heads, rate_u: float, cycle: float) -> np.ndarray:
     """Per leg (LEGS order) the shortest swing time whose joints stay within speed, acceleration and jerk."""
     demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle) for a, h in zip(ans, heads)], axis=0)  # (C, 4)
     fine = demand <= JOINT_HEADROOM
@@ -938,7 +938,7 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     motion = Motion(float(dx), float(dz), float(phi))
     if motion.distance == 0 and motion.phi == 0:
         raise Nothing()
-    d = _Designer(profile, motion, sag=sag)
+    d = Designer(profile, motion, sag=sag)
     _check_neutral_lifts(d)
     order = tuple(order) if order else choose_order(d)
     # the cautious timing, and where another number of cycles looks quicker, that one too —
@@ -964,7 +964,7 @@ BOLDER_GAIN = 0.05  # a bolder timing is tried only when its estimate is this mu
 ALTERNATIVE_ATTEMPTS = 3  # tries for the bolder timing (fewer cycles); the cautious one gets max_attempts
 
 
-def _search(d: _Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | None, list[Failure]]:
+def _search(d: Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | None, list[Failure]]:
     """Plan, check and repair from timing ``tm``: the first plan that passes every check, or the failures."""
     margin, erosion = d.need + LP_BUFFER, LP_EROSION
     failures: list[Failure] = []
@@ -1012,7 +1012,7 @@ def _search(d: _Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | No
     return None, failures
 
 
-def _check_neutral_lifts(d: _Designer) -> None:
+def _check_neutral_lifts(d: Designer) -> None:
     """Refuse at once when even from the neutral stance a leg cannot be lifted: no body position
     keeps the CoM ``stability_margin`` inside the other three feet with every one in its sector."""
     from .stability import shift_for_margin, support_margin
@@ -1057,7 +1057,7 @@ def _resample(sol: bodypath.Solution, total: float) -> np.ndarray | None:
     return sol.spline.evaluate(sol.coef, np.clip(tj, 0.0, sol.spline.total))
 
 
-def _stretch_needed(d: _Designer, plan: CrawlPlan) -> dict[int, float]:
+def _stretch_needed(d: Designer, plan: CrawlPlan) -> dict[int, float]:
     """Per swing (index in time order): how much longer it must be for its joints' speed,
     acceleration and jerk (a time scale s divides them by s, s², s³)."""
     q = (d.cal.q(plan.theta) - plan.sag).reshape(len(plan.t), 12)
@@ -1082,7 +1082,7 @@ def _over_by_swing(plan: CrawlPlan, ratio: np.ndarray) -> dict[int, float]:
     return out
 
 
-def _repair(d: _Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: float, erosion: float):
+def _repair(d: Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: float, erosion: float):
     """Slow down where the checks failed."""
     kinds = {f.kind for f in failures}
     if plan is None:

@@ -1223,7 +1223,7 @@ class Drive:
         weights = self._load_weights(ks, planted, plan, swing)
         ld = loads.tick_loads(self.profile, r, theta, body, tips_world, planted, weights, zmp, a,
                               np.concatenate([self.theta_hist, theta]), r.dt)
-        fade = loads._smooth(np.clip((self.ticks_made + np.arange(1, T + 1)) * r.dt / loads.SAG_FADE, 0.0, 1.0))
+        fade = loads.smoothstep(np.clip((self.ticks_made + np.arange(1, T + 1)) * r.dt / loads.SAG_FADE, 0.0, 1.0))
         sag = ld.sag * fade[:, None, None]  # the sag's aim-off comes in over SAG_FADE from the start, as a walk's
         # the aim past the sag never takes a servo past its limit (where the leg stands at a
         # limit — a sector's edge is joint 1's — it is sent to the limit and gives a little)
@@ -1348,11 +1348,11 @@ class Drive:
                 nxt[m, s.leg] = s.lift
         since = (ks[:, None] - landed) * dt
         until = (nxt - ks[:, None]) * dt
-        up = np.where(self.landed[None] < -10**5, 1.0, loads._smooth(np.clip(since / loads.LOAD_RAMP, 0.0, 1.0)))
+        up = np.where(self.landed[None] < -10**5, 1.0, loads.smoothstep(np.clip(since / loads.LOAD_RAMP, 0.0, 1.0)))
         if swing is not None:
-            up[ks >= swing.land, swing.leg] = loads._smooth(np.clip(since[ks >= swing.land, swing.leg] / loads.LOAD_RAMP, 0.0, 1.0))
-        down = np.where(np.isfinite(until), loads._smooth(np.clip(until / loads.LOAD_RAMP, 0.0, 1.0)), 1.0)
-        return np.where(planted, np.maximum(np.minimum(up, down), loads._EPS), 0.0)
+            up[ks >= swing.land, swing.leg] = loads.smoothstep(np.clip(since[ks >= swing.land, swing.leg] / loads.LOAD_RAMP, 0.0, 1.0))
+        down = np.where(np.isfinite(until), loads.smoothstep(np.clip(until / loads.LOAD_RAMP, 0.0, 1.0)), 1.0)
+        return np.where(planted, np.maximum(np.minimum(up, down), loads.LEAST_WEIGHT), 0.0)
 
     def _labels(self, ks, plan: Plan, swing: Swing | None) -> list[str]:
         out = []

@@ -224,11 +224,11 @@ class Envelope:
 
 def design(profile: Profile, heading: float, elevation: float, rho: float) -> Gait:
     """Work out the gait of one direction (see the module's docstring)."""
-    from .crawl import LP_BUFFER, Motion, _cycle_gaps, _Designer, choose_order, cycle_timing
+    from .crawl import LP_BUFFER, Motion, cycle_gaps, Designer, choose_order, cycle_timing
 
     c = math.cos(elevation)
     unit = (c * math.sin(heading), c * math.cos(heading), math.sin(elevation) / rho)  # per cm/s of |u|
-    d = _Designer(profile, Motion(*unit))
+    d = Designer(profile, Motion(*unit))
     order = tuple(choose_order(d))
     an = d.anchors_at(0.0, 0.3)
     span = 2.0 * float(np.min(an.half_span))  # cm of |u|-progress a stance may cover
@@ -254,7 +254,7 @@ def design(profile: Profile, heading: float, elevation: float, rho: float) -> Ga
     slow = []
     for share in SLOW_SHARES:
         v = share * top
-        need = _cycle_gaps(d, order, an, 0.0, swings, gaps, v, d.need + LP_BUFFER)
+        need = cycle_gaps(d, order, an, 0.0, swings, gaps, v, d.need + LP_BUFFER)
         g_t = np.array([max(g0, int(math.ceil(g / dt - 1e-9))) for g, g0 in zip(need, gap_t)], dtype=float)
         longest = float(np.min(spans / (v * dt) + np.array(swing_t)))  # the longest cycle, ticks
         extra = sum(g_t) - sum(gap_t)

@@ -35,7 +35,7 @@ from ..profile.model import Profile
 G = 9.81  # m/s²
 LOAD_RAMP = 0.12  # s over which a foot takes up its load after landing, and sheds it before lifting
 SAG_FADE = 0.25  # s over which a walk takes up its servos' aim-off at the start, and gives it up at the end
-_EPS = 1e-3  # the weight of a foot that is just landing or lifting (never quite zero: the solve stays regular)
+LEAST_WEIGHT = 1e-3  # the weight of a foot that is just landing or lifting (never quite zero: the solve stays regular)
 
 
 def robot_mass(profile: Profile) -> float:
@@ -46,7 +46,7 @@ def robot_mass(profile: Profile) -> float:
     return m / 1000.0
 
 
-def _smooth(x: np.ndarray) -> np.ndarray:
+def smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
@@ -61,9 +61,9 @@ def load_weights(planted: np.ndarray, t: np.ndarray, ramp: float = LOAD_RAMP) ->
     w = np.zeros(planted.shape)
     for i, k, last in stance_runs(planted):
         seg = t[k : last + 1]
-        up = np.ones(len(seg)) if k == 0 else _smooth(np.clip((seg - t[k]) / ramp, 0.0, 1.0))
-        down = np.ones(len(seg)) if last == n - 1 else _smooth(np.clip((t[last] - seg) / ramp, 0.0, 1.0))
-        w[k : last + 1, i] = np.maximum(np.minimum(up, down), _EPS)
+        up = np.ones(len(seg)) if k == 0 else smoothstep(np.clip((seg - t[k]) / ramp, 0.0, 1.0))
+        down = np.ones(len(seg)) if last == n - 1 else smoothstep(np.clip((t[last] - seg) / ramp, 0.0, 1.0))
+        w[k : last + 1, i] = np.maximum(np.minimum(up, down), LEAST_WEIGHT)
     return w
 
 
@@ -183,7 +183,7 @@ def walk_loads(profile: Profile, theta: np.ndarray, body: np.ndarray, feet_world
     # (stand, home): the aim-off fades in over the first SAG_FADE s and out over the last
     fade = np.ones(len(t))
     if len(t) > 1:
-        fade = _smooth(np.clip((t - t[0]) / SAG_FADE, 0.0, 1.0)) * _smooth(np.clip((t[-1] - t) / SAG_FADE, 0.0, 1.0))
+        fade = smoothstep(np.clip((t - t[0]) / SAG_FADE, 0.0, 1.0)) * smoothstep(np.clip((t[-1] - t) / SAG_FADE, 0.0, 1.0))
     return Loads(forces, tau, sag(profile, tau) * fade[:, None, None], need)
 
 

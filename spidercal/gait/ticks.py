@@ -71,7 +71,7 @@ class Ticks:
         return float(np.max(np.linalg.norm(accel(np.concatenate([self.com[:1], self.com]), dt)[1:], axis=1)))
 
 
-def _joint_angles(profile: Profile, feet: np.ndarray, label) -> np.ndarray:
+def joint_angles(profile: Profile, feet: np.ndarray, label) -> np.ndarray:
     """θ (T, 4, 3) for feet (T, 4, 3); Refused naming the first unreachable tick."""
     from ..stance import foot_angles
 

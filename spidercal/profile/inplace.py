@@ -23,7 +23,7 @@ from __future__ import annotations
 from typing import Any
 
 from .model import Profile
-from .save import _number, _scalar, history_rows
+from .scalars import history_rows, number, scalar
 from .yamltree import load_tree
 
 JOINT_KEYS = ("channel", "offset", "direction", "assembly_offset", "negative_limit", "positive_limit")
@@ -59,7 +59,7 @@ def edit_in_place(text: str, filename: str, old: Profile, new: Profile) -> str |
         span = spans.get(("name",))
         if span is None:
             return None
-        edits.append((span[0], span[1], _scalar(new.name)))
+        edits.append((span[0], span[1], scalar(new.name)))
     for leg, lo in old.legs.items():
         ln = new.legs[leg]
         if (lo.mount, lo.d1, lo.d2, lo.d3, lo.d3x, lo.masses) != (ln.mount, ln.d1, ln.d2, ln.d3, ln.d3x, ln.masses):
@@ -119,7 +119,7 @@ def _joint_edit(text: str, spans: dict, joint: tuple, key: str, value: Any,
             if text[line_start:key_start].strip():
                 return None  # e.g. "- negative_limit: ..." opens the item: not removable alone
             return (line_start, _line_end(text, end), "")
-        return _keep_comment_column(text, start, end, _number(value) if key not in ("channel", "direction") else str(value))
+        return _keep_comment_column(text, start, end, number(value) if key not in ("channel", "direction") else str(value))
     if value is None:
         return None  # absent and still absent: no difference (cannot happen)
     # a new key: after the joint's last key, at the same indentation
@@ -131,7 +131,7 @@ def _joint_edit(text: str, spans: dict, joint: tuple, key: str, value: Any,
     at = _line_end(text, last[1])
     if at == len(text) and not text.endswith("\n"):
         return None
-    rendered = _number(value) if key not in ("channel", "direction") else str(value)
+    rendered = number(value) if key not in ("channel", "direction") else str(value)
     return (at, at, " " * column + f"{key}: {rendered}{newline}")
 
 

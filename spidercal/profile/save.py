@@ -24,132 +24,21 @@ refused.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 from pathlib import Path
-from typing import Any
 
-import yaml
 
 from ..errors import BadInput, NotWritable, ProfileError, Refused
 from ..fileio import Changed, LockTimeout, finish_interrupted, locked, replace_keeping_backup
 from ..kinematics import LEGS
-from .model import JOINT_LABELS, SERVO_KEYS, Expr, Profile
-from .yamltree import plain_load
+from .bundled import bundled_dir
+from .model import JOINT_LABELS, SERVO_KEYS, Profile
+from .scalars import block, history_rows, number, scalar, vector
 
 HEADER = (
     "# spidercal profile (format 1). Units: cm, rad (expressions allowed: 0.25pi, 45deg, 20mm),\n"
     "# pulses in µs, speeds in rad/s. Check it with `spidercal validate FILE`.\n"
 )
-
-
-def _number(value: Any) -> str:
-    if isinstance(value, Expr):
-        # as it was written: 1500 stays 1500, 0.34pi-0.1 stays an expression
-        doc = plain_load(f"k: {value.text}")
-        plain = doc.get("k") if isinstance(doc, dict) else None
-        if isinstance(plain, (int, float)) and not isinstance(plain, bool) and plain == float(value):
-            return value.text
-        return _scalar(value.text)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise ValueError(f"cannot write {value!r} into a profile: numbers must be finite")
-        if value == int(value) and abs(value) < 1e15:
-            return f"{value:.1f}"
-        text = repr(value)
-        if "e" in text and "." not in text:  # PyYAML reads 1e-05 as text; 1.0e-05 as a float
-            mantissa, exp = text.split("e")
-            text = f"{mantissa}.0e{exp}"
-        return text
-    return _scalar(value)
-
-
-def _scalar(value: Any) -> str:
-    """A YAML scalar that reads back as exactly ``value`` (plain when safe, else JSON-quoted)."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return _number(value)
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        if value and "\n" not in value and value == value.strip():
-            # plain only when every YAML reads it as this text: the profile loader, and a
-            # YAML 1.1 one (PyYAML's), which would take 2026-12-14 for a date and yes for true
-            if plain_load(f"k: {value}") == {"k": value} and plain_load(f"[{value}]") == [value]:
-                try:
-                    if yaml.safe_load(f"k: {value}") == {"k": value} and yaml.safe_load(f"[{value}]") == [value]:
-                        return value
-                except yaml.YAMLError:
-                    pass
-        return _quote(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_scalar(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_scalar(k)}: {_scalar(v)}" for k, v in value.items()) + "}"
-    raise TypeError(f"cannot write {type(value).__name__} into a profile")
-
-
-# What YAML lets stand raw in a double-quoted scalar: printable characters, less
-# the ones it treats as line breaks (NEL, LS, PS). Everything else is escaped.
-def _yaml_printable(ch: str) -> bool:
-    c = ord(ch)
-    if ch in "\x85\u2028\u2029":
-        return False
-    return (
-        c == 0x09
-        or 0x20 <= c <= 0x7E
-        or 0xA0 <= c <= 0xD7FF
-        or 0xE000 <= c <= 0xFFFD
-        or 0x10000 <= c <= 0x10FFFF
-    )
-
-
-def _quote(value: str) -> str:
-    """A double-quoted YAML scalar holding exactly ``value``."""
-    out = ['"']
-    for ch in value:
-        if ch == '"':
-            out.append('\\"')
-        elif ch == "\\":
-            out.append("\\\\")
-        elif ch == "\n":
-            out.append("\\n")
-        elif _yaml_printable(ch):
-            out.append(ch)
-        elif ord(ch) <= 0xFF:
-            out.append(f"\\x{ord(ch):02x}")
-        elif ord(ch) <= 0xFFFF:
-            out.append(f"\\u{ord(ch):04x}")
-        else:
-            out.append(f"\\U{ord(ch):08x}")
-    out.append('"')
-    return "".join(out)
-
-
-def _block(key: str, text: str) -> list[str]:
-    """``key: |`` with ``text`` as a literal block, if YAML reads it back exactly; else quoted."""
-    chomp = "+" if text.endswith("\n\n") else ("" if text.endswith("\n") else "-")
-    lines = text[:-1].split("\n") if text.endswith("\n") else text.split("\n")
-    if chomp == "+":
-        lines = text.split("\n")[:-1]
-    indent = "2" if lines and lines[0].startswith(" ") else ""
-    rows = [f"{key}: |{indent}{chomp}"] + [("  " + line) if line else "" for line in lines]
-    block = "\n".join(rows) + "\n"
-    try:
-        if plain_load(block) == {key: text} and yaml.safe_load(block) == {key: text}:  # every YAML reads it so
-            return rows
-    except yaml.YAMLError:
-        pass
-    return [f"{key}: {_quote(text)}"]
-
-
-def _vector(values) -> str:
-    return "[" + ", ".join(_number(v) for v in values) + "]"
 
 
 class _Writer:
@@ -166,25 +55,14 @@ class _Writer:
         return "\n".join(self.rows) + "\n"
 
 
-def history_rows(entries) -> list[str]:
-    """The lines of ``history`` entries, as the canonical layout and an in-place save write them."""
-    rows = []
-    for entry in entries:
-        rows.append(f"  - when: {_scalar(entry.when)}")
-        rows += [f"    {key}: {_scalar(getattr(entry, key))}" for key in ("what", "old", "new")]
-        if entry.note is not None:
-            rows.append(f"    note: {_scalar(entry.note)}")
-    return rows
-
-
 def dump_profile(profile: Profile) -> str:
     """The canonical text of ``profile``."""
     w = _Writer()
     w.rows.append(HEADER.rstrip("\n"))
     w.key(0, "spidercal", str(profile.version), "file-format version")
-    w.key(0, "name", _scalar(profile.name))
+    w.key(0, "name", scalar(profile.name))
     if profile.description is not None:
-        w.rows.extend(_block("description", profile.description))
+        w.rows.extend(block("description", profile.description))
 
     s = profile.servo
     w.key(0, "servo", None, "defaults for every joint; a joint may override any of them")
@@ -204,11 +82,11 @@ def dump_profile(profile: Profile) -> str:
         "spline_teeth": "teeth on the output spline (re-seating steps)",
     }
     for key in SERVO_KEYS:
-        w.key(2, key, _scalar(getattr(s, key)), servo_comments[key])
+        w.key(2, key, scalar(getattr(s, key)), servo_comments[key])
 
     c = profile.controller
     w.key(0, "controller")
-    w.key(2, "type", _scalar(c.type), "maestro | ssc32")
+    w.key(2, "type", scalar(c.type), "maestro | ssc32")
     for key, comment in (
         ("baud", None),
         ("min_us", "pulse range the controller is configured for, µs"),
@@ -218,16 +96,16 @@ def dump_profile(profile: Profile) -> str:
     ):
         value = getattr(c, key)
         if value is not None:
-            w.key(2, key, _scalar(value), comment)
+            w.key(2, key, scalar(value), comment)
 
     b = profile.body
     w.key(0, "body")
-    w.key(2, "height", _number(b.height), "H: ground to the body's lowest point, cm")
-    w.key(2, "com", _vector(b.com), "the trunk's centre of mass in the body frame, cm")
+    w.key(2, "height", number(b.height), "H: ground to the body's lowest point, cm")
+    w.key(2, "com", vector(b.com), "the trunk's centre of mass in the body frame, cm")
     if b.mass is not None:
-        w.key(2, "mass", _number(b.mass), "g: the trunk with what it carries")
+        w.key(2, "mass", number(b.mass), "g: the trunk with what it carries")
     if b.foot_radius is not None:
-        w.key(2, "foot_radius", _number(b.foot_radius), "cm: the round tips of the feet")
+        w.key(2, "foot_radius", number(b.foot_radius), "cm: the round tips of the feet")
 
     g = profile.gait
     w.key(0, "gait")
@@ -241,7 +119,7 @@ def dump_profile(profile: Profile) -> str:
         ("max_body_accel", "cm/s², the body's horizontal acceleration"),
         ("max_body_jerk", "cm/s³"),
     ):
-        w.key(2, key, _number(getattr(g, key)), comment)
+        w.key(2, key, number(getattr(g, key)), comment)
 
     w.key(0, "legs")
     for leg_name in LEGS:
@@ -249,25 +127,25 @@ def dump_profile(profile: Profile) -> str:
             continue
         leg = profile.legs[leg_name]
         w.key(2, leg_name)
-        w.key(4, "mount", _vector(leg.mount), "joint 1 axis at joint 2's height, cm")
+        w.key(4, "mount", vector(leg.mount), "joint 1 axis at joint 2's height, cm")
         for key in ("d1", "d2", "d3", "d3x"):
-            w.key(4, key, _number(getattr(leg, key)))
+            w.key(4, key, number(getattr(leg, key)))
         if leg.masses is not None:
-            w.key(4, "masses", _vector(leg.masses), "g: coxa, femur, tibia, each with the servo it carries")
+            w.key(4, "masses", vector(leg.masses), "g: coxa, femur, tibia, each with the servo it carries")
         w.key(4, "joints", None, "1 hip yaw, 2 hip pitch, 3 knee")
         for j, joint in enumerate(leg.joints, start=1):
             label = f"{leg_name}.{j} {JOINT_LABELS.get(j, '')}".rstrip()
             w.rows.append(f"{'      - channel: ' + str(joint.channel):<34} # {label}")
-            w.key(8, "offset", _number(joint.offset), "θ = offset + q")
+            w.key(8, "offset", number(joint.offset), "θ = offset + q")
             w.key(8, "direction", str(joint.direction))
-            w.key(8, "assembly_offset", _number(joint.assembly_offset), "q at the servo's pulse centre")
+            w.key(8, "assembly_offset", number(joint.assembly_offset), "q at the servo's pulse centre")
             if joint.negative_limit is not None:
-                w.key(8, "negative_limit", _number(joint.negative_limit))
+                w.key(8, "negative_limit", number(joint.negative_limit))
             if joint.positive_limit is not None:
-                w.key(8, "positive_limit", _number(joint.positive_limit))
+                w.key(8, "positive_limit", number(joint.positive_limit))
             for key in SERVO_KEYS:
                 if key in joint.servo:
-                    w.key(8, key, _scalar(joint.servo[key]), "this joint's own servo")
+                    w.key(8, key, scalar(joint.servo[key]), "this joint's own servo")
 
     if profile.history:
         w.key(0, "history", None, "what recording changed: when, what, old, new")
@@ -314,8 +192,6 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
     if target.is_symlink():
         # write the file the link points to, and keep the link
         target = Path(os.path.realpath(target))
-    from . import bundled_dir
-
     if bundled_dir().resolve() in target.resolve().parents:
         raise Refused(
             f"{target}: a bundled profile is never written; make your own first: "

@@ -33,7 +33,7 @@ WALKS = {
 def planned(request):
     dx, dz, phi = WALKS[request.param]
     plan = crawl.plan_crawl(PROFILE, dx, dz, phi)
-    d = crawl._Designer(PROFILE, crawl.Motion(dx, dz, phi))
+    d = crawl.Designer(PROFILE, crawl.Motion(dx, dz, phi))
     return plan, d
 
 
@@ -129,7 +129,7 @@ def test_nothing_to_walk():
 @pytest.fixture(scope="module")
 def forward_plan():
     plan = crawl.plan_crawl(PROFILE, 0.0, 40.0, 0.0)
-    d = crawl._Designer(PROFILE, crawl.Motion(0.0, 40.0, 0.0))
+    d = crawl.Designer(PROFILE, crawl.Motion(0.0, 40.0, 0.0))
     assert crawl.check_plan(d, plan) == []
     return plan, d
 

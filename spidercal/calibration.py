@@ -420,7 +420,7 @@ class CalibrationPass:
 
         leg, j = servo
         name = f"{leg}.{j}"
-        spec = self.rig.gate.joints[servo]
+        spec = self.rig.spec(servo)
         self.say(f"\n== {name} {JOINT_LABELS[j]}, channel {spec.channel} ==", "bold")
         self.where = f"{name}'s channel check"
         self.check_channel(servo)
@@ -457,7 +457,7 @@ class CalibrationPass:
         while True:
             for q in (0.0, WIGGLE, -WIGGLE, 0.0):
                 self._move(servo, q)
-            if self.io.confirm(f"[channel] {name} wiggled on channel {rig.gate.joints[servo].channel}. Did the {leg} {JOINT_LABELS[j]} move?"):
+            if self.io.confirm(f"[channel] {name} wiggled on channel {rig.spec(servo).channel}. Did the {leg} {JOINT_LABELS[j]} move?"):
                 return
             rig.relax([servo])
             answer = self.io.ask(f"  which channel is {name} plugged into? (number; enter skips {name})")
@@ -506,14 +506,14 @@ class CalibrationPass:
         leg, j = servo
         while True:
             q = rig.commanded[servo]
-            where = "off" if q is None else f"q {no_negative_zero(q):+.4f} rad, {rig.gate.joints[servo].us(q):.1f} µs"
+            where = "off" if q is None else f"q {no_negative_zero(q):+.4f} rad, {rig.spec(servo).us(q):.1f} µs"
             answer = self.io.ask(f"{prompt} [{where}] move (+0.02, -3deg, =0.5), enter records{', k keeps it' if keep else ''}:")
             if answer == "":
                 missed = rig.verify([servo])
                 if missed:  # only where the servo got to
                     self.say(f"  not recorded: {missed[0]}", "yellow")
                     continue
-                us = None if q is None else rig.gate.joints[servo].us(q)
+                us = None if q is None else rig.spec(servo).us(q)
                 try:
                     changes = record_changes(p, leg, j, record_key, us)
                 except Refused as exc:

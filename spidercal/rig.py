@@ -53,7 +53,7 @@ from .errors import Refused
 from .fileio import atomic_write, locked
 from .kinematics import JOINTS, LEGS
 from .profile.model import Profile
-from .safety import FIRST_MOVE_SPEED, SafetyGate, Servo
+from .safety import FIRST_MOVE_SPEED, JointSpec, SafetyGate, Servo
 from .untrusted import read_regular
 from .watch import LineFault, Watch
 
@@ -148,6 +148,16 @@ class Rig:
         self._last_check = 0.0
         self.slips = 0  # frames of a stream sent late, the motion slipping (never caught up)
         self._live: Watch | None = None
+
+    # --- what callers need of the gate -----------------------------------------
+    def spec(self, servo: Servo) -> JointSpec:
+        """``servo``'s rules and calibration chain: channel, limits, speed, q ↔ µs."""
+        return self.gate.joints[servo]
+
+    def target_of_pulse(self, servo: Servo, us: float, recording_limits: bool = False) -> float:
+        """The joint angle a raw pulse ``us`` means for ``servo``, checked as any target is
+        (:class:`~spidercal.errors.Refused` past a limit, or past the travel while recording)."""
+        return self.gate.check_pulse(servo, us, recording_limits)
 
     # --- connection ------------------------------------------------------
     def connect(self) -> str:

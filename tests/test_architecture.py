@@ -116,3 +116,14 @@ def test_the_survey_finds_a_circle_and_a_private_name(tmp_path):
     edges, private = survey(pkg)
     assert circles(edges) == [["pkg.sub.a", "pkg.sub.b"]]
     assert private == ["pkg.c: b._helper", "pkg.sub.a: from pkg.sub.b import _helper"]
+
+
+def test_nothing_outside_the_rig_reaches_into_its_gate():
+    """Callers ask the rig (``Rig.spec``, ``Rig.target_of_pulse``), not ``rig.gate`` behind it."""
+    import re
+
+    reach = re.compile(r"\brig\.gate\b")
+    assert reach.search("spec = self.rig.gate.joints[servo]")
+    found = [f"{p.relative_to(PACKAGE)}:{k}" for p in sorted(PACKAGE.rglob("*.py")) if p.name != "rig.py"
+             for k, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if reach.search(line)]
+    assert found == []

@@ -152,11 +152,11 @@ def jog(
         else:
             if not math.isfinite(us):
                 raise BadInput(f"--us: {us} is not a pulse width")
-            target = rig.gate.check_pulse((leg, joint), us)
+            target = rig.target_of_pulse((leg, joint), us)
         print_notes(rig)
         rig.move({(leg, joint): target}, speed_limit=speed)
         print_notes(rig)
-        spec = rig.gate.joints[(leg, joint)]
+        spec = rig.spec((leg, joint))
         # readback: the controller says where the pulse is; a clamp or a reset shows here
         missed = rig.verify([(leg, joint)])
         if missed:

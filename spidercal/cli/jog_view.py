@@ -155,7 +155,7 @@ class JogSession:
             self.readback = missed[0] if missed else None
             if missed:
                 raise Refused(f"not recorded: {missed[0]}")
-        us = None if q is None else self.rig.gate.joints[self.servo].us(q)
+        us = None if q is None else self.rig.spec(self.servo).us(q)
         self.record(record_changes(self.profile, *self.servo, what, us), what)
 
     def undo(self) -> None:
@@ -219,10 +219,10 @@ class JogSession:
         except BadInput as exc:
             self.message = f"not moved: {exc}"
             return
-        q = self.rig.gate.check_pulse(self.servo, value, recording_limits=True) if kind == "us" else value
+        q = self.rig.target_of_pulse(self.servo, value, recording_limits=True) if kind == "us" else value
         self.message = ""
         self.move_to(q)  # refused: Refused, shown by handle(); nothing moved
-        spec = self.rig.gate.joints[self.servo]
+        spec = self.rig.spec(self.servo)
         done = f"{self.name} to q {no_negative_zero(q):+.4f} rad ({spec.us(q):.1f} µs), typed {text.strip()}"
         self.message = f"{done}; {self.message}" if self.message else done  # with the rig's note, if any
 
@@ -294,7 +294,7 @@ class JogSession:
             self.message = str(exc)
 
     def _handle(self, key: str) -> None:
-        spec = self.rig.gate.joints[self.servo]
+        spec = self.rig.spec(self.servo)
         if key in ("right", "l"):
             self.nudge(+1)
         elif key in ("left", "h"):
@@ -347,7 +347,7 @@ class JogSession:
 
 def limits_bar(session: JogSession, width: int = 51) -> str:
     """The servo's nominal travel as a bar: ``·`` beyond the limits, ``=`` within, ``●`` here."""
-    spec = session.rig.gate.joints[session.servo]
+    spec = session.rig.spec(session.servo)
     half = spec.travel / 2
     lo_q, hi_q = sorted((spec.assembly_offset - half, spec.assembly_offset + half))
 
@@ -370,7 +370,7 @@ def build_view(session: JogSession):
     from rich.table import Table
     from rich.text import Text
 
-    spec = session.rig.gate.joints[session.servo]
+    spec = session.rig.spec(session.servo)
     q = session.q
     title = Text()
     title.append(f"{session.name}", style="bold")

@@ -12,8 +12,10 @@ value and the limit — any target
 
 and it turns a move into frames at ``gait.rate_hz`` whose per-tick change never
 exceeds the speed allowed (``servo.max_speed``, or less: the jog slew limit,
-the slow first move after connect). :meth:`check_frames` re-checks any frame
-sequence (a walk's, say) against limits and speed in one vectorised pass.
+the slow first move after connect). :meth:`check_frames` (frames of some servos) and
+:meth:`check_q` (frames of the whole robot, (T, 4, 3)) re-check any frame sequence — a
+walk's, a drive's tick — against the same rules, written once (:meth:`SafetyGate._first_broken`):
+limits, pulses and speed in one vectorised pass.
 """
 
 from __future__ import annotations
@@ -94,17 +96,18 @@ class SafetyGate:
                     f"{name}: q {q:+.4f} rad puts the servo at σ {math.degrees(sigma):+.1f}°, past its nominal "
                     f"travel ±{math.degrees(half):.1f}° (the mechanical stop); nothing moved"
                 )
-        elif not spec.lower - 1e-9 <= q <= spec.upper + 1e-9:
-            side = "negative_limit" if q < spec.lower else "positive_limit"
-            limit = spec.lower if q < spec.lower else spec.upper
-            raise Refused(f"{name}: q {q:+.4f} rad is past its {side} {limit:+.4f} rad; nothing moved")
-        us = spec.us(q)
-        lo, hi = self.pulse_range
-        if not lo - 1e-6 <= us <= hi + 1e-6:
+        bounds = (None, None) if recording_limits else (np.array([spec.lower]), np.array([spec.upper]))
+        broken = self._first_broken(np.array([[q]]), None, *bounds, None, pulses=lambda x: spec.us(x))
+        if broken is not None:
+            rule, _, _, value, limit = broken
+            if rule in ("lower", "upper"):
+                side = "negative_limit" if rule == "lower" else "positive_limit"
+                raise Refused(f"{name}: q {q:+.4f} rad is past its {side} {limit:+.4f} rad; nothing moved")
+            lo, hi = self.pulse_range
             raise Refused(
-                f"{name}: q {q:+.4f} rad needs a {us:.0f} µs pulse, outside the controller's {lo:g}–{hi:g} µs; nothing moved"
+                f"{name}: q {q:+.4f} rad needs a {value:.0f} µs pulse, outside the controller's {lo:g}–{hi:g} µs; nothing moved"
             )
-        return us
+        return spec.us(q)
 
     def check_pulse(self, servo: Servo, us: float, recording_limits: bool = False) -> float:
         """The joint angle of a raw pulse, after checking it like a joint target."""
@@ -155,30 +158,66 @@ class SafetyGate:
         speed_limit: float | None = None,
         recording_limits: bool = False,
     ) -> None:
-        """Every frame within limits and every per-tick change within the speed allowed."""
+        """Every frame within limits and every per-tick change within the speed allowed (the
+        start too, when given for every servo: a reading past a limit is never a ramp's start —
+        the rig moves such a servo by one target, paced by the controller)."""
         if not frames:
             return
         servos = list(frames[0])
         q = np.array([[f[s] for s in servos] for f in frames], dtype=float)
-        if start is not None and all(s in start for s in servos):
-            q = np.vstack([[start[s] for s in servos], q])
-        if not np.all(np.isfinite(q)):
+        begin = np.array([start[s] for s in servos], dtype=float) if start is not None and all(s in start for s in servos) else None
+        specs = [self.joints[s] for s in servos]
+        lower = None if recording_limits else np.array([sp.lower for sp in specs])
+        upper = None if recording_limits else np.array([sp.upper for sp in specs])
+        top = np.array([self.speed_for(s, speed_limit) for s in servos])
+        broken = self._first_broken(q, begin, lower, upper, top, limit_start=True)
+        if broken is None:
+            return
+        rule, _, i, value, limit = broken
+        if rule == "nan":
             raise Refused("a planned frame holds a value that is not a number; nothing moved")
-        step = np.abs(np.diff(q, axis=0)) if len(q) > 1 else np.zeros((0, len(servos)))
-        for i, servo in enumerate(servos):
-            spec = self.joints[servo]
-            if not recording_limits:
-                # the start too: a reading past a limit is never a ramp's start (the rig moves
-                # such a servo by one target, paced by the controller)
-                lo, hi = spec.lower, spec.upper
-                if q[:, i].min() < lo - 1e-9 or q[:, i].max() > hi + 1e-9:
-                    raise Refused(f"{servo_label(servo)}: a planned frame passes its limits; nothing moved")
-            allowed = self.speed_for(servo, speed_limit) / self.rate_hz
-            if step.size and step[:, i].max() > allowed * (1 + 1e-9) + 1e-12:
-                raise Refused(
-                    f"{servo_label(servo)}: a planned frame turns {step[:, i].max() * self.rate_hz:.2f} rad/s, "
-                    f"faster than the {allowed * self.rate_hz:.2f} rad/s allowed; nothing moved"
-                )
+        if rule in ("lower", "upper"):
+            raise Refused(f"{servo_label(servos[i])}: a planned frame passes its limits; nothing moved")
+        raise Refused(f"{servo_label(servos[i])}: a planned frame turns {value:.2f} rad/s, "
+                      f"faster than the {limit:.2f} rad/s allowed; nothing moved")
+
+    def _first_broken(self, q: np.ndarray, start: np.ndarray | None, lower, upper, top,
+                      pulses=None, limit_start: bool = False) -> tuple | None:
+        """The rules every frame keeps — the one place they are written: each value a number;
+        within ``lower``/``upper`` (n,) (None: no limit rule, as while recording limits; the start
+        too with ``limit_start``); each pulse ``pulses(q)`` within the controller's range (None:
+        not asked); each change per tick, from ``start`` (n,) when given, within ``top`` (n,) rad/s.
+        ``q`` is (T, n). The first rule broken, as (rule, frame, servo index, value, limit) —
+        rule "nan", "lower", "upper", "pulse" or "speed"; frame −1 is the start; a speed is the
+        change into that frame — or None."""
+        seq = q if start is None else np.vstack([start[None], q])
+        first = 0 if start is None else -1  # the frame index of seq[0]
+        if not np.all(np.isfinite(seq)):
+            t, i = np.argwhere(~np.isfinite(seq))[0]
+            return ("nan", int(t) + first, int(i), float("nan"), float("nan"))
+        if lower is not None:
+            checked = seq if limit_start else q
+            below, above = checked < lower - 1e-9, checked > upper + 1e-9
+            if below.any() or above.any():
+                t, i = np.argwhere(below | above)[0]
+                t0 = first if limit_start else 0
+                if below[t, i]:
+                    return ("lower", int(t) + t0, int(i), float(checked[t, i]), float(lower[i]))
+                return ("upper", int(t) + t0, int(i), float(checked[t, i]), float(upper[i]))
+        if pulses is not None:
+            us = pulses(q)
+            p_lo, p_hi = self.pulse_range
+            out = (us < p_lo - 1e-6) | (us > p_hi + 1e-6)
+            if out.any():
+                t, i = np.argwhere(out)[0]
+                return ("pulse", int(t), int(i), float(us[t, i]), float(p_lo if us[t, i] < p_lo else p_hi))
+        if top is not None and len(seq) > 1:
+            speed = np.abs(np.diff(seq, axis=0)) * self.rate_hz
+            fast = speed > top * (1 + 1e-9) + 1e-12
+            if fast.any():
+                t, i = np.argwhere(fast)[0]
+                return ("speed", int(t) + first + 1, int(i), float(speed[t, i]), float(top[i]))
+        return None
 
     # --- frames of the whole robot: (T, 4, 3) q, legs in LEGS order ------------------------
     def arrays(self):
@@ -195,34 +234,32 @@ class SafetyGate:
         (``labels[t]``), the servo and the rule."""
         q = np.asarray(q, dtype=float)
         lo, hi, top = self.arrays()
-        names = [[f"{leg}.{j}" for j in JOINTS] for leg in LEGS]
+        names = [f"{leg}.{j}" for leg in LEGS for j in JOINTS]
         where = (lambda t: labels[t]) if labels is not None else (lambda t: f"frame {t + 1}")
-        if not np.all(np.isfinite(q)):
-            t = int(np.argwhere(~np.isfinite(q))[0][0])
-            raise Refused(f"{where(t)}: a planned frame holds a value that is not a number; nothing moved")
-        below, above = q < lo - 1e-9, q > hi + 1e-9
-        if below.any() or above.any():
-            t, i, j = np.argwhere(below | above)[0]
-            side = "negative_limit" if below[t, i, j] else "positive_limit"
-            limit = lo[i, j] if below[t, i, j] else hi[i, j]
-            raise Refused(f"{where(t)}: {names[i][j]} q {q[t, i, j]:+.4f} rad is past its {side} {limit:+.4f} rad; nothing moved")
-        us = self.us_of(q)
-        p_lo, p_hi = self.pulse_range
-        out = (us < p_lo - 1e-6) | (us > p_hi + 1e-6)
-        if out.any():
-            t, i, j = np.argwhere(out)[0]
-            raise Refused(f"{where(t)}: {names[i][j]} needs {us[t, i, j]:.0f} µs, outside the controller's "
+        flat = q.reshape(len(q), 12)
+        begin = None if start is None else np.asarray(start, dtype=float).reshape(12)
+        pulses = {}
+
+        def us_of(x: np.ndarray) -> np.ndarray:
+            pulses["us"] = self.us_of(x.reshape(len(x), 4, 3))
+            return pulses["us"].reshape(len(x), 12)
+
+        broken = self._first_broken(flat, begin, lo.reshape(12), hi.reshape(12), top.reshape(12), pulses=us_of)
+        if broken is None:
+            return pulses["us"] if "us" in pulses else self.us_of(q)
+        rule, t, i, value, limit = broken
+        if rule == "nan":
+            raise Refused(f"{where(max(t, 0))}: a planned frame holds a value that is not a number; nothing moved")
+        if rule in ("lower", "upper"):
+            side = "negative_limit" if rule == "lower" else "positive_limit"
+            raise Refused(f"{where(t)}: {names[i]} q {value:+.4f} rad is past its {side} {limit:+.4f} rad; nothing moved")
+        if rule == "pulse":
+            p_lo, p_hi = self.pulse_range
+            raise Refused(f"{where(t)}: {names[i]} needs {value:.0f} µs, outside the controller's "
                           f"{p_lo:g}–{p_hi:g} µs; nothing moved")
-        seq = q if start is None else np.concatenate([np.asarray(start, dtype=float)[None], q])
-        if len(seq) > 1:
-            speed = np.abs(np.diff(seq, axis=0)) * self.rate_hz
-            fast = speed > top * (1 + 1e-9) + 1e-12
-            if fast.any():
-                t, i, j = np.argwhere(fast)[0]  # the change into frame t (from start), or into frame t + 1
-                raise TooFast(f"{where(t if start is not None else t + 1)}: {names[i][j]} would turn {speed[t, i, j]:.2f} "
-                              f"rad/s, above its {top[i, j]:g}; nothing moved", (LEGS[i], JOINTS[j]),
-                              speed[t, i, j] / top[i, j])
-        return us
+        leg, joint = LEGS[i // 3], JOINTS[i % 3]
+        raise TooFast(f"{where(t)}: {names[i]} would turn {value:.2f} rad/s, above its {limit:g}; nothing moved",
+                      (leg, joint), value / limit)
 
     def us_of(self, q: np.ndarray) -> np.ndarray:
         """Pulses (…, 4, 3) of q (…, 4, 3) through every joint's calibration chain."""

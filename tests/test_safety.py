@@ -114,3 +114,38 @@ def test_whole_robot_frames_are_checked_and_named_by_frame():
     nan[1, 3, 2] = float("nan")
     with pytest.raises(Refused, match="^frame 2: a planned frame holds a value that is not a number"):
         GATE.check_q(nan)
+
+
+def test_the_dict_frames_and_the_robot_frames_are_judged_by_the_same_rules():
+    """check_frames (some servos, dict frames) and check_q ((T, 4, 3) arrays) share one
+    implementation of the limit and speed rules: on random sequences, some inside every rule and
+    some breaking one, both refuse the same ones and name the same servo."""
+    import re
+
+    from spidercal.gait.ticks import stance_q
+    from spidercal.kinematics import JOINTS, LEGS
+
+    rng = np.random.default_rng(7)
+    q0 = np.asarray(stance_q(GATE.profile), dtype=float)
+    verdicts = set()
+    for trial in range(200):
+        steps = rng.normal(0.0, rng.choice([0.02, 0.08, 0.3]), size=(5, 4, 3))
+        q = q0 + np.cumsum(steps, axis=0)
+        frames = [{(leg, j): float(q[t, i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS} for t in range(len(q))]
+        start = {(leg, j): float(q0[i, j - 1]) for i, leg in enumerate(LEGS) for j in JOINTS}
+        try:
+            GATE.check_frames(frames, start)
+            a = None
+        except Refused as exc:
+            a = re.match(r"([RL][FB]\.\d)", str(exc)).group(1)
+        try:
+            GATE.check_q(q, start=q0)
+            b = None
+        except Refused as exc:
+            b = re.search(r"([RL][FB]\.\d) (q|would turn|needs)", str(exc))
+            b = None if b is None else b.group(1)
+            if "needs" in str(exc):  # a pulse outside the controller's range: check_q's rule alone
+                continue
+        assert a == b, (trial, a, b)
+        verdicts.add(a is None)
+    assert verdicts == {True, False}  # both kinds were seen

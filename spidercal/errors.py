@@ -12,7 +12,12 @@
      │    ├── TooFast
      │    └── Overloaded
      ├── DeviceError (OSError)          exit 3  controller missing, busy, silent or garbled
-     │    └── DeviceTimeout (TimeoutError)
+     │    ├── DeviceTimeout (TimeoutError)      no answer in time (also: late while streaming)
+     │    ├── EchoError                         the port sends back what it was sent
+     │    ├── Shifted                           a reply a stray byte shifted (backends.serialport)
+     │    └── LineFault                         a pulse read back that was never sent (watch)
+     ├── NotWritable                    exit 2  a file that cannot be written where it is;
+     │                                          nothing changed
      └── Interrupted                    exit 130 Ctrl-C (or SIGTERM/SIGHUP: 143/129) in the
                                                 middle of something: says where it stopped
 
@@ -27,7 +32,7 @@ from enum import IntEnum
 
 
 class ExitStatus(IntEnum):
-    """Exit codes, the same for every command (SPEC §3.1)."""
+    """Exit codes, the same for every command (the README's "Exit codes")."""
 
     OK = 0
     REFUSED = 1  # refused or invalid; nothing moved

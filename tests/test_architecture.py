@@ -127,3 +127,22 @@ def test_nothing_outside_the_rig_reaches_into_its_gate():
     found = [f"{p.relative_to(PACKAGE)}:{k}" for p in sorted(PACKAGE.rglob("*.py")) if p.name != "rig.py"
              for k, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if reach.search(line)]
     assert found == []
+
+
+def test_the_drawn_exception_tree_names_every_error_class():
+    """errors.py draws the tree; every SpidercalError subclass the package defines is in it."""
+    import importlib
+
+    from spidercal.errors import SpidercalError
+
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path.name != "__main__.py":
+            importlib.import_module(_module(path, PACKAGE))  # every class defined, whoever imports it
+    drawn = (PACKAGE / "errors.py").read_text(encoding="utf-8").split('"""')[1]
+    missing, todo = [], list(SpidercalError.__subclasses__())
+    while todo:
+        cls = todo.pop()
+        todo += cls.__subclasses__()
+        if cls.__module__.startswith("spidercal") and cls.__name__ not in drawn:
+            missing.append(f"{cls.__module__}.{cls.__name__}")
+    assert missing == []

@@ -239,7 +239,7 @@ def test_maestro_status_asks_only_questions_and_shows_what_the_controller_says(r
 @pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX ptys")
 @pytest.mark.parametrize("leave, code", [("q", 0), ("\x03", 130)])
 def test_watch_redraws_until_q_or_ctrl_c(robot, tmp_path, leave, code):
-    from .test_jog_view import LiveJog
+    from .cli.test_jog_view import LiveJog
 
     state = tmp_path / "dry-run.json"
     view = LiveJog(["status", "--watch", "--profile", str(robot), "--state", str(state)],

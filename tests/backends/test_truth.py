@@ -23,7 +23,7 @@ import yaml
 
 from spidercal.backends.emulators import PROTOCOL_ERROR, Echo, MaestroEmulator, Ssc32Emulator, start_pty_thread
 
-from ..test_bringup_cli import decode_maestro, facts, frames_of, one_error_line, quarter
+from ..cli.test_bringup import decode_maestro, facts, frames_of, one_error_line, quarter
 
 
 class Line:

@@ -29,7 +29,7 @@ import yaml
 import spidercal
 from spidercal.profile import bundled_dir, read_profile
 
-from .conftest import edit
+from ..conftest import edit
 
 ROWS, COLS = 40, 160
 WAIT = 10.0  # s: the most any one screen may take to appear

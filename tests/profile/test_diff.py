@@ -19,7 +19,7 @@ from spidercal.errors import Refused
 from spidercal.profile import read_profile
 from spidercal.profile.restore import plan_restore, restore
 
-from .conftest import edit
+from ..conftest import edit
 
 
 @pytest.fixture(autouse=True)

@@ -33,7 +33,7 @@ import spidercal
 from spidercal.backends.emulators import MaestroEmulator, start_pty_thread
 from spidercal.profile import bundled_dir, read_profile
 
-from .conftest import line_of, edit
+from ..conftest import line_of, edit
 
 PI = math.pi
 LEGS = ("RF", "RB", "LF", "LB")

@@ -1,5 +1,5 @@
 """The live jog view's typed keys: ``=`` a target, ``S`` save as — driven on a pty by key
-presses, as tests/test_jog_view.py drives the rest of the view.
+presses, as tests/cli/test_jog_view.py drives the rest of the view.
 
 RF.2 (channel 1) of the reference profile: direction −1, assembly_offset 0.02,
 µs = 1500 + 636.62 · (−1) · (q − 0.02); nominal travel 145° (±72.5° of σ); the

@@ -196,7 +196,7 @@ def test_the_view_fits_80_columns_and_24_rows():
 
 
 def test_the_live_view_in_a_terminal_drives_and_quits(tmp_path):
-    from tests.test_jog_view import LiveJog
+    from tests.cli.test_jog_view import LiveJog
 
     env = {"XDG_STATE_HOME": str(tmp_path / "state"), "SPIDERCAL_CACHE": os.environ.get("SPIDERCAL_CACHE", "")}
     view = LiveJog(["drive", "--trace", str(tmp_path / "keys.jsonl")], env)
@@ -214,7 +214,7 @@ def test_the_live_view_in_a_terminal_drives_and_quits(tmp_path):
 
 
 def test_ctrl_c_in_the_live_view_stops_at_once_and_keeps_the_trace(tmp_path):
-    from tests.test_jog_view import LiveJog, flat
+    from tests.cli.test_jog_view import LiveJog, flat
 
     trace = tmp_path / "cut.jsonl"
     env = {"XDG_STATE_HOME": str(tmp_path / "state"), "SPIDERCAL_CACHE": os.environ.get("SPIDERCAL_CACHE", "")}

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from .conftest import edit, line_of
+from ..conftest import edit, line_of
 
 
 def no_traceback(result):
@@ -159,7 +159,7 @@ def test_fk_and_ik_json_round_trip(cli, reference_path):
     # and the foot fk printed is where SPEC eq. (2.1), written out in the test, puts it
     import yaml
 
-    from .test_bringup_cli import foot_tip
+    from .test_bringup import foot_tip
 
     doc = yaml.safe_load(reference_path.read_text(encoding="utf-8"))
     assert foot_tip(doc["legs"]["RF"], fk["theta"]) == pytest.approx(fk["foot"], abs=1e-9)
@@ -169,7 +169,7 @@ def test_fk_and_ik_json_round_trip(cli, reference_path):
 def test_ik_text_shows_the_calibration_chain(cli, reference_path):
     import yaml
 
-    from .test_bringup_cli import OFFSETS, facts, foot_tip
+    from .test_bringup import OFFSETS, facts, foot_tip
 
     r = cli("ik", "LB", "-13", "-6", "-15")
     assert r.returncode == 0, r.stderr

@@ -98,51 +98,10 @@ def walk(
     profile: Optional[str] = profile_option(),
     rig_options: RigOptions = RigOptions(),
 ) -> None:
-    from ..errors import BadInput, Interrupted
-    from ..gait.ticks import stance_q
-    from ..gait.trace import is_mcap
-    from ..gait.walk import plan_walk
-
-    if pose is not None:
-        from ..gait.pose import parse_pose
-
-        if (dx, dz, phi) != ("0", "0", "0"):
-            raise BadInput("--pose: give either --pose or --dx/--dz/--phi, not both")
-        command = parse_pose(pose)
-        x, z, turn = command.dx, command.dz, command.phi
-    else:
-        x, z = length(dx, "--dx"), length(dz, "--dz")
-        turn = angle(phi, "--phi", default_unit="deg")
-    for name, value in (("--dx", x), ("--dz", z)):
-        if abs(value) > 10_000.0:
-            raise BadInput(f"{name}: {value:g} cm is more than one command should ask (at most 10000 cm)")
-    if abs(turn) > 2 * math.pi + 1e-9:
-        raise BadInput(f"--phi: {math.degrees(turn):+.1f}° is more than one full turn; split it into commands of at most ±360°")
-    if fast:
-        refuse_fast_on_metal(rig_options.backend)
-    if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
-        raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
-    from ..gait.walk import check_gait
-
-    check_gait(gait, engine)  # before reading the profile or planning
-    if engine == "drive":
-        from .walk_live import check_options
-
-        check_options(order, sag, animate)
-    from .common import output_path
-
-    if animate is not None:
-        from ..gait.animate import check_animation_path
-
-        check_animation_path(animate)
-    for where, option in ((trace, "--trace"), (plot, "--plot"), (animate, "--animate")):
-        if where is not None:
-            output_path(where, option)  # before planning: nobody waits to learn the folder is missing
-    if trace is not None and is_mcap(trace):
-        from ..gait.mcap_trace import require
-
-        require("--trace")  # the mcap packages, before planning too
+    x, z, turn = _the_move(dx, dz, phi, pose)
+    _check_before_planning(gait, engine, order, sag, fast, rig_options, trace, plot, animate)
     from ..calibration import load_for_motion
+    from ..gait.walk import plan_walk
 
     p = load_for_motion(profile)
     out = console()
@@ -167,17 +126,81 @@ def walk(
         from ..gait.animate import animate_walk
 
         animate_walk(animate, p, w)
-    ticks = w.ticks
-    if not len(ticks.t):
+    if not len(w.ticks.t):
         if as_json:
             typer.echo(json.dumps({"spidercal_walk": 1, "profile": p.name, "plan": summary, "result": None}, indent=1))
         else:
             out.print("nothing to walk" + (f"; {animate} not written: nothing moves" if animate is not None else ""))
         return
-    rig = open_rig(p, rig_options, realtime=not fast)
+    rig, report = _walk_on_the_rig(p, w, rig_options, fast, as_json, out)
+    if as_json:
+        doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
+               "result": {"backend": rig_options.backend, "identity": rig.identity, "duration": w.duration,
+                          "sim": None if report is None else report.as_dict()}}
+        typer.echo(json.dumps(doc, indent=1))
+        return
+    _say_walked(out, w, turn, rig, report, trace, plot, animate)
+
+
+def _the_move(dx: str, dz: str, phi: str, pose: Optional[str]) -> tuple[float, float, float]:
+    """(x cm, z cm, turn rad) from --dx/--dz/--phi or --pose, checked (:func:`~spidercal.gait.walk.check_move`)."""
+    from ..errors import BadInput
+    from ..gait.walk import check_move
+
+    if pose is not None:
+        from ..gait.pose import parse_pose
+
+        if (dx, dz, phi) != ("0", "0", "0"):
+            raise BadInput("--pose: give either --pose or --dx/--dz/--phi, not both")
+        command = parse_pose(pose)
+        x, z, turn = command.dx, command.dz, command.phi
+    else:
+        x, z = length(dx, "--dx"), length(dz, "--dz")
+        turn = angle(phi, "--phi", default_unit="deg")
+    check_move(x, z, turn)
+    return x, z, turn
+
+
+def _check_before_planning(gait, engine, order, sag, fast, rig_options, trace, plot, animate) -> None:
+    """Every option that can be wrong, refused before the profile is read or anything planned:
+    nobody waits to learn the folder is missing."""
+    from ..errors import BadInput
+    from ..gait.trace import is_mcap
+    from ..gait.walk import check_gait
+    from .common import output_path
+
+    if fast:
+        refuse_fast_on_metal(rig_options.backend)
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg"):
+        raise BadInput(f"--plot: {plot.name}: write a .png or an .svg")
+    check_gait(gait, engine)
+    if engine == "drive":
+        from .walk_live import check_options
+
+        check_options(order, sag, animate)
+    if animate is not None:
+        from ..gait.animate import check_animation_path
+
+        check_animation_path(animate)
+    for where, option in ((trace, "--trace"), (plot, "--plot"), (animate, "--animate")):
+        if where is not None:
+            output_path(where, option)
+    if trace is not None and is_mcap(trace):
+        from ..gait.mcap_trace import require
+
+        require("--trace")  # the mcap packages, before planning too
+
+
+def _walk_on_the_rig(p, w, rig_options, fast: bool, as_json: bool, out):
+    """Stand up, stream the walk's ticks (a progress bar on a terminal), and the simulator's
+    report where there is one: (rig, report). Ctrl-C: :class:`Interrupted` saying where."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    report = None
+    from ..errors import Interrupted
+    from ..gait.ticks import stance_q
+
+    ticks = w.ticks
+    rig = open_rig(p, rig_options, realtime=not fast)
     sent = [-1]  # the last tick sent, for a Ctrl-C's message
     try:
         with rig:
@@ -194,13 +217,11 @@ def walk(
             report = rig.backend.report(expected=w.final_pose)
     except KeyboardInterrupt:
         raise Interrupted(_stopped_where(w, sent[0])) from None
+    return rig, report
+
+
+def _say_walked(out, w, turn: float, rig, report, trace, plot, animate) -> None:
     end = w.final_pose
-    if as_json:
-        doc = {"spidercal_walk": 1, "profile": p.name, "plan": summary,
-               "result": {"backend": rig_options.backend, "identity": rig.identity, "duration": w.duration,
-                          "sim": None if report is None else report.as_dict()}}
-        typer.echo(json.dumps(doc, indent=1))
-        return
     out.print(
         f"walked {w.distance:.2f} cm and {math.degrees(turn):+.1f}° in {w.duration:.2f} s "
         f"({w.speed:.2f} cm/s, {math.degrees(w.turn_rate):.1f}°/s); body at x {end[0]:+.2f} z {end[1]:+.2f} cm, "

@@ -121,6 +121,24 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
     return walk
 
 
+MAX_MOVE = 10_000.0  # cm one command may ask each way (100 m)
+
+
+def check_move(dx: float, dz: float, phi: float) -> None:
+    """:class:`~spidercal.errors.BadInput` for a relative move one command should not ask: more
+    than :data:`MAX_MOVE` each way, or more than a full turn (before anything is planned)."""
+    import math
+
+    from ..errors import BadInput
+    from .crawl import MAX_TURN
+
+    for name, value in (("--dx", dx), ("--dz", dz)):
+        if abs(value) > MAX_MOVE:
+            raise BadInput(f"{name}: {value:g} cm is more than one command should ask (at most {MAX_MOVE:g} cm)")
+    if abs(phi) > MAX_TURN + 1e-9:
+        raise BadInput(f"--phi: {math.degrees(phi):+.1f}° is more than one full turn; split it into commands of at most ±360°")
+
+
 def check_gait(gait: str, engine: str = "crawl") -> None:
     """:class:`~spidercal.errors.BadInput` for a gait or an engine there is not (before anything is planned)."""
     from ..errors import BadInput

@@ -210,61 +210,223 @@ class _Rows:
         return (start.astype(np.int32), rows_.astype(np.int32), vals, (self.n, n_var)), np.concatenate(self.b)
 
 
+class _Layout:
+    """Where each unknown of the programme sits in its vector: the spline's free coefficients
+    (x, z pairs; the first and last three are pinned to the start and the end), the free
+    stances' footholds (x, z), one slack per swing and joint, and one per leg for its planted
+    joints' speed."""
+
+    def __init__(self, prob: Problem):
+        self.spline = spline = Spline(prob.total, max(4, int(math.ceil(prob.total / KNOT))))
+        K = self.count = spline.count
+        self.free_coef = np.arange(3, K - 3)  # pinned: 0–2 at the start, K−3..K−1 at the end
+        self.n_free = n_free = len(self.free_coef)
+        self.coef_index = -np.ones(K, dtype=int)
+        self.coef_index[self.free_coef] = np.arange(n_free)
+        self.st_var = -np.ones(len(prob.stances), dtype=int)
+        self.free_st = [k for k, st in enumerate(prob.stances) if not st.fixed]
+        self.st_var[self.free_st] = 2 * n_free + 2 * np.arange(len(self.free_st))
+        n_var = 2 * n_free + 2 * len(self.free_st)
+        # one slack per swing (rad/s) for the joint rows: what the swing's joints would need beyond
+        # their budget — paid for dearly, so that it is zero whenever the timing allows
+        self.n_sw = len(prob.swings) if prob.joints is not None else 0
+        self.slack0 = n_var
+        n_var += 3 * self.n_sw  # per swing and joint
+        # and one per leg for its planted joints' speed
+        self.n_ss = 4 if prob.joints is not None and prob.stance_speed is not None else 0
+        self.stance_slack0 = n_var
+        self.n_var = n_var + self.n_ss
+        self.pinned = np.zeros((K, 2))
+        self.pinned[:3] = prob.start
+        self.pinned[K - 3 :] = prob.end
+
+    def spline_cols(self, idx, w, normal):
+        """(cols (n, 8), vals (n, 8), constant (n,)) of normal·c from the basis rows (idx, w)."""
+        ks = idx[:, None] + np.arange(4)
+        ci = self.coef_index[ks]
+        cols = np.concatenate([np.where(ci >= 0, 2 * ci, -1), np.where(ci >= 0, 2 * ci + 1, -1)], axis=1)
+        vals = np.concatenate([w * normal[:, 0:1], w * normal[:, 1:2]], axis=1)
+        const = np.einsum("nk,nkd,nd->n", w * (ci < 0), self.pinned[ks], normal)
+        return cols, vals, const
+
+    def foot_cols(self, stance_k, normal, points):
+        """(cols (n, 2), vals (n, 2), constant (n,)) of normal·F for the stances ``stance_k``
+        (a fixed foothold is a constant)."""
+        v = self.st_var[stance_k]
+        cols = np.stack([np.where(v >= 0, v, -1), np.where(v >= 0, v + 1, -1)], axis=1)
+        vals = normal.copy()
+        const = np.where(v < 0, np.einsum("nd,nd->n", normal, points[stance_k]), 0.0)
+        return cols, vals, const
+
+    def estimate(self, coef: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """The unknowns' vector at the estimate ``coef``, ``points`` (for pruning rows)."""
+        x = np.zeros(self.n_var)
+        x[: 2 * self.n_free] = coef[self.free_coef].ravel()
+        if self.free_st:
+            x[self.st_var[self.free_st]] = points[self.free_st, 0]
+            x[self.st_var[self.free_st] + 1] = points[self.free_st, 1]
+        return x
+
+
+class _Contacts:
+    """The samples the rows are written at, and at each which stance each leg stands on (−1 in
+    the air); a swinging foot runs from its last stance to its next, w = (1 − s)·F_prev + s·F_next."""
+
+    def __init__(self, prob: Problem, spline: Spline):
+        self.t = t = _sample_times(prob, spline)
+        S = self.count = len(t)
+        self.yaw = prob.yaw(t)
+        self.com_rel = prob.com_rel(t) if callable(prob.com_rel) else np.broadcast_to(np.asarray(prob.com_rel, dtype=float), (S, 2))
+        self.cy, self.sy = np.cos(self.yaw), np.sin(self.yaw)
+        self.on = on = -np.ones((S, 4), dtype=int)
+        for k, st in enumerate(prob.stances):
+            on[(t >= st.start - 1e-12) & (t <= st.end + 1e-12), st.leg] = k
+        for leg, lift, land in prob.swings:
+            on[(t > lift + 1e-12) & (t < land - 1e-12), leg] = -1
+        self.air_prev = -np.ones((S, 4), dtype=int)
+        self.air_next = -np.ones((S, 4), dtype=int)
+        self.air_s = np.zeros((S, 4))
+        by_leg = {leg: sorted((k for k, st in enumerate(prob.stances) if st.leg == leg), key=lambda k: prob.stances[k].start)
+                  for leg in range(4)}
+        for leg, ks in by_leg.items():
+            for a, b in zip(ks, ks[1:]):
+                lift, land = prob.stances[a].end, prob.stances[b].start
+                sel = (t > lift + 1e-12) & (t < land - 1e-12)
+                self.air_prev[sel, leg], self.air_next[sel, leg] = a, b
+                self.air_s[sel, leg] = swing_law((t[sel] - lift) / (land - lift), prob.blend)
+
+
+def _support_rows(rows, lay: _Layout, at: _Contacts, basis0, basis2, points, coef, c_est, kappa: float, margin: float,
+                  x_est) -> None:
+    """The CoM and the ZMP inside every edge of the planted feet, at every sample.
+
+    For an edge a → b (counter-clockwise) and a point p (the CoM, or the ZMP c − κc''):
+      g = cross(F_b − F_a, p − F_a) − margin·|F_b − F_a| ≥ 0,
+    bilinear in the feet and p; taken to first order at the estimate (e = F_b − F_a,
+    v = p − F_a, perp(u) = (−u_z, u_x), so that cross(u, w) = perp(u)·w):
+      ∂g/∂p = perp(e),  ∂g/∂F_b = −perp(v) − m·e/|e|,  ∂g/∂F_a = perp(v) − perp(e) + m·e/|e|,
+    all divided by |e| to stay in cm. The edge turns as its feet move; a fixed normal would not."""
+    (i0, w0), (i2, w2) = basis0, basis2
+    on = at.on
+    e_s, e_a, e_b = [], [], []
+    feet_est = points[np.maximum(on, 0)]  # (S, 4, 2)
+    for s_idx in range(at.count):
+        down = np.nonzero(on[s_idx] >= 0)[0]
+        if len(down) < 3:
+            continue
+        pts = feet_est[s_idx, down]
+        cen = pts.mean(axis=0)
+        ring = down[np.argsort(np.arctan2(pts[:, 1] - cen[1], pts[:, 0] - cen[0]))]
+        e_s.append(np.full(len(ring), s_idx))
+        e_a.append(ring)
+        e_b.append(np.roll(ring, -1))
+    e_s, e_a, e_b = np.concatenate(e_s), np.concatenate(e_a), np.concatenate(e_b)
+    ka, kb = on[e_s, e_a], on[e_s, e_b]
+    Fa0, Fb0 = points[ka], points[kb]
+    e0 = Fb0 - Fa0
+    L0 = np.maximum(np.hypot(e0[:, 0], e0[:, 1]), 1e-9)
+    unit_e = e0 / L0[:, None]
+    perp_e = np.stack([-e0[:, 1], e0[:, 0]], axis=1)
+    c2_est = np.einsum("sk,skd->sd", w2, coef[i2[:, None] + np.arange(4)])
+    m = margin
+    for zmp_row in (False, True):
+        p0 = c_est[e_s] - (kappa * c2_est[e_s] if zmp_row else 0.0)
+        v0 = p0 - Fa0
+        perp_v = np.stack([-v0[:, 1], v0[:, 0]], axis=1)
+        g0 = (e0[:, 0] * v0[:, 1] - e0[:, 1] * v0[:, 0]) - m * L0
+        dp = perp_e / L0[:, None]
+        da = (perp_v - perp_e + m * unit_e) / L0[:, None]
+        db = (-perp_v - m * unit_e) / L0[:, None]
+        g0 = g0 / L0
+        # g0 + dp·(p − p0) + da·(F_a − Fa0) + db·(F_b − Fb0) ≥ 0
+        #   →  −dp·p − da·F_a − db·F_b ≤ g0 − dp·p0 − da·Fa0 − db·Fb0
+        cc, cv, ck = lay.spline_cols(i0[e_s], w0[e_s], dp)
+        cols, vals, const = cc, -cv, -ck
+        if zmp_row:
+            c2, v2, k2 = lay.spline_cols(i2[e_s], w2[e_s], dp)
+            cols = np.concatenate([cols, c2], axis=1)
+            vals = np.concatenate([vals, kappa * v2], axis=1)
+            const = const + kappa * k2
+        fa_c, fa_v, fa_k = lay.foot_cols(ka, da, points)
+        fb_c, fb_v, fb_k = lay.foot_cols(kb, db, points)
+        rhs = g0 - np.einsum("nd,nd->n", dp, p0) - np.einsum("nd,nd->n", da, Fa0) - np.einsum("nd,nd->n", db, Fb0)
+        rows.add(np.concatenate([cols, fa_c, fb_c], axis=1), np.concatenate([vals, -fa_v, -fb_v], axis=1),
+                 rhs - const + fa_k + fb_k, x_est, PRUNE)
+
+
+def _sector_rows(rows, lay: _Layout, at: _Contacts, prob: Problem, basis0, points, c_est, com_rel, x_est) -> None:
+    """Every planted foot inside its sector as seen from the body: the angular edges (joint 1's
+    limits) and the inner and outer radii, less ``prob.erosion``."""
+    i0, w0 = basis0
+    ss = prob.sectors
+    cy, sy = at.cy, at.sy
+    for leg in range(4):
+        sel = np.nonzero(at.on[:, leg] >= 0)[0]
+        if not len(sel):
+            continue
+        stance_k = at.on[sel, leg]
+        d = points[stance_k] - c_est[sel]
+        fb = np.stack([cy[sel] * d[:, 0] - sy[sel] * d[:, 1], sy[sel] * d[:, 0] + cy[sel] * d[:, 1]], axis=-1) + com_rel[sel]
+        hip = ss.hip[leg]
+        rel = fb - hip
+        unit = rel / np.maximum(np.linalg.norm(rel, axis=-1, keepdims=True), 1e-9)
+        e = prob.erosion
+        rho_out = math.sqrt(max(ss.r_outer[leg] - e, 0.0) ** 2 + ss.d3x[leg] ** 2)
+        rho_in = math.sqrt((ss.r_inner[leg] + e) ** 2 + ss.d3x[leg] ** 2)
+        n_s = len(sel)
+        for nb, k in (
+            (np.broadcast_to(ss.perp_lo[leg], (n_s, 2)), np.full(n_s, ss.d3x[leg] + e + ss.perp_lo[leg] @ hip)),
+            (np.broadcast_to(-ss.perp_hi[leg], (n_s, 2)), np.full(n_s, -ss.d3x[leg] + e - ss.perp_hi[leg] @ hip)),
+            (-unit, -rho_out - unit @ hip),
+            (unit, rho_in + unit @ hip),
+        ):
+            # nb·fb ≥ k with fb = Rᵀ(F − c) + com  →  −(R nb)·F + (R nb)·c ≤ −(k − nb·com)
+            nw = np.stack([cy[sel] * nb[:, 0] + sy[sel] * nb[:, 1], -sy[sel] * nb[:, 0] + cy[sel] * nb[:, 1]], axis=-1)
+            cc, cv, ck = lay.spline_cols(i0[sel], w0[sel], nw)
+            fc2, fv2, fk2 = lay.foot_cols(stance_k, nw, points)
+            rows.add(np.concatenate([cc, fc2], axis=1), np.concatenate([cv, -fv2], axis=1),
+                     -(k - np.einsum("nd,nd->n", nb, com_rel[sel])) - ck + fk2, x_est, PRUNE)
+
+
+def _body_rows(rows, lay: _Layout, prob: Problem, knots_basis, jerk_basis) -> None:
+    """The body's acceleration at the knots (c'' is linear between them) and its jerk per
+    interval, each within an octagon inscribed in its bound (COS8), less BODY_HEADROOM."""
+    (ik, wk), (ij, wj) = knots_basis, jerk_basis
+    for o in OCTAGON:
+        cc, cv, ck = lay.spline_cols(ik, wk, np.broadcast_to(o, (len(ik), 2)))
+        rows.add(cc, cv, prob.accel * COS8 * BODY_HEADROOM - ck)
+        cc, cv, ck = lay.spline_cols(ij, wj, np.broadcast_to(o, (lay.spline.n, 2)))
+        rows.add(cc, cv, prob.jerk * COS8 * BODY_HEADROOM - ck)
+
+
+def _first_coef(prob: Problem, count: int, coef: np.ndarray | None) -> np.ndarray:
+    """The spline's coefficients to start from: a warm start's, or a straight line from the start
+    to the end; the pinned ones set either way."""
+    if coef is None:
+        coef = np.empty((count, 2))
+        frac = np.clip((np.arange(count) - 1.0) / max(count - 3.0, 1.0), 0.0, 1.0)
+        coef[:] = prob.start + (prob.end - prob.start) * frac[:, None]
+    coef = coef.copy()
+    coef[:3], coef[count - 3 :] = prob.start, prob.end
+    return coef
+
+
 def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_trust: float = TRUST_FIRST) -> Solution:
     """The sequence of programmes; returns the last round's solution. A warm start (``coef``
     and the stances' points from an earlier solution) needs fewer rounds and a smaller
-    ``first_trust``."""
-    spline = Spline(prob.total, max(4, int(math.ceil(prob.total / KNOT))))
-    K = spline.count
-    free_coef = np.arange(3, K - 3)  # pinned: 0–2 at the start, K−3..K−1 at the end
-    n_free = len(free_coef)
-    coef_index = -np.ones(K, dtype=int)
-    coef_index[free_coef] = np.arange(n_free)
-    n_st = len(prob.stances)
-    st_var = -np.ones(n_st, dtype=int)
-    free_st = [k for k, st in enumerate(prob.stances) if not st.fixed]
-    st_var[free_st] = 2 * n_free + 2 * np.arange(len(free_st))
-    n_var = 2 * n_free + 2 * len(free_st)
-    # one slack per swing (rad/s) for the joint rows: what the swing's joints would need beyond
-    # their budget — paid for dearly, so that it is zero whenever the timing allows
-    n_sw = len(prob.swings) if prob.joints is not None else 0
-    slack0 = n_var
-    n_var += 3 * n_sw  # per swing and joint
-    # and one per leg for its planted joints' speed
-    n_ss = 4 if prob.joints is not None and prob.stance_speed is not None else 0
-    stance_slack0 = n_var
-    n_var += n_ss
+    ``first_trust``.
 
-    pinned = np.zeros((K, 2))
-    pinned[:3] = prob.start
-    pinned[K - 3 :] = prob.end
-
-    t = _sample_times(prob, spline)
-    S = len(t)
-    yaw = prob.yaw(t)
-    com_rel = prob.com_rel(t) if callable(prob.com_rel) else np.broadcast_to(np.asarray(prob.com_rel, dtype=float), (S, 2))
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    on = -np.ones((S, 4), dtype=int)  # the stance each leg stands on at each sample, −1 in the air
-    for k, st in enumerate(prob.stances):
-        on[(t >= st.start - 1e-12) & (t <= st.end + 1e-12), st.leg] = k
-    for leg, lift, land in prob.swings:
-        on[(t > lift + 1e-12) & (t < land - 1e-12), leg] = -1
-    # a swinging foot runs from its last stance to its next: w = (1 − s)·F_prev + s·F_next
-    air_prev = -np.ones((S, 4), dtype=int)
-    air_next = -np.ones((S, 4), dtype=int)
-    air_s = np.zeros((S, 4))
-    by_leg = {leg: sorted((k for k, st in enumerate(prob.stances) if st.leg == leg), key=lambda k: prob.stances[k].start)
-              for leg in range(4)}
-    for leg, ks in by_leg.items():
-        for a, b in zip(ks, ks[1:]):
-            lift, land = prob.stances[a].end, prob.stances[b].start
-            sel = (t > lift + 1e-12) & (t < land - 1e-12)
-            air_prev[sel, leg], air_next[sel, leg] = a, b
-            air_s[sel, leg] = swing_law((t[sel] - lift) / (land - lift), prob.blend)
-
-    i0, w0 = spline.basis(t, 0)
-    i1, w1 = spline.basis(t, 1)
-    i2, w2 = spline.basis(t, 2)
+    Each round writes every row at the estimate — the support polygon (:func:`_support_rows`),
+    the sectors (:func:`_sector_rows`), the body's acceleration and jerk (:func:`_body_rows`),
+    the planted and the swinging joints' speeds — solves the programme within a trust region
+    around the footholds, and stops once they settle (CONVERGED)."""
+    lay = _Layout(prob)
+    spline, K, n_free, free_st = lay.spline, lay.count, lay.n_free, lay.free_st
+    n_sw, n_ss, slack0 = lay.n_sw, lay.n_ss, lay.slack0
+    at = _Contacts(prob, spline)
+    t, com_rel = at.t, at.com_rel
+    basis0, basis1, basis2 = spline.basis(t, 0), spline.basis(t, 1), spline.basis(t, 2)
+    i0, w0 = basis0
     yaw_rate_all = (prob.yaw(t + 1e-4) - prob.yaw(t - 1e-4)) / 2e-4
     if n_sw:
         sw_leg = np.array([leg for leg, _, _ in prob.swings], dtype=int)
@@ -274,155 +436,48 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
         eps_t = 1e-4
         yaw_rate = (prob.yaw(t + eps_t) - prob.yaw(t - eps_t)) / (2 * eps_t)
     knots = np.arange(spline.n + 1) * spline.h
-    ik, wk = spline.basis(knots, 2)
-    ij = np.arange(spline.n)
-    wj = np.broadcast_to(np.array([-1.0, 3.0, -3.0, 1.0]) / spline.h**3, (spline.n, 4))
-
-    def spline_cols(idx, w, normal):
-        """(cols (n, 8), vals (n, 8), constant (n,)) of normal·c from the basis rows (idx, w)."""
-        ks = idx[:, None] + np.arange(4)
-        ci = coef_index[ks]
-        cols = np.concatenate([np.where(ci >= 0, 2 * ci, -1), np.where(ci >= 0, 2 * ci + 1, -1)], axis=1)
-        vals = np.concatenate([w * normal[:, 0:1], w * normal[:, 1:2]], axis=1)
-        const = np.einsum("nk,nkd,nd->n", w * (ci < 0), pinned[ks], normal)
-        return cols, vals, const
-
-    def foot_cols(stance_k, normal, points):
-        v = st_var[stance_k]
-        cols = np.stack([np.where(v >= 0, v, -1), np.where(v >= 0, v + 1, -1)], axis=1)
-        vals = normal.copy()
-        const = np.where(v < 0, np.einsum("nd,nd->n", normal, points[stance_k]), 0.0)
-        return cols, vals, const
+    knots_basis = spline.basis(knots, 2)
+    jerk_basis = (np.arange(spline.n), np.broadcast_to(np.array([-1.0, 3.0, -3.0, 1.0]) / spline.h**3, (spline.n, 4)))
 
     points = np.array([st.point for st in prob.stances], dtype=float)
-    if coef is None:
-        coef = np.empty((K, 2))
-        frac = np.clip((np.arange(K) - 1.0) / max(K - 3.0, 1.0), 0.0, 1.0)
-        coef[:] = prob.start + (prob.end - prob.start) * frac[:, None]
-    coef = coef.copy()
-    coef[:3], coef[K - 3 :] = prob.start, prob.end
-    ss = prob.sectors
+    coef = _first_coef(prob, K, coef)
     kappa = prob.height / 981.0
     status, x = "ok", None
     rnd = 0
     for rnd in range(1, rounds + 1):
         c_est = np.einsum("sk,skd->sd", w0, coef[i0[:, None] + np.arange(4)])
         if prob.com_model is not None and rnd > 1:
-            com_rel = _model_com(prob, points, c_est, cy, sy, on, air_prev, air_next, air_s, com_rel)
+            com_rel = _model_com(prob, points, c_est, at.cy, at.sy, at.on, at.air_prev, at.air_next, at.air_s, com_rel)
         rows = _Rows()
-        x_est = np.zeros(n_var)
-        x_est[: 2 * n_free] = coef[free_coef].ravel()
-        if free_st:
-            x_est[st_var[free_st]] = points[free_st, 0]
-            x_est[st_var[free_st] + 1] = points[free_st, 1]
-        # --- support polygon: CoM and ZMP inside every edge of the planted feet ----------------
-        # For an edge a → b (counter-clockwise) and a point p (the CoM, or the ZMP c − κc''):
-        #   g = cross(F_b − F_a, p − F_a) − margin·|F_b − F_a| ≥ 0,
-        # bilinear in the feet and p; taken to first order at the estimate (e = F_b − F_a,
-        # v = p − F_a, perp(u) = (−u_z, u_x), so that cross(u, w) = perp(u)·w):
-        #   ∂g/∂p = perp(e),  ∂g/∂F_b = −perp(v) − m·e/|e|,  ∂g/∂F_a = perp(v) − perp(e) + m·e/|e|,
-        # all divided by |e| to stay in cm. The edge turns as its feet move; a fixed normal would not.
-        e_s, e_a, e_b = [], [], []
-        feet_est = points[np.maximum(on, 0)]  # (S, 4, 2)
-        for s_idx in range(S):
-            down = np.nonzero(on[s_idx] >= 0)[0]
-            if len(down) < 3:
-                continue
-            pts = feet_est[s_idx, down]
-            cen = pts.mean(axis=0)
-            ring = down[np.argsort(np.arctan2(pts[:, 1] - cen[1], pts[:, 0] - cen[0]))]
-            e_s.append(np.full(len(ring), s_idx))
-            e_a.append(ring)
-            e_b.append(np.roll(ring, -1))
-        e_s, e_a, e_b = np.concatenate(e_s), np.concatenate(e_a), np.concatenate(e_b)
-        ka, kb = on[e_s, e_a], on[e_s, e_b]
-        Fa0, Fb0 = points[ka], points[kb]
-        e0 = Fb0 - Fa0
-        L0 = np.maximum(np.hypot(e0[:, 0], e0[:, 1]), 1e-9)
-        unit_e = e0 / L0[:, None]
-        perp_e = np.stack([-e0[:, 1], e0[:, 0]], axis=1)
-        c2_est = np.einsum("sk,skd->sd", w2, coef[i2[:, None] + np.arange(4)])
-        m = prob.margin
-        for zmp_row in (False, True):
-            p0 = c_est[e_s] - (kappa * c2_est[e_s] if zmp_row else 0.0)
-            v0 = p0 - Fa0
-            perp_v = np.stack([-v0[:, 1], v0[:, 0]], axis=1)
-            g0 = (e0[:, 0] * v0[:, 1] - e0[:, 1] * v0[:, 0]) - m * L0
-            dp = perp_e / L0[:, None]
-            da = (perp_v - perp_e + m * unit_e) / L0[:, None]
-            db = (-perp_v - m * unit_e) / L0[:, None]
-            g0 = g0 / L0
-            # g0 + dp·(p − p0) + da·(F_a − Fa0) + db·(F_b − Fb0) ≥ 0
-            #   →  −dp·p − da·F_a − db·F_b ≤ g0 − dp·p0 − da·Fa0 − db·Fb0
-            cc, cv, ck = spline_cols(i0[e_s], w0[e_s], dp)
-            cols, vals, const = cc, -cv, -ck
-            if zmp_row:
-                c2, v2, k2 = spline_cols(i2[e_s], w2[e_s], dp)
-                cols = np.concatenate([cols, c2], axis=1)
-                vals = np.concatenate([vals, kappa * v2], axis=1)
-                const = const + kappa * k2
-            fa_c, fa_v, fa_k = foot_cols(ka, da, points)
-            fb_c, fb_v, fb_k = foot_cols(kb, db, points)
-            rhs = g0 - np.einsum("nd,nd->n", dp, p0) - np.einsum("nd,nd->n", da, Fa0) - np.einsum("nd,nd->n", db, Fb0)
-            rows.add(np.concatenate([cols, fa_c, fb_c], axis=1), np.concatenate([vals, -fa_v, -fb_v], axis=1),
-                     rhs - const + fa_k + fb_k, x_est, PRUNE)
-        # --- sectors: planted feet seen from the body ---------------------------------------
-        for leg in range(4):
-            sel = np.nonzero(on[:, leg] >= 0)[0]
-            if not len(sel):
-                continue
-            stance_k = on[sel, leg]
-            d = points[stance_k] - c_est[sel]
-            fb = np.stack([cy[sel] * d[:, 0] - sy[sel] * d[:, 1], sy[sel] * d[:, 0] + cy[sel] * d[:, 1]], axis=-1) + com_rel[sel]
-            hip = ss.hip[leg]
-            rel = fb - hip
-            unit = rel / np.maximum(np.linalg.norm(rel, axis=-1, keepdims=True), 1e-9)
-            e = prob.erosion
-            rho_out = math.sqrt(max(ss.r_outer[leg] - e, 0.0) ** 2 + ss.d3x[leg] ** 2)
-            rho_in = math.sqrt((ss.r_inner[leg] + e) ** 2 + ss.d3x[leg] ** 2)
-            n_s = len(sel)
-            for nb, k in (
-                (np.broadcast_to(ss.perp_lo[leg], (n_s, 2)), np.full(n_s, ss.d3x[leg] + e + ss.perp_lo[leg] @ hip)),
-                (np.broadcast_to(-ss.perp_hi[leg], (n_s, 2)), np.full(n_s, -ss.d3x[leg] + e - ss.perp_hi[leg] @ hip)),
-                (-unit, -rho_out - unit @ hip),
-                (unit, rho_in + unit @ hip),
-            ):
-                # nb·fb ≥ k with fb = Rᵀ(F − c) + com  →  −(R nb)·F + (R nb)·c ≤ −(k − nb·com)
-                nw = np.stack([cy[sel] * nb[:, 0] + sy[sel] * nb[:, 1], -sy[sel] * nb[:, 0] + cy[sel] * nb[:, 1]], axis=-1)
-                cc, cv, ck = spline_cols(i0[sel], w0[sel], nw)
-                fc2, fv2, fk2 = foot_cols(stance_k, nw, points)
-                rows.add(np.concatenate([cc, fc2], axis=1), np.concatenate([cv, -fv2], axis=1),
-                         -(k - np.einsum("nd,nd->n", nb, com_rel[sel])) - ck + fk2, x_est, PRUNE)
-        # --- acceleration at the knots (c'' is linear between them), jerk per interval ---------
-        for o in OCTAGON:
-            cc, cv, ck = spline_cols(ik, wk, np.broadcast_to(o, (len(ik), 2)))
-            rows.add(cc, cv, prob.accel * COS8 * BODY_HEADROOM - ck)
-            cc, cv, ck = spline_cols(ij, wj, np.broadcast_to(o, (spline.n, 2)))
-            rows.add(cc, cv, prob.jerk * COS8 * BODY_HEADROOM - ck)
+        x_est = lay.estimate(coef, points)
+        _support_rows(rows, lay, at, basis0, basis2, points, coef, c_est, kappa, prob.margin, x_est)
+        _sector_rows(rows, lay, at, prob, basis0, points, c_est, com_rel, x_est)
+        _body_rows(rows, lay, prob, knots_basis, jerk_basis)
         # --- the swinging joints: each swing's cruise speed, and the stance's at both ends ------
         if n_ss and rnd > 1:  # (the first round's estimate is too rough for first-order speeds)
-            _stance_rows(rows, prob, on, points, c_est, com_rel, cy, sy, yaw_rate_all, (i1, w1), spline_cols, x_est,
-                         stance_slack0)
+            _stance_rows(rows, prob, at.on, points, c_est, com_rel, at.cy, at.sy, yaw_rate_all, basis1, lay.spline_cols,
+                         x_est, lay.stance_slack0)
         if n_sw:
-            _joint_rows(rows, prob, sw_leg, sw_T, sw_a, sw_b, on, points, c_est, com_rel, cy, sy, yaw_rate,
-                        (i0, w0), (i1, w1), spline_cols, foot_cols, slack0)
-        A, b = rows.matrix(n_var)
-        lo = np.full(n_var, -np.inf)
-        hi = np.full(n_var, np.inf)
-        fv_idx = st_var[free_st]
+            _joint_rows(rows, prob, sw_leg, sw_T, sw_a, sw_b, at.on, points, c_est, com_rel, at.cy, at.sy, yaw_rate,
+                        basis0, basis1, lay.spline_cols, lay.foot_cols, slack0)
+        A, b = rows.matrix(lay.n_var)
+        lo = np.full(lay.n_var, -np.inf)
+        hi = np.full(lay.n_var, np.inf)
+        fv_idx = lay.st_var[free_st]
         trust = first_trust if rnd == 1 else min(first_trust, TRUST) * TRUST_SHRINK ** (rnd - 2)
         lo[fv_idx], hi[fv_idx] = points[free_st, 0] - trust, points[free_st, 0] + trust
         lo[fv_idx + 1], hi[fv_idx + 1] = points[free_st, 1] - trust, points[free_st, 1] + trust
         lo[slack0 : slack0 + 3 * n_sw + n_ss] = 0.0
-        Pq, qq = _objective(spline, coef_index, pinned, n_free, n_var, fv_idx, points[free_st] if free_st else np.zeros((0, 2)))
+        Pq, qq = _objective(spline, lay.coef_index, lay.pinned, n_free, lay.n_var, fv_idx,
+                            points[free_st] if free_st else np.zeros((0, 2)))
         qq[slack0 : slack0 + 3 * n_sw + n_ss] = SLACK_COST
         res_x, res_status = _qp(Pq, qq, A, b, lo, hi)
         if res_x is None:
             status = res_status
             break
         x = res_x
-        coef = pinned.copy()
-        coef[free_coef] = x[: 2 * n_free].reshape(n_free, 2)
+        coef = lay.pinned.copy()
+        coef[lay.free_coef] = x[: 2 * n_free].reshape(n_free, 2)
         new_points = points.copy()
         new_points[free_st] = np.stack([x[fv_idx], x[fv_idx + 1]], axis=1)
         moved = float(np.max(np.abs(new_points - points))) if free_st else 0.0

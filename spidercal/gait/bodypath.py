@@ -42,20 +42,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .timelaw import blended as swing_law
+from .tuning import CRAWL
 
 _DEBUG = bool(__import__("os").environ.get("SPIDERCAL_CRAWL_DEBUG"))
 _log = __import__("logging").getLogger("spidercal.gait")  # the library logs, it never prints
 
-KNOT = 0.12  # s between B-spline knots
-SAMPLE_POINTS = (0.25, 0.75)  # where, inside each knot interval, polygon and sector rows are written
-CONVERGED = 0.05  # cm: footholds that move less than this between rounds are settled
-PRUNE = 7.0  # cm: rows with more room than this at the estimate cannot bind this round
-TRUST = 3.0  # cm a foothold may move in one round
-TRUST_FIRST = 8.0  # cm: the first round may move a foothold far from its first guess
-TRUST_SHRINK = 0.6  # the trust region shrinks each round: the rounds settle
-PROXIMAL = 50.0  # per cm² a foothold moves from its last estimate, against ∫|c''|² (cm²/s³)
-BODY_HEADROOM = 0.97  # of max_body_accel and max_body_jerk: the whole robot's CoM is not exactly the spline
-SLACK_COST = 1e5  # per rad/s a swing's joints need beyond their budget
 OCTAGON = np.array([[math.cos(a), math.sin(a)] for a in np.arange(8) * math.pi / 4])
 COS8 = math.cos(math.pi / 8)  # |a| ≤ bound / COS8 when the octagon holds
 
@@ -157,7 +148,7 @@ def _sample_times(prob: Problem, spline: Spline) -> np.ndarray:
     """Where the polygon and sector rows are written: inside every knot interval, and
     just before and after every lift and landing (where the polygon changes)."""
     h = spline.h
-    inner = (np.arange(spline.n)[:, None] + np.array(SAMPLE_POINTS)[None, :]).ravel() * h
+    inner = (np.arange(spline.n)[:, None] + np.array(CRAWL.body_path.sample_points)[None, :]).ravel() * h
     events = []
     eps = 1e-4
     for _, lift, land in prob.swings:
@@ -217,7 +208,7 @@ class _Layout:
     joints' speed."""
 
     def __init__(self, prob: Problem):
-        self.spline = spline = Spline(prob.total, max(4, int(math.ceil(prob.total / KNOT))))
+        self.spline = spline = Spline(prob.total, max(4, int(math.ceil(prob.total / CRAWL.body_path.knot))))
         K = self.count = spline.count
         self.free_coef = np.arange(3, K - 3)  # pinned: 0–2 at the start, K−3..K−1 at the end
         self.n_free = n_free = len(self.free_coef)
@@ -351,7 +342,7 @@ def _support_rows(rows, lay: _Layout, at: _Contacts, basis0, basis2, points, coe
         fb_c, fb_v, fb_k = lay.foot_cols(kb, db, points)
         rhs = g0 - np.einsum("nd,nd->n", dp, p0) - np.einsum("nd,nd->n", da, Fa0) - np.einsum("nd,nd->n", db, Fb0)
         rows.add(np.concatenate([cols, fa_c, fb_c], axis=1), np.concatenate([vals, -fa_v, -fb_v], axis=1),
-                 rhs - const + fa_k + fb_k, x_est, PRUNE)
+                 rhs - const + fa_k + fb_k, x_est, CRAWL.body_path.prune)
 
 
 def _sector_rows(rows, lay: _Layout, at: _Contacts, prob: Problem, basis0, points, c_est, com_rel, x_est) -> None:
@@ -385,18 +376,18 @@ def _sector_rows(rows, lay: _Layout, at: _Contacts, prob: Problem, basis0, point
             cc, cv, ck = lay.spline_cols(i0[sel], w0[sel], nw)
             fc2, fv2, fk2 = lay.foot_cols(stance_k, nw, points)
             rows.add(np.concatenate([cc, fc2], axis=1), np.concatenate([cv, -fv2], axis=1),
-                     -(k - np.einsum("nd,nd->n", nb, com_rel[sel])) - ck + fk2, x_est, PRUNE)
+                     -(k - np.einsum("nd,nd->n", nb, com_rel[sel])) - ck + fk2, x_est, CRAWL.body_path.prune)
 
 
 def _body_rows(rows, lay: _Layout, prob: Problem, knots_basis, jerk_basis) -> None:
     """The body's acceleration at the knots (c'' is linear between them) and its jerk per
-    interval, each within an octagon inscribed in its bound (COS8), less BODY_HEADROOM."""
+    interval, each within an octagon inscribed in its bound (COS8), less CRAWL.body_path.body_headroom."""
     (ik, wk), (ij, wj) = knots_basis, jerk_basis
     for o in OCTAGON:
         cc, cv, ck = lay.spline_cols(ik, wk, np.broadcast_to(o, (len(ik), 2)))
-        rows.add(cc, cv, prob.accel * COS8 * BODY_HEADROOM - ck)
+        rows.add(cc, cv, prob.accel * COS8 * CRAWL.body_path.body_headroom - ck)
         cc, cv, ck = lay.spline_cols(ij, wj, np.broadcast_to(o, (lay.spline.n, 2)))
-        rows.add(cc, cv, prob.jerk * COS8 * BODY_HEADROOM - ck)
+        rows.add(cc, cv, prob.jerk * COS8 * CRAWL.body_path.body_headroom - ck)
 
 
 def _first_coef(prob: Problem, count: int, coef: np.ndarray | None) -> np.ndarray:
@@ -411,7 +402,7 @@ def _first_coef(prob: Problem, count: int, coef: np.ndarray | None) -> np.ndarra
     return coef
 
 
-def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_trust: float = TRUST_FIRST) -> Solution:
+def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_trust: float = CRAWL.body_path.trust_first) -> Solution:
     """The sequence of programmes; returns the last round's solution. A warm start (``coef``
     and the stances' points from an earlier solution) needs fewer rounds and a smaller
     ``first_trust``.
@@ -419,7 +410,7 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
     Each round writes every row at the estimate — the support polygon (:func:`_support_rows`),
     the sectors (:func:`_sector_rows`), the body's acceleration and jerk (:func:`_body_rows`),
     the planted and the swinging joints' speeds — solves the programme within a trust region
-    around the footholds, and stops once they settle (CONVERGED)."""
+    around the footholds, and stops once they settle (CRAWL.body_path.converged)."""
     lay = _Layout(prob)
     spline, K, n_free, free_st = lay.spline, lay.count, lay.n_free, lay.free_st
     n_sw, n_ss, slack0 = lay.n_sw, lay.n_ss, lay.slack0
@@ -464,13 +455,13 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
         lo = np.full(lay.n_var, -np.inf)
         hi = np.full(lay.n_var, np.inf)
         fv_idx = lay.st_var[free_st]
-        trust = first_trust if rnd == 1 else min(first_trust, TRUST) * TRUST_SHRINK ** (rnd - 2)
+        trust = first_trust if rnd == 1 else min(first_trust, CRAWL.body_path.trust) * CRAWL.body_path.trust_shrink ** (rnd - 2)
         lo[fv_idx], hi[fv_idx] = points[free_st, 0] - trust, points[free_st, 0] + trust
         lo[fv_idx + 1], hi[fv_idx + 1] = points[free_st, 1] - trust, points[free_st, 1] + trust
         lo[slack0 : slack0 + 3 * n_sw + n_ss] = 0.0
         Pq, qq = _objective(spline, lay.coef_index, lay.pinned, n_free, lay.n_var, fv_idx,
                             points[free_st] if free_st else np.zeros((0, 2)))
-        qq[slack0 : slack0 + 3 * n_sw + n_ss] = SLACK_COST
+        qq[slack0 : slack0 + 3 * n_sw + n_ss] = CRAWL.body_path.slack_cost
         res_x, res_status = _qp(Pq, qq, A, b, lo, hi)
         if res_x is None:
             status = res_status
@@ -484,7 +475,7 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
         points = new_points
         if _DEBUG:
             _log.debug(f"    round {rnd}: {A[3][0]} rows, footholds moved up to {moved:.3f} cm")
-        if moved < CONVERGED:
+        if moved < CRAWL.body_path.converged:
             break
     stances = [Stance(st.leg, st.start, st.end, points[k].copy(), st.fixed) for k, st in enumerate(prob.stances)]
     if x is None:
@@ -500,7 +491,6 @@ def solve(prob: Problem, rounds: int = 6, coef: np.ndarray | None = None, first_
     return Solution(spline, coef, stances, peak, 0.0, None, rnd, status, excess)
 
 
-STANCE_PRUNE = 0.5  # stance joint rows are written where the estimate turns a joint at more than this share of its bound
 
 
 def _stance_rows(rows, prob: Problem, on, points, c_est, com_rel, cy, sy, yaw_rate, basis1, spline_cols, x_est,
@@ -534,7 +524,7 @@ def _stance_rows(rows, prob: Problem, on, points, c_est, com_rel, cy, sy, yaw_ra
         for sign in (1.0, -1.0):
             # sign·v ≤ bound + σ_leg (the slack's estimate is 0: pruning sees the speed alone)
             rows.add(cols[ok], np.concatenate([sign * vv, minus_one], axis=1)[ok],
-                     (bound[:, j] - sign * (kk + const_v[:, j]))[ok], x_est, (1.0 - STANCE_PRUNE) * bound[ok, j])
+                     (bound[:, j] - sign * (kk + const_v[:, j]))[ok], x_est, (1.0 - CRAWL.body_path.stance_prune) * bound[ok, j])
 
 
 def _joint_rows(rows, prob: Problem, legs, T, sa, sb, on, points, c_est, com_rel, cy, sy, yaw_rate,
@@ -648,7 +638,7 @@ def _model_com(prob: Problem, points, c_est, cy, sy, on, air_prev, air_next, air
 
 
 def _objective(spline: Spline, coef_index, pinned, n_free: int, n_var: int, foot_idx, foot_est):
-    """½xᵀPx + qᵀx: ∫|c''|² dt over the walk, plus PROXIMAL·|F − F_est|² for the footholds.
+    """½xᵀPx + qᵀx: ∫|c''|² dt over the walk, plus CRAWL.body_path.proximal·|F − F_est|² for the footholds.
 
     c'' is linear between knots: with a_j = c''(t_j) = (P_j − 2P_{j+1} + P_{j+2})/h²,
     ∫|c''|² = Σ h/3·(a_j² + a_j·a_{j+1} + a_{j+1}²). Pinned coefficients give the linear part.
@@ -679,8 +669,8 @@ def _objective(spline: Spline, coef_index, pinned, n_free: int, n_var: int, foot
         for dim in (0, 1):
             rows.append(foot_idx + dim)
             cols.append(foot_idx + dim)
-            vals.append(np.full(len(foot_idx), 2.0 * PROXIMAL))
-            q[foot_idx + dim] = -2.0 * PROXIMAL * foot_est[:, dim]
+            vals.append(np.full(len(foot_idx), 2.0 * CRAWL.body_path.proximal))
+            q[foot_idx + dim] = -2.0 * CRAWL.body_path.proximal * foot_est[:, dim]
     P = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_var, n_var))
     return sp.triu(P, format="csc"), q
 

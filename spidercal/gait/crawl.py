@@ -51,16 +51,12 @@ from . import bodypath, support, zmp
 from .loads import Loads, servo_array, walk_loads
 from .swing import SWING_BUDGET, swing_joints
 from .timelaw import cruise, quintic, raised_cosine_progress
+from .tuning import CRAWL
 
 LEG_INDEX = {leg: i for i, leg in enumerate(LEGS)}
 _DEBUG = bool(os.environ.get("SPIDERCAL_CRAWL_DEBUG"))  # the planner's rounds, logged at DEBUG
 _log = logging.getLogger("spidercal.gait")
-MIN_DUTY = 0.75  # one leg in the air at a time
 MAX_TURN = 2 * math.pi  # one command turns at most a full circle
-HOLD = 0.1  # s standing still at the start and at the end (the CoM moves first)
-LP_BUFFER = 0.1  # cm the linear programme keeps beyond the margin (between its samples)
-LP_EROSION = 0.4  # cm of sector the programme keeps free (the legs' own mass moves the body a little)
-COM_ROUNDS = 12  # at most, placing the body under the whole robot's CoM
 
 #: the cyclic swing orders (the first leg is the one that starts); every order
 #: of four legs is a rotation of one of these six
@@ -197,7 +193,7 @@ class Timing:
     (``stretch``: swing index in time order → factor, where that swing's joints
     need it) and single gaps more (``extra``: swing index → added seconds).
     ``lead`` is the time before the first lift (the robot stands still for
-    ``HOLD`` s, then the centre of mass moves over the first triangle),
+    ``CRAWL.timing.hold`` s, then the centre of mass moves over the first triangle),
     ``tail`` the time after the last landing.
     """
 
@@ -359,7 +355,7 @@ class Designer:
     def swing_budget(self, legs: np.ndarray, durations: np.ndarray, ramp: float, fb: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
         """What each joint's cruise may use in swings of ``durations`` s: its speed (N, 3) rad/s —
-        JOINT_HEADROOM of its top speed, the femur less what lifting the foot by ``step_height``
+        CRAWL.timing.joint_headroom of its top speed, the femur less what lifting the foot by ``step_height``
         takes (eq. 3.1's bump rises at up to 3.6/T of its height; tilting the femur by δ raises a
         foot ``ℓ`` out from joint 2 by about ℓ·δ, ℓ from ``fb`` (N, 2), the foot halfway in the
         body frame, or the sector's middle) — and the speed change (N, 3) rad/s a blend of ``ramp``
@@ -367,7 +363,7 @@ class Designer:
         (``π·Δv/(2ρT) ≤ a``, ``π²·Δv/(2ρ²T²) ≤ j``, timelaw.cruise)."""
         legs = np.asarray(legs, dtype=int)
         T = np.maximum(np.asarray(durations, dtype=float), 1e-3)[:, None]
-        top = self.cal.max_speed[legs] * JOINT_HEADROOM
+        top = self.cal.max_speed[legs] * CRAWL.timing.joint_headroom
         if fb is None:
             reach = np.array([float(self.secs[leg].r_centre) for leg in LEGS])[legs]
         else:
@@ -517,11 +513,10 @@ def cycle_gaps(d: Designer, order, an: Anchors, heading: float, swings, gaps, ra
 # --- the linear programme's problem, and the ticks ---------------------------------
 
 
-YAW_RAMP = 1.5  # s the heading takes to reach its cruise rate (and to stop)
 
 
 def _yaw_of(d: Designer, total: float):
-    ramp = min(YAW_RAMP, total / 3.0)
+    ramp = min(CRAWL.timing.yaw_ramp, total / 3.0)
 
     def yaw(t):
         return raised_cosine_progress(np.asarray(t, dtype=float), total, ramp, ramp)[0] * d.motion.phi
@@ -532,7 +527,7 @@ def _yaw_of(d: Designer, total: float):
 def _problem(d: Designer, timing: Timing, total: float, margin: float, erosion: float) -> tuple[bodypath.Problem, list]:
     """The stances (first and last on C_i, fixed; the others estimated at their anchors) and the rest."""
     m = d.motion
-    ramp = min(YAW_RAMP, total / 3.0)
+    ramp = min(CRAWL.timing.yaw_ramp, total / 3.0)
     events = timing.events()
     per_leg: dict[str, list[tuple[float, float]]] = {leg: [] for leg in LEGS}
     for leg, a, b in events:
@@ -556,7 +551,7 @@ def _problem(d: Designer, timing: Timing, total: float, margin: float, erosion: 
         start=to_world(m.pose(0.0), d.com_stance), end=to_world(m.pose(1.0), d.com_stance), sectors=d.ss,
         swings=[(LEG_INDEX[leg], a, b) for leg, a, b in events], blend=timing.blend,
         com_model=d.com_model if d.p.has_masses else None, ground=-d.H, lift=d.step_h,
-        joints=d.ground_joints, joint_budget=d.swing_budget, stance_speed=STANCE_HEADROOM * d.cal.max_speed,
+        joints=d.ground_joints, joint_budget=d.swing_budget, stance_speed=CRAWL.timing.stance_headroom * d.cal.max_speed,
     )
     return prob, events
 
@@ -604,12 +599,12 @@ def build(d: Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[
     # a fixed point, reached in a few rounds (the legs weigh less than the rest)
     footholds = feet_w.copy()  # where each stance's foot touches down
     runs = support.stance_runs(planted, stance_of)
-    for _ in range(COM_ROUNDS if d.p.has_masses else 1):
+    for _ in range(CRAWL.programme.com_rounds if d.p.has_masses else 1):
         body = np.concatenate([com_path - to_world(rot, com_rel), yaw[:, None]], axis=1)
         # a planted foot rolls on its round tip as its tibia tilts: a few rounds of the fixed
         # point (the roll is a few millimetres and barely moves the joints that make it)
         roll = np.zeros_like(feet_w)
-        for _r in range(ROLL_ROUNDS if d.foot_radius > 0 else 1):
+        for _r in range(CRAWL.programme.roll_rounds if d.foot_radius > 0 else 1):
             feet_w = footholds + roll
             fb = to_body(body[:, None, :], feet_w)  # planted feet; swinging ones are replaced below
             feet[..., 0] = fb[..., 0]
@@ -660,7 +655,6 @@ def build(d: Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[
     return plan, reach
 
 
-ROLL_ROUNDS = 8  # at most, for the planted feet's roll (each round shrinks the change some 30-fold)
 
 
 def _rolling(radius: float, theta: np.ndarray, body: np.ndarray, runs) -> np.ndarray:
@@ -716,7 +710,6 @@ def _labels(plan: CrawlPlan) -> list[str]:
 # --- checks ------------------------------------------------------------------------
 
 
-LOAD_SPARE = 0.01  # of stall torque a plan keeps below servo.max_load: whether it passes never hinges on round-off at the cap
 
 
 @dataclass
@@ -781,11 +774,11 @@ def check_plan(d: Designer, plan: CrawlPlan, reach: np.ndarray | None = None) ->
     fail(zm < need - 1e-6, "zmp", lambda i: f"{plan.label[i[0]]}: the ZMP is {zm[i]:+.2f} cm inside the support polygon (stability_margin {need:g})")
     fail(cm < need - 1e-6, "com", lambda i: f"{plan.label[i[0]]}: the centre of mass is {cm[i]:+.2f} cm inside the support polygon (stability_margin {need:g})")
     if plan.loads is not None:
-        # planned with LOAD_SPARE to spare: a 1e-3 change in the plan never flips it across the cap
+        # planned with CRAWL.checks.load_spare to spare: a 1e-3 change in the plan never flips it across the cap
         load = plan.loads.need
-        fail(load > d.max_load - LOAD_SPARE, "load", lambda i: (
+        fail(load > d.max_load - CRAWL.checks.load_spare, "load", lambda i: (
             f"{plan.label[i[0]]}: {names[i[1] * 3 + i[2]]} would need {load[i]:.1%} of its stall torque (a plan keeps "
-            f"{LOAD_SPARE:.0%} below servo.max_load {d.max_load[i[1], i[2]]:.0%}; footholds nearer the hips, a smaller "
+            f"{CRAWL.checks.load_spare:.0%} below servo.max_load {d.max_load[i[1], i[2]]:.0%}; footholds nearer the hips, a smaller "
             "gait.r_off + r_reach, ask less of the femur)"))
     a = np.linalg.norm(zmp.accel(plan.com, d.dt), axis=1)
     j = np.linalg.norm(zmp.jerk(plan.com, d.dt), axis=1)
@@ -813,7 +806,7 @@ def choose_order(d: Designer, erosion: float = 0.3) -> tuple[str, str, str, str]
     span = 2.0 * min(float(a.half_span.min()) for a in ans)
     for cyc in CYCLES:
         rate_u = span / (4 * swing + 0.4 - swing)
-        gaps = np.max([cycle_gaps(d, cyc, a, h, np.full(4, swing), (0.1,) * 4, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+        gaps = np.max([cycle_gaps(d, cyc, a, h, np.full(4, swing), (0.1,) * 4, rate_u, d.need + CRAWL.programme.lp_buffer) for a, h in zip(ans, heads)], axis=0)
         length = 4 * swing + float(np.sum(gaps))
         if length < best_len - 1e-9:
             best, best_len = cyc, length
@@ -826,14 +819,14 @@ def cycle_timing(d: Designer, order, ans, heads, rate_u: float, cycle: float, ga
     """One round of a cycle's timing at progress ``rate_u`` per second: each leg's fastest
     swing for a cycle of ``cycle`` s, then the gaps the triangles need between them (for every
     anchor set and heading in ``ans``/``heads``), padded so the duty factor never drops below
-    :data:`MIN_DUTY`. Returns (per-leg swings, gaps), s."""
+    :data:`CRAWL.timing.min_duty`. Returns (per-leg swings, gaps), s."""
     swings = _fastest_swing(d, ans, heads, rate_u, cycle)
-    need = np.max([cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + LP_BUFFER) for a, h in zip(ans, heads)], axis=0)
+    need = np.max([cycle_gaps(d, order, a, h, swings, gaps, rate_u, d.need + CRAWL.programme.lp_buffer) for a, h in zip(ans, heads)], axis=0)
     gaps = tuple(float(g) for g in need)
     cycle = float(np.sum(swings)) + sum(gaps)
     longest = float(np.max(swings))
-    if cycle < longest / (1 - MIN_DUTY):  # one leg in the air at a time: the duty factor never below 0.75
-        pad = (longest / (1 - MIN_DUTY) - cycle) / 4
+    if cycle < longest / (1 - CRAWL.timing.min_duty):  # one leg in the air at a time: the duty factor never below 0.75
+        pad = (longest / (1 - CRAWL.timing.min_duty) - cycle) / 4
         gaps = tuple(g + pad for g in gaps)
     return swings, gaps
 
@@ -850,7 +843,7 @@ def initial_timings(d: Designer, order, erosion: float = 0.3) -> list[Timing]:
     """
     heads = d.headings()
     ans = [d.anchors_at(h, erosion) for h in heads]
-    span = 2.0 * min(float(a.half_span.min()) for a in ans) * STRIDE_USE
+    span = 2.0 * min(float(a.half_span.min()) for a in ans) * CRAWL.timing.stride_use
 
     def settle(stride_of, swings, gaps):
         """(per-leg swings, gaps) for strides ``stride_of(cycle)`` (progress per cycle), a few fixed-point rounds."""
@@ -877,13 +870,13 @@ def initial_timings(d: Designer, order, erosion: float = 0.3) -> list[Timing]:
         cautious = (swings, gaps)  # the refitted stance would not fit the anchors' span
     out = [_timing(d, order, steps, *cautious)]
     best = None
-    fewest = max(1, int(math.ceil(1.0 / (per_cycle * STRIDE_STRETCH) - 1e-9)))
+    fewest = max(1, int(math.ceil(1.0 / (per_cycle * CRAWL.timing.stride_stretch) - 1e-9)))
     for n in [steps + 1] + list(range(steps - 1, fewest - 1, -1)):  # one more (shorter, quicker swings) or fewer
         cand = settle(lambda cycle, n=n: 1.0 / n, swings, gaps)
         c = float(np.sum(cand[0])) + sum(cand[1])
-        if (c - float(np.max(cand[0]))) / c / n > span * STRIDE_STRETCH + 1e-9:
+        if (c - float(np.max(cand[0]))) / c / n > span * CRAWL.timing.stride_stretch + 1e-9:
             continue  # the stance would be longer than even the stretched span
-        estimate = out[0].total * (1.0 - BOLDER_GAIN) if best is None else best.total
+        estimate = out[0].total * (1.0 - CRAWL.repairs.bolder_gain) if best is None else best.total
         tm = _timing(d, order, n, *cand)
         if tm.total < estimate - 1e-9:
             best = tm
@@ -893,28 +886,21 @@ def initial_timings(d: Designer, order, erosion: float = 0.3) -> list[Timing]:
 
 
 def _timing(d: Designer, order, cycles: int, swings, gaps) -> Timing:
-    lead = HOLD + max(0.2, max(gaps))
+    lead = CRAWL.timing.hold + max(0.2, max(gaps))
     return Timing(tuple(order), float(np.max(swings)), tuple(gaps), cycles, lead, lead, tick=d.dt,
                   leg_swing=tuple(float(v) for v in swings))
 
 
-STANCE_HEADROOM = 0.9  # of a joint's top speed a planted leg may use (the programme is first order)
-JOINT_HEADROOM = 0.9  # the swing time is chosen for 90 % of the joints' limits: the body's sway varies
 
 
 def _fastest_swing(d: Designer, ans, heads, rate_u: float, cycle: float) -> np.ndarray:
     """Per leg (LEGS order) the shortest swing time whose joints stay within speed, acceleration and jerk."""
     demand = np.max([_joint_demand(d, a, h, rate_u, rate_u * cycle) for a, h in zip(ans, heads)], axis=0)  # (C, 4)
-    fine = demand <= JOINT_HEADROOM
+    fine = demand <= CRAWL.timing.joint_headroom
     first = np.where(fine.any(axis=0), np.argmax(fine, axis=0), len(SWING_CANDIDATES) - 1)
     return SWING_CANDIDATES[first].astype(float)
 
 
-WARM_ROUNDS = 4  # programme rounds when starting from an earlier solution
-EXCESS_ROUNDS = 2  # at most, per attempt: swings lengthened where the programme says their joints need it
-EXCESS_SHARE = 0.5  # of the lengthening the programme asks for (it is first order and errs long)
-STRIDE_STRETCH = 1.25  # how far beyond the anchors' span a stance may be planned (the programme decides)
-STRIDE_USE = 1.0  # the share of the anchors' span the first plan asks for
 
 
 def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, max_attempts: int = 6,
@@ -947,7 +933,7 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     found: list[CrawlPlan] = []
     failures: list[Failure] = []
     for k, tm in reversed(list(enumerate(timings))):
-        plan, why = _search(d, tm, max_attempts if k == 0 else ALTERNATIVE_ATTEMPTS)
+        plan, why = _search(d, tm, max_attempts if k == 0 else CRAWL.repairs.alternative_attempts)
         if plan is not None:
             found.append(plan)
             if k > 0 and plan.attempts == 1:
@@ -960,13 +946,11 @@ def plan_crawl(profile: Profile, dx: float, dz: float, phi: float, order=None, m
     raise Refused(f"{worst.message}; no plan passed every check after {max_attempts} tries; nothing moved")
 
 
-BOLDER_GAIN = 0.05  # a bolder timing is tried only when its estimate is this much quicker
-ALTERNATIVE_ATTEMPTS = 3  # tries for the bolder timing (fewer cycles); the cautious one gets max_attempts
 
 
 def _search(d: Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | None, list[Failure]]:
     """Plan, check and repair from timing ``tm``: the first plan that passes every check, or the failures."""
-    margin, erosion = d.need + LP_BUFFER, LP_EROSION
+    margin, erosion = d.need + CRAWL.programme.lp_buffer, CRAWL.programme.lp_erosion
     failures: list[Failure] = []
     previous: tuple[bodypath.Solution, CrawlPlan] | None = None
     for attempt in range(1, max_attempts + 1):
@@ -974,10 +958,10 @@ def _search(d: Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | Non
         prob, events = _problem(d, tm, total, margin, erosion)
         if previous is not None:  # a repair of the last plan: start from it
             _warm_start(prob, previous[0])
-            sol = bodypath.solve(prob, rounds=WARM_ROUNDS, coef=_resample(previous[0], total), first_trust=bodypath.TRUST)
+            sol = bodypath.solve(prob, rounds=CRAWL.programme.warm_rounds, coef=_resample(previous[0], total), first_trust=CRAWL.body_path.trust)
         else:
             sol = bodypath.solve(prob)
-        for _ in range(EXCESS_ROUNDS):
+        for _ in range(CRAWL.repairs.excess_rounds):
             # the programme could not keep some swings' joints within their speed: those swings
             # get the time it says they need, and the programme runs again from where it was
             grow = {k: f for k, f in (sol.joint_excess or {}).items() if f > 1.01}
@@ -985,13 +969,13 @@ def _search(d: Designer, tm: Timing, max_attempts: int) -> tuple[CrawlPlan | Non
                 break
             stretch = dict(tm.stretch)
             for k, f in grow.items():
-                stretch[k] = stretch.get(k, 1.0) * (1.0 + EXCESS_SHARE * (f - 1.0))
+                stretch[k] = stretch.get(k, 1.0) * (1.0 + CRAWL.repairs.excess_share * (f - 1.0))
             tm = replace(tm, stretch=stretch)
             total = math.ceil(tm.total * d.rate - 1e-9) / d.rate
             previous_sol = sol
             prob, events = _problem(d, tm, total, margin, erosion)
             _warm_start(prob, previous_sol)
-            sol = bodypath.solve(prob, rounds=WARM_ROUNDS, coef=_resample(previous_sol, total), first_trust=bodypath.TRUST)
+            sol = bodypath.solve(prob, rounds=CRAWL.programme.warm_rounds, coef=_resample(previous_sol, total), first_trust=CRAWL.body_path.trust)
         plan = None
         if sol.status != "ok" or sol.shortfall > 1e-6:
             failures = [Failure("stance", np.zeros(1, dtype=int),
@@ -1050,7 +1034,7 @@ def _warm_start(prob: bodypath.Problem, sol: bodypath.Solution) -> None:
 
 def _resample(sol: bodypath.Solution, total: float) -> np.ndarray | None:
     """The last CoM path as spline coefficients on a new duration (stretched in time)."""
-    n = max(4, int(math.ceil(total / bodypath.KNOT)))
+    n = max(4, int(math.ceil(total / CRAWL.body_path.knot)))
     spline = bodypath.Spline(total, n)
     # coefficient j sits near time (j − 1)·h
     tj = np.clip((np.arange(spline.count) - 1) * spline.h, 0.0, total) * (sol.spline.total / total)
@@ -1108,7 +1092,7 @@ def _repair(d: Designer, tm: Timing, plan: CrawlPlan | None, failures, margin: f
             if 0 <= k < len(events):
                 stretch[k] = stretch.get(k, 1.0) * r * 1.03
     if "load" in kinds:
-        budget = d.max_load - LOAD_SPARE
+        budget = d.max_load - CRAWL.checks.load_spare
         over = plan.loads.need / budget  # (T, 4, 3): above 1 where a joint is short of torque
         swinging = ~plan.planted
         # a swinging leg short of torque is turning too fast (its motor's back-EMF eats the torque):

@@ -224,7 +224,8 @@ class Envelope:
 
 def design(profile: Profile, heading: float, elevation: float, rho: float) -> Gait:
     """Work out the gait of one direction (see the module's docstring)."""
-    from .crawl import LP_BUFFER, Motion, cycle_gaps, Designer, choose_order, cycle_timing
+    from .crawl import Designer, Motion, choose_order, cycle_gaps, cycle_timing
+    from .tuning import CRAWL
 
     c = math.cos(elevation)
     unit = (c * math.sin(heading), c * math.cos(heading), math.sin(elevation) / rho)  # per cm/s of |u|
@@ -254,7 +255,7 @@ def design(profile: Profile, heading: float, elevation: float, rho: float) -> Ga
     slow = []
     for share in SLOW_SHARES:
         v = share * top
-        need = cycle_gaps(d, order, an, 0.0, swings, gaps, v, d.need + LP_BUFFER)
+        need = cycle_gaps(d, order, an, 0.0, swings, gaps, v, d.need + CRAWL.programme.lp_buffer)
         g_t = np.array([max(g0, int(math.ceil(g / dt - 1e-9))) for g, g0 in zip(need, gap_t)], dtype=float)
         longest = float(np.min(spans / (v * dt) + np.array(swing_t)))  # the longest cycle, ticks
         extra = sum(g_t) - sum(gap_t)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from spidercal.gait import bodypath, crawl
+from spidercal.gait.tuning import CRAWL
 from spidercal.profile import load
 
 
@@ -19,7 +20,7 @@ def prob():
     d = crawl.Designer(p, crawl.Motion(0.0, 20.0, 0.0))
     tm = crawl.initial_timings(d, crawl.choose_order(d))[0]
     total = math.ceil(tm.total * d.rate - 1e-9) / d.rate
-    problem, _ = crawl._problem(d, tm, total, d.need + crawl.LP_BUFFER, crawl.LP_EROSION)
+    problem, _ = crawl._problem(d, tm, total, d.need + CRAWL.programme.lp_buffer, CRAWL.programme.lp_erosion)
     return problem
 
 
@@ -124,3 +125,18 @@ def test_the_body_rows_bound_its_acceleration(prob, solved):
         bodypath._body_rows(rows, lay, prob, spline.basis(knots, 2), jerk)
         lhs, b = evaluate(rows, lay.estimate(coef, np.array([st.point for st in prob.stances])))
         assert np.all(lhs <= b + 1e-9) == holds  # the plan: within; a kink of 5 cm in it: too violent
+
+
+def test_the_crawl_s_knobs_live_in_one_tuning_object():
+    """No tuning constant is left at the top of crawl.py or bodypath.py: they are CRAWL's."""
+    import re
+    from dataclasses import fields
+
+    from spidercal.gait import tuning
+
+    knobs = {f.name for section in fields(tuning.CrawlTuning) for f in fields(getattr(tuning.CRAWL, section.name))}
+    assert {"min_duty", "lp_buffer", "load_spare", "trust", "knot", "bolder_gain"} <= knobs
+    for module in (crawl, bodypath):
+        text = open(module.__file__, encoding="utf-8").read()
+        constants = set(re.findall(r"^([A-Z][A-Z_0-9]*) = ", text, flags=re.M))
+        assert not {c.lower() for c in constants} & knobs, constants

@@ -188,10 +188,11 @@ def test_a_joint_may_have_its_own_max_load_and_the_drive_holds_it(reference_text
 
 
 def test_a_walk_plans_under_max_load_with_its_spare():
-    from spidercal.gait.crawl import LOAD_SPARE, plan_crawl
+    from spidercal.gait.crawl import plan_crawl
+    from spidercal.gait.tuning import CRAWL
 
     plan = plan_crawl(PROFILE, 0.0, 20.0, 0.0)
-    assert plan.loads.need.max() <= 0.95 - LOAD_SPARE
+    assert plan.loads.need.max() <= 0.95 - CRAWL.checks.load_spare
 
 
 def test_a_walk_that_needs_more_torque_than_max_load_is_refused_naming_the_servo_and_the_phase(reference_text):

@@ -35,7 +35,7 @@ STEPS = ("channel", "direction", "zero", "negative_limit", "positive_limit")
 WIGGLE = 0.05  # rad either side of the zero, for the channel check
 NUDGE = 0.10  # rad, for the direction test
 
-#: what "positive" looks like on each joint (SPEC §1.1, eq. 2.1)
+#: what "positive" looks like on each joint (docs/reference.md#body-frame-and-names, eq. 2.1)
 POSITIVE_MEANS = {
     1: "the leg swings clockwise seen from above (from forward toward the right)",
     2: "the thigh (femur) tips down",
@@ -170,7 +170,7 @@ def record_changes(profile: Profile, leg: str, joint: int, what: str, us: float 
     """What recording ``what`` at pulse ``us`` (the servo's position now) sets — the value
     itself first, then what must move with it so that nothing else changes on the robot.
 
-    The chain (SPEC §1.4): σ = direction·(q − assembly_offset), µs = center + k·σ.
+    The chain (docs/reference.md#calibration-chain): σ = direction·(q − assembly_offset), µs = center + k·σ.
 
     - **zero**: this pulse becomes q = 0, i.e. ``assembly_offset' = −direction·σ``. An explicit
       limit L sits at the pulse of σ = direction·(L − a); to stay at that pulse it shifts by

@@ -1,8 +1,8 @@
 """Leg kinematics of the spider: forward and inverse, and the calibration chain.
 
-Frames and units (SPEC §1.1): body frame with ``z`` forward, ``x`` to the right
-(seen from behind), ``y`` up, origin at the body centre seen from above and at the
-lowest point of the body. Centimetres and radians throughout.
+Frames and units (docs/reference.md#body-frame-and-names): body frame with ``z``
+forward, ``x`` to the right (seen from behind), ``y`` up, origin at the body centre seen
+from above and at the lowest point of the body. Centimetres and radians throughout.
 
 Array convention (after StanfordQuadruped): the four legs are ordered
 ``LEGS = ("RF", "RB", "LF", "LB")``; joint ``1`` hip yaw, ``2`` hip pitch,
@@ -257,7 +257,7 @@ def forward_legs(legs: Legs, theta: np.ndarray) -> np.ndarray:
     return _tip(legs.mount, legs.d1, legs.d2, legs.d3, legs.d3x, np.asarray(theta, dtype=float))
 
 
-# --- the calibration chain (SPEC §1.4) -------------------------------------
+# --- the calibration chain (docs/reference.md#calibration-chain) ----------
 #
 #   θ  = offset + q                         kinematic angle, eq. (2.1)
 #   σ  = direction · (q − assembly_offset)  servo angle from its pulse centre
@@ -355,7 +355,7 @@ class CalibrationChain:
 
 @dataclass(frozen=True)
 class ServoChain(CalibrationChain):
-    """One servo's calibration chain (SPEC §1.4), plain floats: rad, µs, µs/rad."""
+    """One servo's calibration chain (docs/reference.md#calibration-chain), plain floats: rad, µs, µs/rad."""
 
     offset: float
     direction: int

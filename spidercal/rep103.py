@@ -1,20 +1,21 @@
 """The robot in ROS's terms (REP-103): axes, units and the names every export shares.
 
 **Axes.** ROS is x forward, y left, z up, in metres, yaw counter-clockwise seen from
-above. The body frame here (SPEC §1.1) is x right, y up, z forward, in cm, and a
-positive turn is clockwise. A point maps by the reflection ``M``::
+above. The body frame here (docs/reference.md#body-frame-and-names) is x right, y up,
+z forward, in cm, and a positive turn is clockwise. A point maps by the reflection ``M``::
 
     ROS x = our z      ROS y = −our x      ROS z = our y        (and ÷ 100: cm → m)
 
 ``M`` is a reflection, so a rotation by θ about our axis ``a`` is a rotation by −θ
 about ``M·a``: joint 1 (θ1 about our +y) turns by θ1 about ROS −z, joints 2 and 3 (about
 our +x = ROS −y) by θ about ROS +y. So a joint's position in ROS *is* θ of eq. (2.1),
-kinematic radians, with no offset and no sign change (SPEC §6).
+kinematic radians, with no offset and no sign change.
 
-**Names** (SPEC §6, the same in the URDF, the MJCF and an MCAP trace): ``base_link`` at
-the body frame's origin; per leg the joints ``<LEG>_1``, ``<LEG>_2``, ``<LEG>_3`` and the
-link ``<LEG>_foot`` at the eq. (2.1) tip; the world frame of a walk is ``world`` (the
-body frame at the start, on the ground: the body stands ``body.height`` above it).
+**Names** (the same in the URDF, the MJCF and an MCAP trace;
+docs/reference.md#body-frame-and-names): ``base_link`` at the body frame's origin; per
+leg the joints ``<LEG>_1``, ``<LEG>_2``, ``<LEG>_3`` and the link ``<LEG>_foot`` at the
+eq. (2.1) tip; the world frame of a walk is ``world`` (the body frame at the start, on
+the ground: the body stands ``body.height`` above it).
 """
 
 from __future__ import annotations

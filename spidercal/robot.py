@@ -87,7 +87,7 @@ def to_world(pose: np.ndarray, xz: np.ndarray) -> np.ndarray:
     """Body-frame points ``(..., 2)`` seen from body poses ``(..., 3)`` (x, z, yaw) → world ``(..., 2)``.
 
     The body's +z is ``(sin ψ, cos ψ)`` in the world and its +x ``(cos ψ, −sin ψ)``: a
-    positive yaw turns +z toward +x, a right turn (SPEC §1.1)."""
+    positive yaw turns +z toward +x, a right turn (docs/reference.md#body-frame-and-names)."""
     c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
     x, z = xz[..., 0], xz[..., 1]
     return np.stack([pose[..., 0] + c * x + s * z, pose[..., 1] - s * x + c * z], axis=-1)

@@ -1,7 +1,7 @@
 """Units at the edges, and the small expression language of profiles and options.
 
 Inside spidercal everything is centimetres and radians. Values written by people
-may carry units and small expressions (SPEC §1.4)::
+may carry units and small expressions (docs/reference.md#profile-fields)::
 
     0.34pi-0.1      -(0.34pi-0.005)      45deg      pi/4      20cm      0.2m
 

@@ -5,11 +5,12 @@ Every number comes from :func:`spidercal.description.describe` — the same
 description the MJCF model (:func:`spidercal.sim.model.mjcf`) is written from — so
 the two files hold the same frames, masses, inertias, joint axes and ranges.
 
-**Axes and names** (REP-103, SPEC §6, :mod:`spidercal.rep103`): x forward, y left,
-z up, metres, kg, N·m. ``base_link`` is the body frame's origin (the body centre seen
-from above, at the body's lowest point). It carries no inertia (KDL, which
-robot_state_publisher uses, refuses a root link with one): the trunk's mass and
-geometry sit on a link ``trunk`` fixed to it at identity. Per leg::
+**Axes and names** (REP-103, docs/reference.md#body-frame-and-names,
+:mod:`spidercal.rep103`): x forward, y left, z up, metres, kg, N·m. ``base_link`` is the
+body frame's origin (the body centre seen from above, at the body's lowest point). It
+carries no inertia (KDL, which robot_state_publisher uses, refuses a root link with
+one): the trunk's mass and geometry sit on a link ``trunk`` fixed to it at identity.
+Per leg::
 
     base_link ─RF_1 (revolute, axis 0 0 −1)→ RF_coxa ─RF_2 (axis 0 1 0)→ RF_femur
               ─RF_3 (axis 0 1 0)→ RF_tibia ─RF_foot_fixed (fixed)→ RF_foot

@@ -1,4 +1,4 @@
-"""Virtual servo controllers: a Pololu Maestro and a Lynxmotion SSC-32 (SPEC §4).
+"""Virtual servo controllers: a Pololu Maestro and a Lynxmotion SSC-32.
 
 Each emulator is a byte-in, byte-out machine: :meth:`feed` takes whatever bytes
 arrived (any chunking; the parser keeps its state between calls) and returns the

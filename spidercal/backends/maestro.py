@@ -1,6 +1,6 @@
 """Pololu Maestro servo controllers (Micro Maestro 6, Mini Maestro 12/18/24).
 
-Serial protocol (Pololu's manual, "Serial Servo Commands"), SPEC §4:
+Serial protocol (Pololu's manual, "Serial Servo Commands"):
 
 - compact protocol: a command byte (top bit set), then data bytes (top bit clear);
 - Pololu protocol: ``0xAA``, the device number, the command byte with its top

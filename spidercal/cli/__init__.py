@@ -1,7 +1,7 @@
 """The command line: thin typer commands over the library, errors in one place.
 
 Every command parses its input, calls one library function and renders the
-result. Errors become one line on stderr and an exit code (SPEC §3.1) here, in
+result. Errors become one line on stderr and an exit code (docs/reference.md#exit-codes) here, in
 :func:`main`, and nowhere else; ``--debug`` shows the traceback instead.
 """
 

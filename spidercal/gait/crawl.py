@@ -65,7 +65,7 @@ COM_ROUNDS = 12  # at most, placing the body under the whole robot's CoM
 #: the cyclic swing orders (the first leg is the one that starts); every order
 #: of four legs is a rotation of one of these six
 CYCLES = [
-    ("RF", "LB", "LF", "RB"),  # the lateral sequence walking forward (SPEC §6)
+    ("RF", "LB", "LF", "RB"),  # the lateral sequence walking forward
     ("RF", "LF", "LB", "RB"),  # fastest sideways
     ("RF", "RB", "LB", "LF"),
     ("RF", "LB", "RB", "LF"),

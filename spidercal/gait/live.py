@@ -1,8 +1,8 @@
 """The drive engine in a process of its own, a step ahead of the servos.
 
 The engine plans a step in tens of milliseconds (:mod:`.balance`) — longer than a control
-period, and a solver in the control process would stall it (SPEC §7.4: a thread does not
-help, the interpreter's lock is shared). :class:`LiveDrive` runs :class:`~.drive.Drive` in
+period, and a solver in the control process would stall it (a thread does not
+help: the interpreter's lock is shared). :class:`LiveDrive` runs :class:`~.drive.Drive` in
 a child process that keeps :data:`AHEAD` ticks ready beyond the last one the control loop
 took — :data:`AHEAD_IDLE` while the robot stands idle, so that a command given then is not
 queued behind 0.4 s of standing; the loop only passes commands on and takes ticks. Should

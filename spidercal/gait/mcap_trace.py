@@ -4,12 +4,12 @@ From the records of :func:`spidercal.gait.trace.trace_records` (or a JSON Lines 
 back by :func:`~spidercal.gait.trace.read_trace`), one message per tick on each of:
 
 ``/joint_states`` — ``sensor_msgs/msg/JointState``
-    ``name`` the twelve joints as in the URDF (``RF_1`` … ``LB_3``, SPEC §6), ``position``
-    θ of eq. (2.1) (the trace's ``theta``, rad), ``velocity`` dθ/dt (rad/s) by finite
-    differences over the ticks' θ and t: central, (θ[k+1] − θ[k−1]) / (t[k+1] − t[k−1]),
-    one-sided at the first and the last tick (0 for a walk of one tick) — from the trace
-    alone, so that a converted JSON Lines trace gives the very same numbers; ``effort``
-    empty; ``header.frame_id`` empty.
+    ``name`` the twelve joints as in the URDF (``RF_1`` … ``LB_3``:
+    docs/reference.md#body-frame-and-names), ``position`` θ of eq. (2.1) (the trace's
+    ``theta``, rad), ``velocity`` dθ/dt (rad/s) by finite differences over the ticks' θ
+    and t: central, (θ[k+1] − θ[k−1]) / (t[k+1] − t[k−1]), one-sided at the first and the
+    last tick (0 for a walk of one tick) — from the trace alone, so that a converted JSON
+    Lines trace gives the very same numbers; ``effort`` empty; ``header.frame_id`` empty.
 ``/tf`` — ``tf2_msgs/msg/TFMessage``
     one ``world → base_link`` transform: :func:`spidercal.rep103.body_pose` of the tick's
     body x, z, yaw and height (REP-103 axes, m).

@@ -1,4 +1,4 @@
-"""A walk command from a ROS ``geometry_msgs/Pose`` (SPEC §1.1, issue: ``walk --pose``).
+"""A walk command from a ROS ``geometry_msgs/Pose`` (docs/reference.md#body-frame-and-names; ``walk --pose``).
 
 ``rostopic pub`` prints and takes a Pose as YAML::
 

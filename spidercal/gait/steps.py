@@ -1,4 +1,4 @@
-"""The crawl planner's geometry (SPEC §2): how far a foot can step, in which order.
+"""The crawl planner's geometry: how far a foot can step, in which order.
 
 These are the thesis's building blocks, as pure functions of the reach sectors
 (:mod:`spidercal.reach`), all in the body frame seen from above, ``(x, z)`` cm:

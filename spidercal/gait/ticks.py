@@ -28,7 +28,7 @@ class Ticks:
     us: np.ndarray  # (T, 4, 3)
     margin: np.ndarray  # (T,) CoM margin over the support polygon, cm
     com: np.ndarray | None = None  # (T, 2) the robot's CoM ground point, world
-    zmp: np.ndarray | None = None  # (T, 2) its zero-moment point (SPEC §6), world
+    zmp: np.ndarray | None = None  # (T, 2) its zero-moment point (docs/reference.md#what-every-tick-keeps), world
     zmp_margin: np.ndarray | None = None  # (T,) the ZMP's margin over the support polygon, cm
     sag: np.ndarray | None = None  # (T, 4, 3) rad each servo gives under its load: theta = offset + q + sag
     torque_need: np.ndarray | None = None  # (T, 4, 3) share of its stall torque each servo needs

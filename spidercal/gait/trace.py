@@ -1,4 +1,5 @@
-"""`walk --trace`: a walk's ticks as a trace — JSON Lines (SPEC §3.3) or MCAP.
+"""`walk --trace`: a walk's ticks as a trace — JSON Lines or MCAP (their keys and units:
+docs/reference.md#trace-format-json-lines).
 
 Both formats are written from the same records (:func:`trace_records`: a header, one
 frame per tick, a summary — the JSON Lines trace, line by line). ``walk --trace x.mcap``
@@ -41,12 +42,13 @@ def start_ns() -> int:
 
 
 def trace_records(profile: Profile, walk, start: int | None = None, mode: str = "walk") -> list[dict]:
-    """SPEC §3.3's records of a walk (or a drive): a header, one frame per tick, a summary.
+    """The records of a walk (or a drive): a header, one frame per tick, a summary.
 
-    Beyond SPEC §3.3's keys, a frame carries ``zmp_margin`` (cm: the zero-moment
-    point over the planted feet), ``com`` / ``zmp`` (world x, z, cm) and, when the
-    servos are aimed past their load's sag, ``sag`` (rad per joint: ``theta`` is where
-    the leg is, ``q`` and ``us`` what is sent, ``theta = offset + q + sag``); the header
+    Besides the keys every frame must have (docs/reference.md#trace-format-json-lines), a
+    frame carries ``zmp_margin`` (cm: the zero-moment point over the planted feet),
+    ``com`` / ``zmp`` (world x, z, cm) and, when the servos are aimed past their load's
+    sag, ``sag`` (rad per joint: ``theta`` is where the leg is, ``q`` and ``us`` what is
+    sent, ``theta = offset + q + sag``); the header
     names the ``gait`` and the ``start`` (ns since the Unix epoch: when the trace was
     written, just before the walk — an MCAP's stamps are ``start + t``); the summary
     adds ``min_zmp_margin`` and ``duration``.
@@ -116,7 +118,7 @@ def write_trace(path, profile: Profile, walk, option: str = "--trace", mode: str
 
 
 def write_jsonl(path, records: list[dict], option: str = "--trace") -> None:
-    """SPEC §3.3: one JSON object per line."""
+    """One JSON object per line."""
     from ..fileio import atomic_write
 
     text = "".join(json.dumps(r) + "\n" for r in records)
@@ -178,7 +180,8 @@ def _check_header(r: dict) -> None:
         raise _Bad("the header's start is not a whole number of ns since 1970")
 
 
-_FRAME_KEYS = ("t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin")  # SPEC §3.3
+#: the keys every frame has (docs/reference.md#trace-format-json-lines)
+_FRAME_KEYS = ("t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin")
 
 
 def _check_frame(r: dict, previous_t: float | None) -> float:
@@ -221,9 +224,10 @@ def _check_summary(r: dict) -> None:
 
 
 def read_trace(path) -> list[dict]:
-    """The records of a JSON Lines trace (SPEC §3.3), every line checked: a header first,
-    frames whose ``t`` increases, a summary last. A file that cannot be read or a line
-    that is not such a record is :class:`BadInput` naming the file and the line."""
+    """The records of a JSON Lines trace (docs/reference.md#trace-format-json-lines), every
+    line checked: a header first, frames whose ``t`` increases, a summary last. A file
+    that cannot be read or a line that is not such a record is :class:`BadInput` naming
+    the file and the line."""
     from ..untrusted import NotRead, read_regular
 
     path = Path(path)

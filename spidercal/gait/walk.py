@@ -9,7 +9,8 @@ slid its ball tips instead of rolling them; ``--gait static`` says so.
 
 :func:`plan_walk` returns a :class:`Walk`; the CLI, the trace, the plot and the
 benchmarks use nothing else. Every tick carries the robot's centre of mass and
-its ZMP (SPEC §6: ``c − (h/g)·a``), and both margins over the support polygon.
+its ZMP (``c − (h/g)·a``: docs/reference.md#what-every-tick-keeps), and both margins
+over the support polygon.
 """
 
 from __future__ import annotations
@@ -109,10 +110,11 @@ def plan_walk(profile: Profile, dx: float, dz: float, phi: float, gait: str = "c
     """Plan and check a walk; :class:`~spidercal.errors.Refused` (nothing moved) when it cannot be walked.
 
     ``order``: None (the fastest for the direction), ``"thesis"`` (the thesis's rule,
-    SPEC §2.7), or four legs. ``sag``: aim each servo past its planned angle by what it
-    gives under its load (:mod:`.loads`: τ / ``servo.stiffness``), so that the loaded legs
-    reach the plan; the ticks' ``q`` and ``us`` are then what is sent, ``theta`` and
-    ``feet`` where the legs are, and ``theta = offset + q + sag``.
+    ``--order thesis`` in the README's Walking), or four legs. ``sag``: aim each servo
+    past its planned angle by what it gives under its load (:mod:`.loads`: τ /
+    ``servo.stiffness``), so that the loaded legs reach the plan; the ticks' ``q`` and
+    ``us`` are then what is sent, ``theta`` and ``feet`` where the legs are, and
+    ``theta = offset + q + sag``.
     """
     check_gait(gait, engine)
     started = time.perf_counter()

@@ -1,7 +1,8 @@
 """The zero-moment point of a centre-of-mass path, and its finite differences.
 
-Cart-table model (SPEC §6): a centre of mass at height ``h`` above the ground
-whose horizontal acceleration is ``a`` presses on the ground as if it stood at
+Cart-table model (docs/reference.md#what-every-tick-keeps): a centre of mass at height
+``h`` above the ground whose horizontal acceleration is ``a`` presses on the ground as if
+it stood at
 
     p_zmp = c − (h / g) · a            c: the CoM's ground projection, g = 981 cm/s²
 

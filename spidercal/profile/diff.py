@@ -23,7 +23,7 @@ from typing import Any
 from ..kinematics import JOINTS, LEGS
 from .model import SERVO_KEYS, Profile
 
-#: the unit of each field, as a profile writes it (SPEC §3.2: cm, rad, µs)
+#: the unit of each field, as a profile writes it (docs/reference.md#profile-fields: cm, rad, µs)
 UNITS: dict[str, str] = {
     "center_us": "µs", "us_per_rad": "µs/rad", "range": "rad", "travel": "rad", "max_speed": "rad/s",
     "max_accel": "rad/s²", "max_jerk": "rad/s³", "torque": "N·m", "stiffness": "N·m/rad", "rotor_inertia": "kg·m²",

@@ -7,7 +7,7 @@ robot, unchanged; only the pulses cross over:
 
 - **Pulses → joints.** A channel is wired to a joint as the robot's profile
   says; a pulse becomes a kinematic angle through the calibration chain
-  (SPEC §1.4) inverted: ``q = direction·(µs − center_us)/us_per_rad +
+  (docs/reference.md#calibration-chain) inverted: ``q = direction·(µs − center_us)/us_per_rad +
   assembly_offset``, ``θ = offset + q`` — which is the servo's position
   actuator's target. ``0`` µs is "pulses off": that servo's actuator gives no
   torque and the joint goes limp. Its motor is then open-circuit, so the
@@ -51,9 +51,9 @@ until the foot lifts ``LIFT_CLEARANCE`` (1 mm) clear; a foot that leaves the
 floor without lifting that far is bouncing (counted per leg) and its episode
 goes on. Body contact (a trunk or link geom on the floor: how often, when
 first, which); and where the trunk ended up in the world
-frame of SPEC §3.3 (the trunk's pose on the ground when the metrics began,
-x right, z forward, yaw + = a right turn), with the error against an expected
-pose.
+frame of a walk (docs/reference.md#body-frame-and-names; here the trunk's pose on the
+ground when the metrics began, x right, z forward, yaw + = a right turn), with the
+error against an expected pose.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ this module only writes them as MJCF.
 
 **Frames.** MuJoCo's world is REP-103 in metres: x forward, y left, z up, the
 floor the plane z = 0. The body frame here is x right, y up, z forward in cm
-(SPEC §1.1), so a point maps by the reflection ``M``::
+(docs/reference.md#body-frame-and-names), so a point maps by the reflection ``M``::
 
     ROS x = our z      ROS y = −our x      ROS z = our y        (and ÷ 100: cm → m)
 

@@ -61,7 +61,7 @@ MAX_TURN = 2 * math.pi  # one command turns at most a full circle
 #: the cyclic swing orders (the first leg is the one that starts); every order
 #: of four legs is a rotation of one of these six
 CYCLES = [
-    ("RF", "LB", "LF", "RB"),  # the lateral sequence walking forward (SPEC §6)
+    ("RF", "LB", "LF", "RB"),  # the lateral sequence walking forward
     ("RF", "LF", "LB", "RB"),  # fastest sideways
     ("RF", "RB", "LB", "LF"),
     ("RF", "LB", "RB", "LF"),

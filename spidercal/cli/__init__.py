@@ -25,7 +25,8 @@ reference robot (komaromi-2022) is used whenever --profile is not given.
 Units: cm and rad; values may carry units (20mm, 45deg, 0.25pi).
 
 Exit codes: 0 ok, 1 refused or invalid (nothing moved), 2 bad input,
-3 device or communication error, 130 interrupted.
+3 device or communication error, 130 interrupted (143 SIGTERM, 129 SIGHUP).
+Reference (fields, traces, exit codes): docs/reference.md in the repository.
 """
 
 #: the module that holds each command; it is imported when the command runs or shows its

@@ -1,4 +1,4 @@
-"""The calibration chain θ ↔ q ↔ σ ↔ µs (SPEC §1.4) is written once, in
+"""The calibration chain θ ↔ q ↔ σ ↔ µs (the calibration chain (docs/reference.md)) is written once, in
 :mod:`spidercal.kinematics`, and every part of spidercal that turns a joint angle into a
 pulse — the safety gate, the gait's ticks, `fk`, `profile show`, `record`, `jog` — gives
 the same answer as that one function: for the bundled profile, and for one edited so
@@ -64,7 +64,7 @@ def test_the_chain_round_trips_and_is_the_spec_formula(profile_path):
     cal = p.calibration()
     q = within_limits(p, np.random.default_rng(1))
     us = cal.us(q)
-    # SPEC §1.4, written out once more here, independently of the code
+    # the calibration chain (docs/reference.md), written out once more here, independently of the code
     assert us == pytest.approx(cal.center_us + cal.us_per_rad * cal.direction * (q - cal.assembly_offset), abs=1e-9)
     assert cal.q_from_us(us) == pytest.approx(q, abs=1e-9)
     theta = cal.theta(q)

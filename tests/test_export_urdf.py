@@ -1,6 +1,6 @@
 """`spidercal export urdf|mjcf`: the URDF read by a real URDF parser (yourdfpy) is eq. (2.1)
 in REP-103 axes, holds the profile's limits and a ros2_control block, and agrees with the
-MJCF number for number (SPEC §1, §6)."""
+MJCF number for number (docs/reference.md, Body frame and names)."""
 
 from __future__ import annotations
 

@@ -198,7 +198,7 @@ def test_calibration_chain_round_trips(q, direction, assembly, offset, center, p
 
 
 def test_calibration_chain_matches_spec_convention():
-    # SPEC §1.4: at q = assembly_offset the servo is at its pulse centre; direction flips σ.
+    # the calibration chain (docs/reference.md): at q = assembly_offset the servo is at its pulse centre; direction flips σ.
     assert sigma_to_us(q_to_sigma(0.02, -1, 0.02), 1500, 636.62) == 1500
     assert q_to_sigma(0.12, -1, 0.02) == pytest.approx(-0.1)
     assert sigma_to_us(math.pi / 2, 1500, 636.62) == pytest.approx(1500 + 1000, abs=0.01)  # 1000 µs per 90°

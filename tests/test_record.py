@@ -2,7 +2,7 @@
 
 The check is on the robot, not in q: the pulse (µs) at which each limit sits. A new zero
 must leave every limit's pulse where it was; a flipped direction must leave the pair of
-limit pulses the same (they swap sides). Pulses are worked out here from SPEC §1.4:
+limit pulses the same (they swap sides). Pulses are worked out here from the calibration chain (docs/reference.md):
 
     σ = direction · (q − assembly_offset),   µs = center_us + us_per_rad · σ
 """

@@ -1,7 +1,7 @@
 """`spidercal status`: every servo's target, read-back, limits and state, and the controller's
 errors — against the dry-run controller and the Maestro emulator over a pty, in-process.
 
-Expected pulses are worked out here from the profile text with SPEC §1.4
+Expected pulses are worked out here from the profile text with the calibration chain (docs/reference.md)
 (µs = center_us + us_per_rad · direction · (q − assembly_offset)), not taken from
 the library. A status must never move anything: the Maestro tests decode every byte
 it sent and find only questions.

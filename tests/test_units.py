@@ -1,4 +1,4 @@
-"""The expression language of profiles and options (SPEC §1.4), parsed without eval."""
+"""The expression language of profiles and options (the calibration chain (docs/reference.md)), parsed without eval."""
 
 import math
 

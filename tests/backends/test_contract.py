@@ -2,7 +2,7 @@
 
 The same tests run against the dry-run backend and against the real Maestro and
 SSC-32 backends talking through pyserial over a pseudo-terminal to the emulators
-(SPEC §4; STYLE: "the tests drive the real serial code over a pty"). Time is
+(the controllers' manuals; STYLE: "the tests drive the real serial code over a pty"). Time is
 real and short: servos are slowed with ``set_speed`` so motion can be watched.
 
 Wire frames are read back from the pty server's log (``rx <hex>``, one line per
@@ -242,7 +242,7 @@ def test_a_pulse_no_controller_can_give_raises_device_error_and_moves_nothing(co
 
 
 def set_target_bytes(ch: int, us: float) -> bytes:
-    """Written here from SPEC §4, not imported: quarter-µs as two 7-bit bytes, low first."""
+    """Written here from the controllers' manuals, not imported: quarter-µs as two 7-bit bytes, low first."""
     q = round(us * 4)
     return bytes([0x84, ch, q & 0x7F, q >> 7])
 

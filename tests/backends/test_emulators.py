@@ -1,6 +1,6 @@
 """The Maestro and SSC-32 emulators, byte for byte, with a fake clock and over a real pty.
 
-The frames are checked against an independent decoder written here from SPEC §4,
+The frames are checked against an independent decoder written here from the controllers' manuals,
 so that a mistake shared by the emulator and the backends cannot hide.
 """
 
@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from spidercal.backends.emulators import MaestroEmulator, Ssc32Emulator, start_pty_thread
 
 # ---------------------------------------------------------------------------------------
-# An independent reading of SPEC §4 (nothing imported from the emulators)
+# An independent reading of the controllers' manuals (nothing imported from the emulators)
 
 MAESTRO_LENGTHS = {0x84: 3, 0x87: 3, 0x89: 3, 0x90: 1, 0x93: 0, 0xA1: 0, 0xA2: 0}
 
@@ -108,7 +108,7 @@ def maestro(clock) -> MaestroEmulator:
 
 
 # ---------------------------------------------------------------------------------------
-# Maestro: the SPEC examples
+# Maestro: the manual's examples
 
 
 def test_spec_set_target_bytes_set_channel_2_to_1500_us(maestro):

@@ -2,7 +2,7 @@
 
 Each fault must end as a :class:`DeviceError` in the library and, through the
 command line, as exit 3 with exactly one line ``spidercal: error: ...`` on
-stderr and no traceback (SPEC §3.1). Servers run on real pseudo-terminals in
+stderr and no traceback (docs/reference.md, Exit codes). Servers run on real pseudo-terminals in
 this process; every one is stopped when its test ends, and every wait has a
 timeout, so no test can hang.
 """

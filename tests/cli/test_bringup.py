@@ -4,7 +4,7 @@ Every command runs as a user runs it, ``spidercal.cli.main`` in this process (th
 ``cli`` fixture: real code paths, a clock whose sleeps pass at once) on a writable copy
 of the reference profile and a per-test dry-run state file, so nothing here ever
 touches the bundled profile or ``~/.local/state``. Expected numbers are worked
-out here from the profile text with SPEC §1.4, not taken from the library:
+out here from the profile text with the calibration chain (docs/reference.md), not taken from the library:
 
     σ  = direction · (q − assembly_offset)
     µs = center_us + us_per_rad · σ
@@ -37,8 +37,8 @@ from ..conftest import line_of, edit
 
 PI = math.pi
 LEGS = ("RF", "RB", "LF", "LB")
-QUADRANT = {"RF": (1, 1), "RB": (1, -1), "LF": (-1, 1), "LB": (-1, -1)}  # SPEC table 2: (sx, sz)
-# SPEC §1.4, thesis table 3: the joint zeros (rad)
+QUADRANT = {"RF": (1, 1), "RB": (1, -1), "LF": (-1, 1), "LB": (-1, -1)}  # the thesis's table 2: (sx, sz)
+# the thesis's table 3: the joint zeros (rad)
 OFFSETS = {
     "RF": (0.25 * PI, -0.16 * PI, 0.5 * PI),
     "RB": (0.75 * PI, -0.16 * PI, 0.5 * PI),
@@ -48,7 +48,7 @@ OFFSETS = {
 RANGE = 0.34 * PI
 RF2_POSITIVE = 0.34 * PI + 0.02  # thesis table 6
 RF2_NEGATIVE = 0.02 - RANGE  # default: assembly_offset − range
-# SPEC §1.4, thesis table 6: (negative, positive); None is the default, assembly_offset ∓ 0.34π
+# the thesis's table 6: (negative, positive); None is the default, assembly_offset ∓ 0.34π
 LIMITS = {
     ("RF", 1): (-0.25 * PI, 0.25 * PI), ("RF", 2): (None, 0.34 * PI + 0.02), ("RF", 3): (None, 0.34 * PI - 0.1),
     ("RB", 1): (-0.25 * PI, 0.25 * PI), ("RB", 2): (-(0.34 * PI - 0.1), None), ("RB", 3): (-(0.34 * PI - 0.005), None),
@@ -84,7 +84,7 @@ class JointFacts:
         return self.direction * (us - self.center_us) / self.us_per_rad + self.assembly_offset
 
     def limits(self) -> tuple[float, float]:
-        """The reference robot's limits in q (SPEC table 6, defaults filled in)."""
+        """The reference robot's limits in q (the thesis's table 6, defaults filled in)."""
         lo, hi = LIMITS[(self.leg, self.joint)]
         return (self.assembly_offset - RANGE if lo is None else lo, self.assembly_offset + RANGE if hi is None else hi)
 
@@ -541,7 +541,7 @@ def _Rx(t):
 
 
 def foot_tip(leg_doc: dict, theta) -> np.ndarray:
-    """SPEC eq. (2.1), written out as matrices."""
+    """eq. (2.1) of the thesis, written out as matrices."""
     t1, t2, t3 = theta
     m = (
         _T(*leg_doc["mount"]) @ _Ry(t1) @ _T(0, 0, leg_doc["d1"]) @ _Rx(t2) @ _T(0, 0, leg_doc["d2"])

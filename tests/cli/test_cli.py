@@ -156,7 +156,7 @@ def test_fk_and_ik_json_round_trip(cli, reference_path):
     ik = json.loads(r.stdout)
     assert ik["leg"] == "RF"
     assert max(abs(a - b) for a, b in zip(ik["theta"], fk["theta"])) < 1e-9
-    # and the foot fk printed is where SPEC eq. (2.1), written out in the test, puts it
+    # and the foot fk printed is where eq. (2.1) of the thesis, written out in the test, puts it
     import yaml
 
     from .test_bringup import foot_tip
@@ -177,7 +177,7 @@ def test_ik_text_shows_the_calibration_chain(cli, reference_path):
     m = re.fullmatch(r"LB θ = \(([-+]\d+\.\d{6}), ([-+]\d+\.\d{6}), ([-+]\d+\.\d{6})\) rad", first.strip())
     assert m, first
     theta = [float(v) for v in m.groups()]
-    # the printed θ puts the foot where it was asked: SPEC eq. (2.1), written out in the test
+    # the printed θ puts the foot where it was asked: eq. (2.1) of the thesis, written out in the test
     doc = yaml.safe_load(reference_path.read_text(encoding="utf-8"))
     assert foot_tip(doc["legs"]["LB"], theta) == pytest.approx([-13, -6, -15], abs=1e-4)
     assert header.split() == ["servo", "θ", "q", "σ", "µs", "limits", "(q)"]
@@ -185,7 +185,7 @@ def test_ik_text_shows_the_calibration_chain(cli, reference_path):
     for j, row in enumerate(rows, start=1):
         f = facts(reference_path, "LB", j)
         name, th, q, sigma, us, lo, _, hi = row.split()
-        want_q = theta[j - 1] - OFFSETS["LB"][j - 1]  # θ = offset + q (SPEC §1.4)
+        want_q = theta[j - 1] - OFFSETS["LB"][j - 1]  # θ = offset + q (the calibration chain (docs/reference.md))
         lower, upper = f.limits()
         # printed to 4 decimals (µs to 1), from θ printed to 6
         assert (float(th), float(q), float(sigma)) == pytest.approx((theta[j - 1], want_q, f.sigma(want_q)), abs=6e-5), row

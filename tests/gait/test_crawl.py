@@ -39,7 +39,7 @@ def planned(request):
 
 def test_the_zmp_and_the_com_stay_inside_on_every_tick(planned):
     plan, _ = planned
-    # the ZMP recomputed from the CoM path (SPEC §6), not taken from the plan
+    # the ZMP recomputed from the CoM path (docs/reference.md, What every tick keeps), not taken from the plan
     z = zmp.zmp(plan.com, plan.com_height, DT)
     assert np.allclose(z, plan.zmp)
     assert support.margins(plan.support, z).min() >= NEED - 1e-6

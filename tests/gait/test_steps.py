@@ -1,4 +1,4 @@
-"""The planner's geometry (SPEC §2): crossings, step limits, turns, step count, order."""
+"""The planner's geometry: crossings, step limits, turns, step count, order."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""`spidercal walk --trace`: every promise checked from the trace itself (SPEC §3.3)."""
+"""`spidercal walk --trace`: every promise checked from the trace itself (docs/reference.md, Trace format)."""
 
 import json
 import math
@@ -51,8 +51,8 @@ def test_trace_layout(walked):
     assert summary["type"] == "summary" and {"type", "steps", "body", "min_margin"} <= set(summary)
     assert {"min_zmp_margin", "duration"} <= set(summary)
     assert frames and all(f["type"] == "frame" for f in frames)
-    keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}  # SPEC §3.3
-    assert all(set(f) == keys | {"zmp_margin", "com", "zmp", "sag", "compute_ms"} for f in frames)  # SPEC §7.2 too
+    keys = {"type", "t", "phase", "body", "stance", "feet", "theta", "q", "us", "margin"}  # docs/reference.md, Trace format
+    assert all(set(f) == keys | {"zmp_margin", "com", "zmp", "sag", "compute_ms"} for f in frames)  # and a drive's (docs/reference.md)
     t = np.array([f["t"] for f in frames])
     assert np.allclose(np.diff(t), 1 / RATE)  # one frame per tick, no gaps
 

@@ -1,4 +1,4 @@
-"""The MJCF model: eq. (2.1) exactly, the servos, the masses, what collides (SPEC §1, §6)."""
+"""The MJCF model: eq. (2.1) exactly, the servos, the masses, what collides (docs/reference.md, Body frame and names)."""
 
 from __future__ import annotations
 

@@ -51,7 +51,7 @@ def test_on_a_slippery_floor_the_feet_slide(good):
 
 @pytest.mark.parametrize("degrees", [30.0, -30.0])
 def test_a_positive_turn_is_a_right_turn(degrees):
-    """SPEC §1.1: phi > 0 turns +z toward +x, clockwise seen from above (ROS yaw = −phi)."""
+    """The body frame (docs/reference.md): phi > 0 turns +z toward +x, clockwise seen from above (ROS yaw = −phi)."""
     r = walk(0.0, 0.0, math.radians(degrees)).report
     assert math.degrees(r.pose[2]) == pytest.approx(degrees, abs=3.0)
     assert abs(r.yaw_error) < 3.0

@@ -48,45 +48,8 @@ from . import balance, checks, loads
 from .envelope import Envelope, Gait, twist_norm
 from .goal import Errand, finite
 from .swing import swing_joints
+from .tuning import DRIVE
 from .zmp import G
-
-#: the window: ticks planned ahead at every touchdown, and the jerk blocks (ticks)
-WINDOW, BLOCK = 120, 5
-SETTLE = 20  # ticks at rest at the window's end, four feet down
-LEAD = 12  # ticks with four feet down before the first lift from a stand
-REF_ACCEL = 40.0  # cm/s²: how fast the command's reference speeds up and slows down
-YAW_RATE_GAIN = 6.0  # 1/s: how fast the planned turn rate follows the command's (a critically damped filter)
-TRUST_KEPT, TRUST_NEW = 1.5, 3.0  # cm a foothold may move from its last plan, and from the first guess
-PART_WAY = (0.5, 0.25, 0.1)  # of the way from the last plan's command to a new one, tried when no plan reaches it
-TRUST_SETTLE = 6.0  # cm a settling foot may move from its place under the body at rest
-MARGIN_BUFFER = 0.15  # cm the programme keeps beyond stability_margin (checked at the margin itself)
-EROSION = 0.35  # cm of sector the programme keeps free
-OLD_EROSION = 0.1  # cm kept free, while the feet step back to their places, for the ones not yet moved
-ROUNDS_FIRST, ROUNDS = 6, 3  # programme rounds (relinearised at the last) from a stand, and live
-SWING_SPEED = 0.9  # of each joint's top speed a swing's cruise is planned to
-RATE_NEAR, STANCE_SPEED = 0.6, 0.9  # planted joints get speed rows from this share of their top speed, and keep to that
-STUCK_AFTER = 4  # starts from a stand that find no plan before a command is given up on (until it changes)
-FALLBACK_STEP = 0.93  # the direction's share of top speed, times this after a plan that did not pass (the last went on)
-TURN_AWAY = 0.5  # cos of the angle (60°) between twists beyond which a new command is taken as a stop first
-START_RETRIES = 2  # from a stand, starts tried again at once, each FALLBACK_STEP slower, before standing a while
-CAUTION_STEP, CAUTION_FLOOR, CAUTION_RECOVER = 0.8, 0.3, 1.02  # after a stop: the share of top speed, per step back
-EXACT_SPARE = 0.05  # cm a plan keeps beyond the margins and the sectors in its exact check: the ticks differ a little
-ROOM_SPARE = 0.15  # cm of sector, likewise (a sector's angular edge is joint 1's limit)
-SWING_ACCEPT = 0.97  # of each joint's top speed, the most a swing may need for its plan to be taken (the lift and blends come on top)
-SETTLE_ROOM = 1.5  # cm: standing still, a foot with less room than this in its sector steps to its place
-STOP_DISTANCE = 6.0  # cm: standing still, a foot this far from its neutral place steps there
-STILL_Q = 0.02  # rad: joints that move less than this from here on stand still
-AT_REST = 0.05  # cm: a plan whose CoM moves less than this from here on (its feet turning as little) stands still
-REANCHOR_YAW = 0.3  # rad: a heading reference this far from the body's starts again from it
-REANCHOR = 10.0  # cm: a reference this far from the CoM starts again where the CoM is
-TARGET_DECEL, TARGET_YAW_DECEL = 20.0, 1.5  # cm/s², rad/s²: how a reference headed for a pose slows to it
-STILL_SPEED = 3.0  # cm/s: a body slower than this stands nearly still
-GOAL_FOOT = 0.2  # cm: stopping at a pose, a foot further than this from its neutral place steps there
-GOAL_FOOT_WEIGHT = 200.0  # … and the programme's weight per cm² it lands off that place (a walk's: balance.WEIGHTS)
-GOAL_HOLD = (30.0, 10.0)  # … and its weights on the CoM's place and the heading, times a walk's: the body settles on
-                          # the pose sooner (at a walk's it crept the last 0.5° for 1.6 s; forward 1 m took 11.3 s, 10.7)
-STOP_HOLD = 30.0  # a plain stop's weight on the heading, times a walk's (at a walk's it swung 1° off and crept back)
-
 
 def _pose(pose, what: str) -> np.ndarray:
     """A body pose (world x, z, yaw) as a new array; ValueError naming ``what`` when it is not one."""
@@ -180,7 +143,7 @@ class Drive:
         self.robot = robot or Robot(profile)
         self.envelope = envelope or Envelope(profile)
         r = self.robot
-        self.window = balance.Window(WINDOW, BLOCK, r.dt)
+        self.window = balance.Window(DRIVE.window, DRIVE.block, r.dt)
         pose = np.asarray(start, dtype=float)
         self.feet = to_world(np.broadcast_to(pose, (4, 3)), r.centres)  # contact points, world
         self.roll = np.zeros((4, 2))
@@ -204,7 +167,7 @@ class Drive:
         self.stuck_on = None  # a command the crawl could not start from here (standing until it changes)
         self.failed_starts = 0
         self.notices: list[str] = []  # what the engine would tell a person (the drive says each once)
-        self.resting = True  # standing (no plan in hand that moves on): the next lift waits LEAD ticks
+        self.resting = True  # standing (no plan in hand that moves on): the next lift waits DRIVE.lead ticks
         self.first_leg: str | None = None  # from a stand: the leg to lift first (None: the gait's next)
         self.settling = False  # stepping the feet back to their places
         self.settle_pose = None  # standing still: where the body stands (x, z, yaw), once a stop begins
@@ -294,9 +257,9 @@ class Drive:
         """Standing still on four feet with nothing planned: the ticks still to come (if any) move nothing."""
         if self.queue:
             last = self.queue[-1]
-            if not all(t.planted.all() and np.abs(t.q - last.q).max() < STILL_Q for t in self.queue):
+            if not all(t.planted.all() and np.abs(t.q - last.q).max() < DRIVE.still_q for t in self.queue):
                 return False
-            if self.last_tick is not None and np.abs(self.last_tick.q - last.q).max() > STILL_Q:
+            if self.last_tick is not None and np.abs(self.last_tick.q - last.q).max() > DRIVE.still_q:
                 return False
         if self.goal is not None and self.to_settle:
             return False  # stopping at a pose: feet still to step onto their places there
@@ -304,8 +267,8 @@ class Drive:
         if p is None:
             return True
         row = p.at(self.origin)
-        rest = (np.abs(p.c[row:] - p.c[row]).max() < AT_REST
-                and np.abs(p.yaw[row:] - p.yaw[row]).max() < AT_REST / self.envelope.rho) if row < len(p.c) else True
+        rest = (np.abs(p.c[row:] - p.c[row]).max() < DRIVE.at_rest
+                and np.abs(p.yaw[row:] - p.yaw[row]).max() < DRIVE.at_rest / self.envelope.rho) if row < len(p.c) else True
         return rest and not any(s.lift >= self.origin for s in p.swings)
 
     # --- ticks -----------------------------------------------------------------------
@@ -346,7 +309,7 @@ class Drive:
 
     def _reversing(self) -> None:
         """A command against the way the robot walks, or across it (its twist more than 60° from the
-        last plan's, TURN_AWAY) is taken as a stop first — the feet stepping back under the body where they stand
+        last plan's, DRIVE.turn_away) is taken as a stop first — the feet stepping back under the body where they stand
         badly — and followed from the stand (:attr:`reverse_to` holds it, :attr:`followed` is a stop
         meanwhile). Straight into the new way, the feet placed for the old one ran out of room, no
         plan passed, the last one brought the robot to rest on them and no start or settle passed
@@ -361,7 +324,7 @@ class Drive:
               and any(self.plan.command) and any(self.followed)):
             rho = self.envelope.rho
             a, b = (np.array([c[0], c[1], rho * c[2]]) for c in (self.plan.command, self.followed))
-            if float(a @ b) < TURN_AWAY * float(np.linalg.norm(a) * np.linalg.norm(b)):
+            if float(a @ b) < DRIVE.turn_away * float(np.linalg.norm(a) * np.linalg.norm(b)):
                 self.reverse_to, self.followed = self.followed, (0.0, 0.0, 0.0)
 
     def _walk_on(self) -> None:
@@ -369,16 +332,16 @@ class Drive:
         if self._take_step():
             return
         moving = twist_norm(self.followed, self.envelope.rho) > 1e-6
-        for _retry in range(START_RETRIES if self.resting and moving else 0):
+        for _retry in range(DRIVE.start_retries if self.resting and moving else 0):
             # from a stand, a little slower at once: standing a while first only delays the start
             self.stats.fallbacks += 1
-            self._distrust(FALLBACK_STEP)
+            self._distrust(DRIVE.fallback_step)
             if self._take_step():
                 return
         if self._part_way():
             return
         self.stats.fallbacks += 1
-        self._distrust(FALLBACK_STEP)  # this direction at this speed was too much: a little less
+        self._distrust(DRIVE.fallback_step)  # this direction at this speed was too much: a little less
         plan = self.plan
         if plan is None or plan.end <= self.origin:
             # standing and nothing fits: first put the feet back where they stand best
@@ -387,7 +350,7 @@ class Drive:
                 if self._settle():
                     return
                 self.failed_starts += 1
-                if self.failed_starts >= STUCK_AFTER:
+                if self.failed_starts >= DRIVE.stuck_after:
                     self.stuck_on = self.requested
                     self.notices.append("the crawl cannot follow this command from where the feet stand: standing "
                                         "until the command changes")
@@ -468,7 +431,7 @@ class Drive:
             return False
         held = self.followed
         try:
-            for share in PART_WAY:
+            for share in DRIVE.part_way:
                 self.followed = tuple(float(v) for v in old + share * (new - old))
                 plan = self._new_plan({})
                 if plan is None:
@@ -524,13 +487,13 @@ class Drive:
         if not any(self.requested):
             return
         key = self.envelope.key(self.requested)
-        self.caution[key] = max(CAUTION_FLOOR, self.caution.get(key, 1.0) * (CAUTION_STEP if step is None else step))
+        self.caution[key] = max(DRIVE.caution_floor, self.caution.get(key, 1.0) * (DRIVE.caution_step if step is None else step))
         self._follow()
 
     def _trust_more(self) -> None:
         key = self.envelope.key(self.requested)
         if key in self.caution:
-            self.caution[key] = min(1.0, self.caution[key] * CAUTION_RECOVER)
+            self.caution[key] = min(1.0, self.caution[key] * DRIVE.caution_recover)
             if self.caution[key] >= 1.0:
                 del self.caution[key]
             self._follow()
@@ -571,15 +534,15 @@ class Drive:
             vx, vz, _ = self.plan.command
             speed = twist_norm((vx, vz, 0.0), self.envelope.rho)
         if last is None or self.resting:
-            t = o + LEAD  # from a stand: the centre of mass moves over the first triangle first
+            t = o + DRIVE.lead  # from a stand: the centre of mass moves over the first triangle first
         else:
             t = max(o, self.landed[last] + gait.gap_after(LEGS[last], speed))
         if not moving:
             # standing still: only feet that are not where they would stand step there — at a move's end,
-            # with the body nearly still, after LEAD ticks to bring the CoM over the first triangle (as from a
+            # with the body nearly still, after DRIVE.lead ticks to bring the CoM over the first triangle (as from a
             # stand: the gait's slow gap is too short for that, and the stop found no window step after step)
-            if self.goal is not None and np.hypot(*(self.state[1] - self.state[0])) / self.robot.dt < STILL_SPEED:
-                t = max(t, o + LEAD)
+            if self.goal is not None and np.hypot(*(self.state[1] - self.state[0])) / self.robot.dt < DRIVE.still_speed:
+                t = max(t, o + DRIVE.lead)
             return self._settling_swings(gait, t, stretch)
         leg = gait.next_leg(None if last is None else LEGS[last])
         if self.first_leg is not None:
@@ -588,7 +551,7 @@ class Drive:
             i = LEGS.index(leg)
             # (a swing's stretch is keyed by its place in the window, not its lift: stretching one moves the lifts after it)
             land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, len(out)), 0)
-            if land > o + N - SETTLE:
+            if land > o + N - DRIVE.settle:
                 break
             out.append(Swing(i, t, land))
             t = land + gait.gap_after(leg, speed)
@@ -605,12 +568,12 @@ class Drive:
             room = self.robot.sector_set.room(to_body(self.settle_pose, feet)[None])[0]
             # a foot steps to its place only where it stands badly: far from it, or near its sector's edge
             # (it would hold the next start back); the others stay (the robot is at rest sooner)
-            far = np.linalg.norm(feet - want, axis=1) > STOP_DISTANCE
-            self.to_settle = {i for i in range(4) if far[i] or room[i] < SETTLE_ROOM}
+            far = np.linalg.norm(feet - want, axis=1) > DRIVE.stop_distance
+            self.to_settle = {i for i in range(4) if far[i] or room[i] < DRIVE.settle_room}
             if self.settling:  # stepping back to its places from a dead end: every foot off its place
                 self.to_settle = {i for i in range(4) if np.linalg.norm(feet[i] - want[i]) > 1.0}
             if self.goal is not None:  # a move's end: the neutral stance there
-                self.to_settle = {i for i in range(4) if np.linalg.norm(feet[i] - want[i]) > GOAL_FOOT}
+                self.to_settle = {i for i in range(4) if np.linalg.norm(feet[i] - want[i]) > DRIVE.goal_foot}
         want = to_world(np.broadcast_to(self.settle_pose, (4, 3)), self.robot.centres)
         out = []
         leg = gait.next_leg(None if self.last_leg is None else LEGS[self.last_leg])
@@ -620,7 +583,7 @@ class Drive:
             i = LEGS.index(leg)
             if i in self.to_settle:
                 land = t + gait.swing_of(leg) + 1 + (stretch or {}).get((i, len(out)), 0)  # (as _schedule's)
-                if land > self.origin + self.window.N - SETTLE:
+                if land > self.origin + self.window.N - DRIVE.settle:
                     break
                 out.append(Swing(i, t, land, want[i].copy()))
                 t = land + gait.gap_after(leg, 0.0)
@@ -629,16 +592,16 @@ class Drive:
 
     def _rest_pose(self) -> np.ndarray:
         """Where the body comes to stand if it stops now: the CoM carried on by what it moves at
-        (the reference slowing at REF_ACCEL, the turn at its filter's pace), the body under it —
+        (the reference slowing at DRIVE.ref_accel, the turn at its filter's pace), the body under it —
         or the pose it was told to stop at."""
         if self.goal is not None:
             return self.goal.copy()
         dt = self.robot.dt
         v = (self.state[1] - self.state[0]) / dt
         speed = float(np.hypot(*v))
-        ahead = v * (speed / (2.0 * REF_ACCEL) + 0.1)  # the stopping way, and the lead before the first lift
+        ahead = v * (speed / (2.0 * DRIVE.ref_accel) + 0.1)  # the stopping way, and the lead before the first lift
         rate = (self.yaw_hist[2] - self.yaw_hist[1]) / dt
-        yaw = float(self.yaw_hist[1] + rate * 2.0 / YAW_RATE_GAIN)
+        yaw = float(self.yaw_hist[1] + rate * 2.0 / DRIVE.yaw_rate_gain)
         body = self.state[1] + ahead - turn(yaw, self.robot.com_stance)
         return np.array([body[0], body[1], yaw])
 
@@ -649,15 +612,15 @@ class Drive:
         yaw = [float(v) for v in self.yaw_hist] + [0.0] * N  # (in floats: 120 ticks a plan, several plans a step)
         rate = (yaw[2] - yaw[1]) / dt
         rate_dot = (yaw[2] - 2 * yaw[1] + yaw[0]) / dt**2
-        K = YAW_RATE_GAIN
+        K = DRIVE.yaw_rate_gain
         aim = float(self.target[2]) if self.target is not None and wz else None  # a heading to stop on
         shares = share.tolist() if share is not None else None
         for k in range(1, N + 1):  # from tick k to k + 1
             w = wz * (shares[k] if shares is not None else 1.0)
             target = w if k < t_stop - 25 else w * max(0.0, (t_stop - k) / 25.0) ** 2
-            if aim is not None:  # slowing (at TARGET_YAW_DECEL, the filter's lag ahead) to stop on it
+            if aim is not None:  # slowing (at DRIVE.target_yaw_decel, the filter's lag ahead) to stop on it
                 left = max(0.0, (aim - yaw[k + 1] - rate * 2.0 / K) * math.copysign(1.0, wz))
-                target = math.copysign(min(abs(target), math.sqrt(2.0 * TARGET_YAW_DECEL * left)), wz)
+                target = math.copysign(min(abs(target), math.sqrt(2.0 * DRIVE.target_yaw_decel * left)), wz)
             acc = K * K * (target - rate) - 2 * K * rate_dot
             rate_dot += dt * acc
             rate += dt * rate_dot
@@ -690,7 +653,7 @@ class Drive:
             pose = np.concatenate([c_ref[rows] - turn(yaw[rows], r.com_stance), yaw[rows, None]], axis=1)
             fb = to_body(pose, feet)
             room = r.sector_set.room(fb[None])[0]
-            return bool(np.all(room >= EROSION))
+            return bool(np.all(room >= DRIVE.erosion))
 
         if fits(1.0):
             return 1.0, free
@@ -710,7 +673,7 @@ class Drive:
     def _reference(self, cmd, yaw: np.ndarray, extra: int, from_com: bool = False,
                    share: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The command's CoM path, ticks o − 1 … o + N + 1 + extra, and the reference's body-frame
-        velocity at each: speeding up and slowing down at REF_ACCEL toward ``share`` (per tick) of
+        velocity at each: speeding up and slowing down at DRIVE.ref_accel toward ``share`` (per tick) of
         the command. From the persistent reference (:attr:`ref_c`), or ``from_com`` the CoM."""
         N, dt = self.window.N, self.robot.dt
         n = N + 3 + extra
@@ -719,7 +682,7 @@ class Drive:
             return np.repeat(c_goal[None], n, axis=0), np.zeros((n, 2))
         tx, tz = float(cmd[0]), float(cmd[1])
         vx, vz = float(self.ref_v[0]), float(self.ref_v[1])
-        step = REF_ACCEL * dt
+        step = DRIVE.ref_accel * dt
         shares = share.tolist() if share is not None else [1.0]
         last = len(shares) - 1
         v_body = []
@@ -750,7 +713,7 @@ class Drive:
 
     def _braked(self, c: np.ndarray, v_world: np.ndarray, dt: float) -> np.ndarray:
         """The reference's path ``c`` (ticks o − 1 …) headed for :attr:`target` instead: straight at
-        it, at the speed the command's would have, less where it must slow down (at TARGET_DECEL) to
+        it, at the speed the command's would have, less where it must slow down (at DRIVE.target_decel) to
         stop on it — and there it stays."""
         goal = to_world(self.target, self.robot.com_stance)
         out = c.copy()
@@ -758,7 +721,7 @@ class Drive:
         for k in range(2, len(c)):
             way = goal - pos
             left = float(np.hypot(*way))
-            speed = min(float(np.hypot(*v_world[k - 1])), math.sqrt(2.0 * TARGET_DECEL * left))
+            speed = min(float(np.hypot(*v_world[k - 1])), math.sqrt(2.0 * DRIVE.target_decel * left))
             pos = goal.copy() if speed * dt >= left else pos + way * (speed * dt / left)
             out[k] = pos
         return out
@@ -769,7 +732,7 @@ class Drive:
         n = self.window.N + 3 + 200
         k = np.arange(n) - 1.0
         size = max(math.hypot(cmd[0], cmd[1]) + abs(cmd[2]) * self.envelope.rho, 1e-9)
-        rise = REF_ACCEL * self.robot.dt / size  # share per tick
+        rise = DRIVE.ref_accel * self.robot.dt / size  # share per tick
         return np.clip(scale + np.maximum(k - free, 0.0) * rise, scale, 1.0)
 
     def _new_plan(self, stretch=None, settle: bool = True) -> Plan | None:
@@ -808,7 +771,7 @@ class Drive:
         c_feet = self._reference(cmd if moving else still, yaw_ref, gait.cycle, from_com=True, share=share)[0]
         pulls, centres, trust, final = self._footholds(swings, gait, c_feet, yaw_ref)
         boxes: list = []
-        kept = trust <= TRUST_KEPT + 1e-9  # footholds from the last plan: an estimate that held
+        kept = trust <= DRIVE.trust_kept + 1e-9  # footholds from the last plan: an estimate that held
         more = self._swing_time(swings, centres, c_lin, yaw, boxes=boxes if self.plan is not None else None, kept=kept)
         if more:
             return None, more
@@ -817,10 +780,10 @@ class Drive:
         prob.joints = boxes
         prob.rates = self._stance_rates(prob.planted, prob.feet, c_lin, yaw, prob.com_rel)
         if self.goal is not None and not moving:  # a move's end: its feet onto their places, unless balance needs
-            prob.weights = {"foot": GOAL_FOOT_WEIGHT, "heading": balance.WEIGHTS["heading"] * GOAL_HOLD[1],
-                            "pos": balance.WEIGHTS["pos"] * GOAL_HOLD[0]}
+            prob.weights = {"foot": DRIVE.goal_foot_weight, "heading": balance.WEIGHTS["heading"] * DRIVE.goal_hold[1],
+                            "pos": balance.WEIGHTS["pos"] * DRIVE.goal_hold[0]}
         elif final.any():  # … and the feet that land on theirs as the body gets there
-            prob.foot_weight = np.where(final, GOAL_FOOT_WEIGHT, balance.WEIGHTS["foot"])
+            prob.foot_weight = np.where(final, DRIVE.goal_foot_weight, balance.WEIGHTS["foot"])
         dt = self.robot.dt
         prob.yaw_state = np.array([self.yaw_hist[0], self.yaw_hist[1],
                                    (self.yaw_hist[2] - 2 * self.yaw_hist[1] + self.yaw_hist[0]) / dt**2])
@@ -835,15 +798,15 @@ class Drive:
             if not moving and self.goal is None:
                 # a stop holds it harder: held as walking, the body swung a degree off it as it
                 # stopped and crept back for a second after its feet were down
-                prob.weights = dict(prob.weights, heading=balance.WEIGHTS["heading"] * STOP_HOLD)
+                prob.weights = dict(prob.weights, heading=balance.WEIGHTS["heading"] * DRIVE.stop_hold)
             if self.goal is not None:
                 held = float(self.goal[2])
             prob.yaw_hold = np.full(S, held)
             prob.w_yaw = np.where(prob.w_yaw > 0, prob.w_yaw, 1.0)
-        path = self._solve(prob, swings, ROUNDS_FIRST if self.plan is None else ROUNDS)
+        path = self._solve(prob, swings, DRIVE.rounds_first if self.plan is None else DRIVE.rounds)
         if path is None:
             return None, {}
-        more = self._swing_time(swings, path.foothold, path.c, path.yaw, speed_use=SWING_ACCEPT, com_rel=prob.com_rel)
+        more = self._swing_time(swings, path.foothold, path.c, path.yaw, speed_use=DRIVE.swing_accept, com_rel=prob.com_rel)
         if more:
             return None, more  # a swing of the window would be too fast for its joints
         for j, sw in enumerate(swings):
@@ -898,7 +861,7 @@ class Drive:
             keep = key in kept and s.foothold is None
             pulls.append(pull)
             centres.append(kept[key] if keep else pull)
-            trust.append(TRUST_KEPT if keep else TRUST_SETTLE if s.foothold is not None else TRUST_NEW)
+            trust.append(DRIVE.trust_kept if keep else DRIVE.trust_settle if s.foothold is not None else DRIVE.trust_new)
         return (np.array(pulls).reshape(-1, 2), np.array(centres).reshape(-1, 2), np.array(trust, dtype=float),
                 np.array(finals, dtype=bool))
 
@@ -907,9 +870,9 @@ class Drive:
         reference stands on :attr:`target` (inf: it does not, or there is none)."""
         if self.target is None or not any(self.followed):
             return math.inf
-        there = np.hypot(*(c_ref_ext - to_world(self.target, self.robot.com_stance)).T) < AT_REST
+        there = np.hypot(*(c_ref_ext - to_world(self.target, self.robot.com_stance)).T) < DRIVE.at_rest
         if self.followed[2]:
-            turned = np.abs(yaw_ext - self.target[2]) < AT_REST / self.envelope.rho
+            turned = np.abs(yaw_ext - self.target[2]) < DRIVE.at_rest / self.envelope.rho
             there = turned if not (self.followed[0] or self.followed[1]) else there & turned
         hit = np.nonzero(there)[0]
         return float(hit[0]) if len(hit) else math.inf
@@ -921,7 +884,7 @@ class Drive:
 
         Each joint by the cruise law between its stance's speeds at lift-off and touchdown
         (:func:`~.timelaw.cruise_ramp`, within SWING_BUDGET of its acceleration and jerk); its
-        peak within ``speed_use`` of the joint's top speed (SWING_SPEED when planning). With
+        peak within ``speed_use`` of the joint's top speed (DRIVE.swing_speed when planning). With
         ``boxes``, the joint boxes that keep each swing's ends within what its timing allows
         are added to it (:class:`~.balance.JointBox`), for the programme.
         """
@@ -932,7 +895,7 @@ class Drive:
         o = self.origin
         dt = r.dt
         S = len(c)
-        use = SWING_SPEED if speed_use is None else speed_use
+        use = DRIVE.swing_speed if speed_use is None else speed_use
         out = {}
         where = (self.feet + self.roll).copy()  # where each leg lifts from: its foot now, or its last landing
         eps = 1e-3
@@ -981,7 +944,7 @@ class Drive:
             elif boxes is not None and (kept is None or kept[j]):
                 # how far each end's joints may still move: the cruise speed moves by about
                 # Δθ/((1 − ρ)·T) for an end moved by Δθ
-                room = np.clip((SWING_ACCEPT * top[m] - peak[m, 0]) * 0.7 * T[m, 0, 0], 0.02, 0.3)
+                room = np.clip((DRIVE.swing_accept * top[m] - peak[m, 0]) * 0.7 * T[m, 0, 0], 0.02, 0.3)
                 for k, row in ((0, rows[m, 1]), (1, rows[m, 2])):
                     if row <= 1 and k == 0:
                         continue  # lift-off now: its pose is fixed already
@@ -992,7 +955,7 @@ class Drive:
 
     def _stance_rates(self, planted, feet, c_lin, yaw, com_rel) -> list:
         """Speed rows for the planted legs' joints where the estimate turns one at more than
-        RATE_NEAR of its top speed (every other tick): the body's way past a foot near full reach
+        DRIVE.rate_near of its top speed (every other tick): the body's way past a foot near full reach
         turns its knee fast."""
         r = self.robot
         S = len(c_lin)
@@ -1005,7 +968,7 @@ class Drive:
         both = planted & np.roll(planted, 1, axis=0) & np.roll(planted, -1, axis=0) & ok
         both[:2] = both[-1:] = False
         idx = np.arange(2, S - 1, 2)
-        near = (np.abs(rate[idx]) > RATE_NEAR * r.cal.max_speed).any(axis=-1) & both[idx]
+        near = (np.abs(rate[idx]) > DRIVE.rate_near * r.cal.max_speed).any(axis=-1) & both[idx]
         kk, legs = np.nonzero(near)
         if not len(kk):
             return []
@@ -1019,7 +982,7 @@ class Drive:
         tx = th2[M:2 * M][np.arange(M), legs]
         tz = th2[2 * M:][np.arange(M), legs]
         grad = np.stack([(tx - t0) / eps, (tz - t0) / eps], axis=-1)
-        return [balance.JointRate(rows, legs, grad, STANCE_SPEED * r.cal.max_speed[legs])]
+        return [balance.JointRate(rows, legs, grad, DRIVE.stance_speed * r.cal.max_speed[legs])]
 
     def _problem(self, swings, centres, trust, pulls, yaw, c_lin, a_lin, c_ref, moving, t_stop) -> balance.Problem:
         r = self.robot
@@ -1059,12 +1022,12 @@ class Drive:
             for s in reversed(swings):
                 until[s.leg] = max(s.lift - o + 1, 2)
             room_now = np.minimum(room_now, [room[1: until[i] + 1, i].min() for i in range(4)])
-        old = np.clip(room_now - 0.02, 0.0, OLD_EROSION if self.settling else EROSION)
+        old = np.clip(room_now - 0.02, 0.0, DRIVE.old_erosion if self.settling else DRIVE.erosion)
         return balance.Problem(old_erosion=old,
             window=self.window, origin=o, state=self.state.copy(), planted=planted, feet=feet, foot_var=var,
             foothold=centres, trust=trust, pull=pulls, yaw=yaw, com_rel=com_rel,
             height=np.full(S, r.com_height), c_lin=c_lin, a_lin=a_lin, c_ref=c_ref, w_pos=w_pos, w_vel=w_vel,
-            sectors=r.sector_set, margin=r.margin + MARGIN_BUFFER, erosion=EROSION, accel=r.body_accel * 0.95,
+            sectors=r.sector_set, margin=r.margin + DRIVE.margin_buffer, erosion=DRIVE.erosion, accel=r.body_accel * 0.95,
             jerk=r.body_jerk * 0.95,
         )
 
@@ -1109,11 +1072,11 @@ class Drive:
             path = balance.solve(prob)
             self.stats.qp_seconds.append(time.perf_counter() - started)
             self.stats.rounds += 1
-            if path is None and n == 0 and (prob.trust < TRUST_NEW).any():
-                # footholds kept from the last plan (TRUST_KEPT of it) that this one cannot balance on: as
+            if path is None and n == 0 and (prob.trust < DRIVE.trust_new).any():
+                # footholds kept from the last plan (DRIVE.trust_kept of it) that this one cannot balance on: as
                 # far as new ones may move, once — the exact check below says whether the answer holds
                 # (an arc's plans failed step after step by a centimetre or two of trust, 25 fallbacks in 10 s)
-                prob.trust = np.maximum(prob.trust, TRUST_NEW)
+                prob.trust = np.maximum(prob.trust, DRIVE.trust_new)
                 path = balance.solve(prob)
                 self.stats.rounds += 1
                 self.stats.widened += 1
@@ -1130,8 +1093,8 @@ class Drive:
             pose = np.concatenate([body, path.yaw[:, None]], axis=1)
             fb = to_body(pose[:, None, :], feet)
             room = np.where(prob.planted, r.sector_set.room(fb), np.inf)[rows]
-            need = r.margin + EXACT_SPARE
-            if cm.min() >= need and zm.min() >= need and room.min() >= ROOM_SPARE:
+            need = r.margin + DRIVE.exact_spare
+            if cm.min() >= need and zm.min() >= need and room.min() >= DRIVE.room_spare:
                 self.stats.plans += 1
                 return path
             # again, linearised at this answer, the footholds' freedom halved
@@ -1273,11 +1236,11 @@ class Drive:
         self.ref_v = np.array([v_body[0], v_body[1], (plan.yaw[nxt] - plan.yaw[e - 1]) / ((nxt - e + 1) * dt)])
         # the reference moves on at the command; a robot that fell behind (or stands) takes it up where it is
         self.ref_c = plan.c_ref[e].copy()
-        if np.linalg.norm(self.ref_c - self.state[1]) > REANCHOR or not plan.swings:
+        if np.linalg.norm(self.ref_c - self.state[1]) > DRIVE.reanchor or not plan.swings:
             self.ref_c = None
         hold = plan.yaw_hold
         self.ref_yaw = float(hold[e]) if hold is not None else None
-        if self.ref_yaw is not None and abs(self.ref_yaw - self.yaw_hist[1]) > REANCHOR_YAW:
+        if self.ref_yaw is not None and abs(self.ref_yaw - self.yaw_hist[1]) > DRIVE.reanchor_yaw:
             self.ref_yaw = None
         self.origin = end
 

@@ -128,15 +128,18 @@ def test_the_body_rows_bound_its_acceleration(prob, solved):
 
 
 def test_the_crawl_s_knobs_live_in_one_tuning_object():
-    """No tuning constant is left at the top of crawl.py or bodypath.py: they are CRAWL's."""
+    """No tuning constant is left at the top of crawl.py, bodypath.py or drive.py: they are CRAWL's and DRIVE's."""
     import re
     from dataclasses import fields
 
     from spidercal.gait import tuning
 
+    from spidercal.gait import drive
+
     knobs = {f.name for section in fields(tuning.CrawlTuning) for f in fields(getattr(tuning.CRAWL, section.name))}
-    assert {"min_duty", "lp_buffer", "load_spare", "trust", "knot", "bolder_gain"} <= knobs
-    for module in (crawl, bodypath):
+    knobs |= {f.name for f in fields(tuning.DRIVE)}
+    assert {"min_duty", "lp_buffer", "load_spare", "trust", "knot", "bolder_gain", "window", "stop_hold"} <= knobs
+    for module in (crawl, bodypath, drive):
         text = open(module.__file__, encoding="utf-8").read()
         constants = set(re.findall(r"^([A-Z][A-Z_0-9]*) = ", text, flags=re.M))
         assert not {c.lower() for c in constants} & knobs, constants

@@ -59,7 +59,55 @@ def drive(
     profile: Optional[str] = profile_option(),
     rig_options: RigOptions = RigOptions(),
 ) -> None:
-    from ..errors import BadInput, Refused
+    from ..errors import Refused
+
+    keyboard = input_ is None
+    script = _check_before_moving(input_, trace, plot, fast, rig_options)
+    from ..calibration import load_for_motion
+
+    p = load_for_motion(profile)
+    out = console()
+    from ..robot import Robot
+
+    robot = Robot(p)
+    realtime = not fast
+    engine = _engine(p, robot, realtime)
+    rig = open_rig(p, rig_options, realtime=realtime)
+    result = None
+    sent: list = []  # every tick sent so far: what a trace holds when the drive is cut short
+    try:
+        with rig:
+            from .bringup_cmd import stand_up
+
+            stand_up(rig, robot.neutral.q, out)
+            if keyboard:
+                result = _keyboard(rig, engine, out, realtime, sent)
+            else:
+                result = _from_input(rig, engine, out, realtime, script, sent)
+            report = None
+            if result.ticks:
+                report = rig.backend.report(expected=tuple(float(v) for v in result.ticks[-1].body))
+    except (KeyboardInterrupt, Refused) as why:
+        ticks = result.ticks if result is not None else sent
+        _write_outputs(p, ticks, trace, plot, out, quiet=True)
+        raise stopped("drive", ticks, why, "before it moved") from None
+    finally:
+        close = getattr(engine, "close", None)  # (LiveDrive's process; the in-process engine has none)
+        if close is not None:
+            close()
+    _write_outputs(p, result.ticks, trace, plot, out)
+    out.print(_summary(result, rig.identity), soft_wrap=True)
+    if report is not None:
+        for line in report.lines():
+            out.print(f"sim: {line}", soft_wrap=True)
+
+
+def _check_before_moving(input_, trace, plot, fast: bool, rig_options):
+    """Every option refused before the profile is read; a command file read and checked whole
+    (its commands, or None for the keyboard or standard input)."""
+    from ..errors import BadInput
+    from ..gait import commands as cmds
+    from ..gait.trace import is_mcap
     from .common import output_path
 
     if fast:
@@ -69,74 +117,44 @@ def drive(
     for where, option in ((trace, "--trace"), (plot, "--plot")):
         if where is not None:
             output_path(where, option)
-    from ..gait.trace import is_mcap
-
     if trace is not None and is_mcap(trace):
         from ..gait.mcap_trace import require
 
         require("--trace")
-    keyboard = input_ is None
-    if keyboard and not (sys.stdin.isatty() and sys.stdout.isatty()):
+    if input_ is None and not (sys.stdin.isatty() and sys.stdout.isatty()):
         raise BadInput("drive: the live view needs a terminal; give --input FILE (or --input - to read commands "
                        "from standard input)")
-    from ..gait import commands as cmds
-
-    script = None
     if input_ is not None and input_ != "-":
-        script = cmds.read_file(Path(input_))  # every line checked before anything moves
-    from ..calibration import load_for_motion
+        return cmds.read_file(Path(input_))  # every line checked before anything moves
+    return None
 
-    p = load_for_motion(profile)
-    out = console()
-    from ..driving import Fixed, Stream, run_drive
-    from ..gait.drive import Drive
-    from ..robot import Robot
 
-    robot = Robot(p)
-    realtime = not fast
+def _engine(p, robot, realtime: bool):
+    """The engine: in a process of its own, a step ahead of the servos, in real time
+    (:class:`~spidercal.gait.live.LiveDrive`); in this process without it."""
     if realtime:
         from ..gait.live import LiveDrive
 
-        engine = LiveDrive(p, robot)
-    else:
-        engine = Drive(p, robot)
-    rig = open_rig(p, rig_options, realtime=realtime)
-    result = None
-    sent: list = []  # every tick sent so far: what a trace holds when the drive is cut short
-    try:
-        with rig:
-            from .bringup_cmd import stand_up
+        return LiveDrive(p, robot)
+    from ..gait.drive import Drive
 
-            stand_up(rig, robot.neutral.q, out)
-            if script is not None:
-                _say_first(out, engine, script[0])
-                source = Fixed(cmds.Script(script))
-            elif input_ == "-":
-                source = Stream(cmds.StreamReader(getattr(sys.stdin, "buffer", sys.stdin), time.monotonic))
-            say = (lambda text: out.print(f"drive: {text}", soft_wrap=True)) if not keyboard else None
-            on_tick = (lambda tick, eng: sent.append(tick)) if not keyboard else None
-            if keyboard:
-                result = _keyboard(rig, engine, out, realtime, sent)
-            else:
-                out.print(f"drive: standing on {rig.identity}; driving (Ctrl-C stops at once)", soft_wrap=True)
-                out.file.flush()
-                result = run_drive(rig, engine, source, realtime=realtime, on_tick=on_tick, say=say)
-            report = None
-            if result.ticks:
-                report = rig.backend.report(expected=tuple(float(v) for v in result.ticks[-1].body))
-    except (KeyboardInterrupt, Refused) as why:
-        ticks = result.ticks if result is not None else sent
-        _write_outputs(p, ticks, trace, plot, out, quiet=True)
-        raise stopped("drive", ticks, why, "before it moved") from None
-    finally:
-        close = getattr(engine, "close", None)
-        if close is not None:
-            close()
-    _write_outputs(p, result.ticks, trace, plot, out)
-    out.print(_summary(result, rig.identity), soft_wrap=True)
-    if report is not None:
-        for line in report.lines():
-            out.print(f"sim: {line}", soft_wrap=True)
+    return Drive(p, robot)
+
+
+def _from_input(rig, engine, out, realtime: bool, script, sent: list):
+    """Drive from a checked command file (``script``) or from standard input, saying what it does."""
+    from ..driving import Fixed, Stream, run_drive
+    from ..gait import commands as cmds
+
+    if script is not None:
+        _say_first(out, engine, script[0])
+        source = Fixed(cmds.Script(script))
+    else:
+        source = Stream(cmds.StreamReader(getattr(sys.stdin, "buffer", sys.stdin), time.monotonic))
+    out.print(f"drive: standing on {rig.identity}; driving (Ctrl-C stops at once)", soft_wrap=True)
+    out.file.flush()
+    return run_drive(rig, engine, source, realtime=realtime, on_tick=lambda tick, eng: sent.append(tick),
+                     say=lambda text: out.print(f"drive: {text}", soft_wrap=True))
 
 
 def stopped(what: str, ticks: list, why: BaseException, before: str) -> Exception:

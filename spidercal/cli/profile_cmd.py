@@ -37,39 +37,52 @@ def show(
 
 
 def render_profile(p, deg: bool, width: int = 100):
+    """The profile as rich renderables: its name and file, a summary of its servo, controller,
+    body and gait, the legs' geometry, every joint's calibration, and the last changes."""
     from rich.console import Group
-    from rich.table import Table
     from rich.text import Text
 
-    from ..kinematics import JOINTS, LEGS, servo_chain
-    from ..profile.model import JOINT_LABELS
-
-    def ang(value: float) -> str:
-        return f"{math.degrees(value):+.2f}°" if deg else f"{value:+.4f}"
-
-    def written(value) -> str:
-        text = getattr(value, "text", None)
-        return f" ({escaped(text)})" if text and not deg else ""
-
-    unit = "°" if deg else "rad"
     head = Text()
     head.append(escaped(p.name), style="bold")
     head.append(f"  {escaped(p.source)}", style="dim")
     parts = [head]
     if p.description:
         parts.append(Text(escaped(p.description.strip(), newlines=True), style="dim"))
+    parts += [_summary_text(p, deg), _geometry_table(p), _calibration_table(p, deg, width),
+              Text("* not in the file: the edge of the servo's usable travel, q = assembly_offset ± range", style="dim")]
+    parts += _history_parts(p)
+    return Group(*parts)
+
+
+def _angle_text(value: float, deg: bool) -> str:
+    return f"{math.degrees(value):+.2f}°" if deg else f"{value:+.4f}"
+
+
+def _written(value, deg: bool) -> str:
+    """`` (0.34pi+0.02)`` — how a value was written, where that was an expression (rad only)."""
+    text = getattr(value, "text", None)
+    return f" ({escaped(text)})" if text and not deg else ""
+
+
+def _summary_text(p, deg: bool):
+    from rich.text import Text
+
     s, c, b, g = p.servo, p.controller, p.body, p.gait
     lo_us, hi_us = c.pulse_range
-    parts.append(
-        Text(
-            f"servo {escaped(s.model)}: centre {s.center_us:g} µs, {s.us_per_rad:g} µs/rad, usable ±{ang(s.range).lstrip('+')}, "
-            f"travel {math.degrees(s.travel):.0f}°, {s.max_speed:g} rad/s, {s.spline_teeth} teeth\n"
-            f"controller {c.type}: {c.channel_count} channels, {c.baudrate} baud, pulses {lo_us:g}–{hi_us:g} µs\n"
-            f"body height H {float(b.height):g} cm, centre of mass ({', '.join(f'{float(v):g}' for v in b.com)}) cm\n"
-            f"gait: step height {float(g.step_height):g} cm, sector r {float(g.r_off):g}–{float(g.r_off + g.r_reach):g} cm over "
-            f"{math.degrees(g.phi_op):.0f}°, stability margin {float(g.stability_margin):g} cm, {float(g.rate_hz):g} Hz"
-        )
+    return Text(
+        f"servo {escaped(s.model)}: centre {s.center_us:g} µs, {s.us_per_rad:g} µs/rad, usable ±{_angle_text(s.range, deg).lstrip('+')}, "
+        f"travel {math.degrees(s.travel):.0f}°, {s.max_speed:g} rad/s, {s.spline_teeth} teeth\n"
+        f"controller {c.type}: {c.channel_count} channels, {c.baudrate} baud, pulses {lo_us:g}–{hi_us:g} µs\n"
+        f"body height H {float(b.height):g} cm, centre of mass ({', '.join(f'{float(v):g}' for v in b.com)}) cm\n"
+        f"gait: step height {float(g.step_height):g} cm, sector r {float(g.r_off):g}–{float(g.r_off + g.r_reach):g} cm over "
+        f"{math.degrees(g.phi_op):.0f}°, stability margin {float(g.stability_margin):g} cm, {float(g.rate_hz):g} Hz"
     )
+
+
+def _geometry_table(p):
+    from rich.table import Table
+
+    from ..kinematics import LEGS
 
     geo = Table(title="geometry (cm)", box=None, title_justify="left", padding=(0, 2, 0, 0))
     for col in ("leg", "mount x", "mount y", "mount z", "d1", "d2", "d3", "d3x"):
@@ -78,10 +91,24 @@ def render_profile(p, deg: bool, width: int = 100):
         if leg in p.legs:
             L = p.legs[leg]
             geo.add_row(leg, *(f"{float(v):+.4f}" for v in L.mount), *(f"{float(getattr(L, k)):g}" for k in ("d1", "d2", "d3", "d3x")))
-    parts.append(geo)
+    return geo
 
-    # at 80 columns every value stays whole: one space between columns, numbers never cut, a
-    # value's written expression under it; below 100 columns the joint's name (RF.2 says it) goes
+
+def _calibration_table(p, deg: bool, width: int):
+    """Every joint's channel, offset, direction, assembly offset, limits and pulse range. At 80
+    columns every value stays whole: one space between columns, numbers never cut, a value's
+    written expression under it; below 100 columns the joint's name (RF.2 says it) goes."""
+    from rich.table import Table
+
+    from ..kinematics import JOINTS, LEGS, servo_chain
+    from ..profile.model import JOINT_LABELS
+
+    def ang(value: float) -> str:
+        return _angle_text(value, deg)
+
+    def written(value) -> str:
+        return _written(value, deg)
+
     rows = []
     for leg in LEGS:
         if leg not in p.legs or len(p.legs[leg].joints) != 3:
@@ -94,6 +121,7 @@ def render_profile(p, deg: bool, width: int = 100):
             pos = ang(hi) + (written(jt.positive_limit) if jt.positive_limit is not None else " *")
             rows.append((f"{leg}.{j}", JOINT_LABELS[j].split(" (")[0], str(jt.channel), ang(jt.offset) + written(jt.offset),
                          f"{jt.direction:+d}", ang(jt.assembly_offset), neg, pos, f"{min(us):.0f}–{max(us):.0f}"))
+    unit = "°" if deg else "rad"
     cal = Table(title=f"calibration ({unit}; pulses in µs)", box=None, title_justify="left", padding=(0, 1, 0, 0))
     columns = ("servo", "joint", "ch", "offset", "dir", "assembly", "negative limit", "positive limit", "µs range")
     if width < 100:
@@ -108,18 +136,25 @@ def render_profile(p, deg: bool, width: int = 100):
                        max_width=longest if narrow else None)
     for row in rows:
         cal.add_row(*row)
-    parts.append(cal)
-    parts.append(Text("* not in the file: the edge of the servo's usable travel, q = assembly_offset ± range", style="dim"))
-    if p.history:
-        hist = Table(title="history", box=None, title_justify="left", padding=(0, 2, 0, 0))
-        for col in ("when", "what", "old", "new", "note"):
-            hist.add_column(col)
-        for e in p.history[-10:]:
-            hist.add_row(*(escaped(v) for v in (e.when, e.what, e.old, e.new, e.note or "")))
-        parts.append(hist)
-        if len(p.history) > 10:
-            parts.append(Text(f"(last 10 of {len(p.history)} changes)", style="dim"))
-    return Group(*parts)
+    return cal
+
+
+def _history_parts(p) -> list:
+    """The last ten changes, and how many there were, where the profile has any."""
+    from rich.table import Table
+    from rich.text import Text
+
+    if not p.history:
+        return []
+    hist = Table(title="history", box=None, title_justify="left", padding=(0, 2, 0, 0))
+    for col in ("when", "what", "old", "new", "note"):
+        hist.add_column(col)
+    for e in p.history[-10:]:
+        hist.add_row(*(escaped(v) for v in (e.when, e.what, e.old, e.new, e.note or "")))
+    parts = [hist]
+    if len(p.history) > 10:
+        parts.append(Text(f"(last 10 of {len(p.history)} changes)", style="dim"))
+    return parts
 
 
 @profile_app.command("new")

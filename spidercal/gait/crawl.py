@@ -556,48 +556,44 @@ def _problem(d: Designer, timing: Timing, total: float, margin: float, erosion: 
     return prob, events
 
 
-def build(d: Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[CrawlPlan, np.ndarray]:
-    """Every control tick of a solved plan: CoM, body, feet, IK. Unchecked."""
-    m = d.motion
-    total = sol.spline.total
-    n = int(round(total * d.rate))
-    t = np.arange(n + 1) * d.dt
-    com_path = sol.spline.evaluate(sol.coef, np.minimum(t, total))
-    yaw = _yaw_of(d, total)(t)
-    # stances per leg in time order: which stance each tick stands on, or which swing it is in
+def _contacts_per_tick(d: Designer, sol: bodypath.Solution, t: np.ndarray):
+    """At each tick which legs stand, on which of their stances, and where (its foothold); the
+    swings between stances, and their spans in ticks (leg, its stance before, last planted tick,
+    first planted tick), side by side."""
+    n = len(t) - 1
     per_leg = {i: sorted((st for st in sol.stances if st.leg == i), key=lambda s: s.start) for i in range(4)}
     planted = np.ones((n + 1, 4), dtype=bool)
     stance_of = np.zeros((n + 1, 4), dtype=int)
-    points = {}
+    footholds = np.empty((n + 1, 4, 2))
     swings: list[Swing] = []
-    spans = []  # (leg, k_last_planted, k_first_planted) of each swing, in ticks
+    spans = []
     for i in range(4):
         seq = per_leg[i]
-        points[i] = np.array([st.point for st in seq])
+        points = np.array([st.point for st in seq])
         starts = np.array([st.start for st in seq])
         ends = np.array([st.end for st in seq])
         k = np.clip(np.searchsorted(starts, t + 1e-9, side="right") - 1, 0, len(seq) - 1)
         air = (t > ends[k] + 1e-9) & (k + 1 < len(seq))
         stance_of[:, i] = k
         planted[air, i] = False
+        footholds[:, i] = points[k]  # swinging feet are filled in later
         for j in range(len(seq) - 1):
             a_k, b_k = int(round(ends[j] * d.rate)), int(round(starts[j + 1] * d.rate))
             spans.append((i, j, a_k, b_k))
-            swings.append(Swing(LEGS[i], j + 1, float(ends[j]), float(starts[j + 1]), points[i][j].copy(),
-                                points[i][j + 1].copy()))
-    lifts_at = [(span, sw) for span, sw in zip(spans, swings)]  # (built side by side)
-    swings.sort(key=lambda sw: sw.lift)
-    feet_w = np.empty((n + 1, 4, 2))
-    for i in range(4):
-        feet_w[:, i] = points[i][stance_of[:, i]]  # swinging feet are filled in below
-    hp = support.hull_halfplanes(feet_w, planted)
+            swings.append(Swing(LEGS[i], j + 1, float(ends[j]), float(starts[j + 1]), points[j].copy(), points[j + 1].copy()))
+    return planted, stance_of, footholds, swings, spans
+
+
+def _body_on_the_path(d: Designer, com_path, yaw, planted, stance_of, footholds, spans, n: int):
+    """The body where the whole robot's CoM (the legs' poses move it) is on the planned path —
+    a fixed point, reached in a few rounds (the legs weigh less than the rest) — with the
+    planted feet rolled on their round tips and the swinging legs' joints: (body, feet in the
+    body frame, feet in the world, θ, reachable)."""
     rot = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=-1)
     com_rel = np.broadcast_to(d.com_stance, (n + 1, 2))
     theta = reach = body = None
     feet = np.empty((n + 1, 4, 3))
-    # the body where the whole robot's CoM (the legs' poses move it) is on the planned path:
-    # a fixed point, reached in a few rounds (the legs weigh less than the rest)
-    footholds = feet_w.copy()  # where each stance's foot touches down
+    feet_w = footholds.copy()
     runs = support.stance_runs(planted, stance_of)
     for _ in range(CRAWL.programme.com_rounds if d.p.has_masses else 1):
         body = np.concatenate([com_path - to_world(rot, com_rel), yaw[:, None]], axis=1)
@@ -633,10 +629,24 @@ def build(d: Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[
         com_rel = new_rel
         if change < 1e-6:
             break
+    return body, feet, feet_w, theta, reach
+
+
+def build(d: Designer, timing: Timing, sol: bodypath.Solution, events) -> tuple[CrawlPlan, np.ndarray]:
+    """Every control tick of a solved plan: CoM, body, feet, IK. Unchecked."""
+    m = d.motion
+    total = sol.spline.total
+    n = int(round(total * d.rate))
+    t = np.arange(n + 1) * d.dt
+    com_path = sol.spline.evaluate(sol.coef, np.minimum(t, total))
+    yaw = _yaw_of(d, total)(t)
+    planted, stance_of, footholds, swings, spans = _contacts_per_tick(d, sol, t)
+    body, feet, feet_w, theta, reach = _body_on_the_path(d, com_path, yaw, planted, stance_of, footholds, spans, n)
     hp = support.hull_halfplanes(feet_w, planted)  # the rolled contact points
-    for (i, _, a_k, b_k), sw in lifts_at:
+    for (i, _, a_k, b_k), sw in zip(spans, swings):
         sw.start = feet_w[a_k, i].copy()  # a foot lifts off where it has rolled to
         sw.end = feet_w[b_k, i].copy()  # and touches down where its stance starts rolling
+    swings = sorted(swings, key=lambda sw: sw.lift)
     # the swinging feet in the world, for plots and the trace
     air = ~planted
     feet_w[air] = to_world(np.broadcast_to(body[:, None, :], (n + 1, 4, 3))[air], feet[..., [0, 2]][air])

@@ -162,12 +162,16 @@ def mcap_bytes(records: list[dict]) -> bytes:
     out = io.BytesIO()
     writer = Writer(out)
     command = header["command"]
-    writer.add_metadata("spidercal", {
+    meta = {
         "profile": header["profile"], "gait": _text(header.get("gait", "")),
+        "mode": _text(header.get("mode", "walk")),  # walk or drive, as the JSON Lines header says
         "dx": _text(command["dx"]), "dz": _text(command["dz"]), "phi": _text(command["phi"]),
         "rate_hz": _text(header["rate_hz"]), "start": _text(start),
         "units": "dx, dz cm (right, forward); phi rad (+ turns right); rate_hz Hz; start ns since 1970",
-    })
+    }
+    if "engine" in header:  # a walk the drive engine made
+        meta["engine"] = _text(header["engine"])
+    writer.add_metadata("spidercal", meta)
     joint_schema = writer.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE_DEF)
     tf_schema = writer.register_msgdef("tf2_msgs/msg/TFMessage", TF_MESSAGE_DEF)
     support_schema = writer.register_msgdef("spidercal_msgs/msg/Support", SUPPORT_DEF)

@@ -136,6 +136,7 @@ def test_header_and_summary_are_metadata(walked):
     assert meta["profile"] == header["profile"] == "komaromi-2022" and meta["gait"] == "crawl"
     assert {k: float(meta[k]) for k in ("dx", "dz", "phi")} == header["command"] == {"dx": 0.0, "dz": 10.0, "phi": 0.0}
     assert float(meta["rate_hz"]) == header["rate_hz"] and int(meta["start"]) == START
+    assert meta["mode"] == header["mode"] == "walk" and "engine" not in meta  # (a converted drive trace keeps its mode)
     done = metadata["spidercal.summary"]
     assert int(done["steps"]) == summary["steps"] and int(done["ticks"]) == len(walked["frames"])
     assert float(done["min_margin"]) == summary["min_margin"]

@@ -33,6 +33,7 @@ from ..errors import BadInput, NotWritable, ProfileError, Refused
 from ..fileio import Changed, LockTimeout, finish_interrupted, locked, swap_with_backup
 from .diff import Difference, diff_profiles
 from .load import parse_profile
+from .yamltree import read_existing
 from .model import HistoryEntry, Profile
 from .save import backup_path, dump_profile, in_place_text
 
@@ -135,10 +136,10 @@ def restore(plan: RestorePlan, note: str = "spidercal profile restore", when: da
     try:
         with locked(path):
             finish_interrupted(path)  # what a save or a restore that was stopped left
-            bak_raw = _read_now(bak) or b""
+            bak_raw = read_existing(bak, "nothing restored") or b""
             if _digest(bak_raw) != plan.backup_digest:
                 raise Refused(f"{bak}: changed since it was read; nothing restored (run the restore again)")
-            raw = _read_now(path)
+            raw = read_existing(path, "nothing restored")
             if (None if raw is None else _digest(raw)) != plan.current_digest:
                 raise Refused(f"{path}: changed since it was read; nothing restored (run the restore again)")
             new = parse_profile(bak_raw.decode("utf-8"), str(path))
@@ -168,17 +169,3 @@ def _holds(path: Path, expected: bytes) -> bool:
         return path.read_bytes() == expected
     except OSError:
         return False
-
-
-def _read_now(path: Path) -> bytes | None:
-    """``path``'s bytes under the lock (None: missing), within the bound, regular files only: a
-    FIFO put there after the plan is refused, never waited on."""
-    from ..untrusted import NotRead, read_regular
-    from .yamltree import MAX_BYTES
-
-    try:
-        return read_regular(path, MAX_BYTES)
-    except NotRead as exc:
-        if exc.kind == "missing":
-            return None
-        raise BadInput(f"{path}: {exc.reason}; nothing restored") from None

@@ -28,12 +28,13 @@ import os
 from pathlib import Path
 
 
-from ..errors import BadInput, NotWritable, ProfileError, Refused
+from ..errors import NotWritable, ProfileError, Refused
 from ..fileio import Changed, LockTimeout, finish_interrupted, locked, replace_keeping_backup
 from ..kinematics import LEGS
 from .bundled import bundled_dir
 from .model import JOINT_LABELS, SERVO_KEYS, Profile
 from .scalars import block, history_rows, number, scalar, vector
+from .yamltree import read_existing
 
 HEADER = (
     "# spidercal profile (format 1). Units: cm, rad (expressions allowed: 0.25pi, 45deg, 20mm),\n"
@@ -211,7 +212,7 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
     try:
         with locked(target):  # the check and the write, one saver at a time
             finish_interrupted(target)  # what a save or a restore that was stopped left
-            raw = _read_target(target)
+            raw = read_existing(target, "nothing was saved")
             same_file = profile.source is not None and raw is not None and Path(profile.source).resolve() == target.resolve()
             if same_file and not overwrite_changed and profile.digest is not None:
                 if hashlib.sha256(raw).hexdigest() != profile.digest:
@@ -232,17 +233,3 @@ def save_profile(profile: Profile, path: str | Path | None = None, *, overwrite_
     profile.source = target
     profile.digest = hashlib.sha256(data).hexdigest()
     return target
-
-
-def _read_target(target: Path) -> bytes | None:
-    """What ``target`` holds now (None: nothing there), read within the profile bound and only
-    from a regular file — a FIFO or a device there is refused, never waited on (under the lock)."""
-    from ..untrusted import NotRead, read_regular
-    from .yamltree import MAX_BYTES
-
-    try:
-        return read_regular(target, MAX_BYTES)
-    except NotRead as exc:
-        if exc.kind == "missing":
-            return None
-        raise BadInput(f"{target}: {exc.reason}; nothing was saved") from None

@@ -29,6 +29,21 @@ import yaml
 from ..errors import Problem
 
 MAX_BYTES = 1_000_000  # a profile with years of history is ~50 kB
+
+
+def read_existing(path, nothing: str) -> bytes | None:
+    """A profile file's bytes as a save or a restore reads it under the lock (None: there is no
+    file): within the bound and only from a regular file — a FIFO or a device put there is
+    refused (:class:`~spidercal.errors.BadInput` ending in ``nothing``), never waited on."""
+    from ..errors import BadInput
+    from ..untrusted import NotRead, read_regular
+
+    try:
+        return read_regular(path, MAX_BYTES)
+    except NotRead as exc:
+        if exc.kind == "missing":
+            return None
+        raise BadInput(f"{path}: {exc.reason}; {nothing}") from None
 MAX_DEPTH = 24  # the deepest a profile goes is 6 (legs.RF.joints[0].servo...)
 MAX_NODES = 200_000  # values in one file (10 000 history entries are ~60 000)
 MAX_DIGITS = 30  # digits in one number

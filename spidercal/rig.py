@@ -439,8 +439,7 @@ class Rig:
             if progress is not None:
                 progress(k)
         if frames:
-            watch.finish()
-            self._check(force=True)
+            watch.finish()  # (the controller asked how it is behind the last frame: its liveness check)
             self._last_check = self.clock()
 
     def stream(self, q_ticks, progress: Callable[[int], None] | None = None) -> None:

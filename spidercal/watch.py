@@ -65,6 +65,8 @@ class Watch:
             if us:
                 self._remember(ch, us)
         self._asked_at: float | None = None
+        self._frames = 0  # frames gone out
+        self._asked_behind = -1  # … and the one the last question went out behind
         self._span: dict[int, tuple[float, float, float]] = {}  # channel asked → (low, high, last sent)
         self._next = clock()  # when the next liveness question is due
         self._turn = 0  # round robin over the channels read back
@@ -104,18 +106,13 @@ class Watch:
         """A frame just went out (µs per channel): the next question, right behind it."""
         for ch, us in pulses.items():
             self._remember(ch, us)
+        self._frames += 1
         if self._asked_at is not None:
             return  # one question at a time: the last is still on its way
         now = self.clock()
         if not (self.readback or now >= self._next):
             return
-        channels = self._pick() if self.readback else []
-        self._span = {}
-        for ch in channels:
-            recent = self.sent[ch]
-            self._span[ch] = (min(recent), max(recent), recent[-1])  # (blocking: lowest, highest, last)
-        self.backend.ask(channels)
-        self._asked_at = time.monotonic()
+        self._ask(self._pick() if self.readback else [])
         if now >= self._next:
             self._next = now + self.poll_period
 
@@ -136,9 +133,22 @@ class Watch:
         else:
             recent.append(us)
 
+    def _ask(self, channels: list[int]) -> None:
+        self._span = {}
+        for ch in channels:
+            recent = self.sent[ch]
+            self._span[ch] = (min(recent), max(recent), recent[-1])  # (blocking: lowest, highest, last)
+        self.backend.ask(channels)
+        self._asked_at = time.monotonic()
+        self._asked_behind = self._frames
+
     def finish(self) -> None:
-        """The stream ended: wait for the last answer and check it."""
+        """The stream ended: the controller's answer to a question asked behind the last frame,
+        waited for and checked (asked now, if the last question went out before it)."""
         if self._asked_at is not None:
+            self._check(self.backend.answer(wait=None))
+        if self._frames and self._asked_behind != self._frames:
+            self._ask(self._pick() if self.readback else [])
             self._check(self.backend.answer(wait=None))
 
     def _pick(self) -> list[int]:

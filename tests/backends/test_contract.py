@@ -60,23 +60,6 @@ class Connected:
     resolution: float  # µs: how finely positions() reports a pulse width
 
 
-@pytest.fixture
-def pty_servers():
-    """start_pty_thread, with every server stopped when the test ends."""
-    stops = []
-
-    def serve(emulator, log=None):
-        if NO_PTY:
-            pytest.skip("needs POSIX ptys")
-        path, stop = start_pty_thread(emulator, log=log)
-        stops.append(stop)
-        return path
-
-    yield serve
-    for stop in reversed(stops):
-        stop()
-
-
 @pytest.fixture(params=BACKENDS)
 def connected(request, tmp_path, pty_servers):
     kind = request.param

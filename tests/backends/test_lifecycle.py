@@ -38,23 +38,6 @@ CALLS = {
 }
 
 
-@pytest.fixture
-def pty_servers():
-    """start_pty_thread, with every server stopped when the test ends."""
-    stops = []
-
-    def serve(emulator):
-        if NO_PTY:
-            pytest.skip("needs POSIX ptys")
-        path, stop = start_pty_thread(emulator)
-        stops.append(stop)
-        return path
-
-    yield serve
-    for stop in reversed(stops):
-        stop()
-
-
 #: how each registered backend is opened here: the options backend_for gets
 OPENERS = {
     "dry-run": lambda tmp_path, serve: {"state": str(tmp_path / "dry-run.json")},

@@ -29,20 +29,6 @@ from spidercal.watch import REPLY_LIMIT, LineFault, Watch  # noqa: E402
 
 
 @pytest.fixture
-def serve():
-    stops = []
-
-    def start(emulator):
-        path, stop = start_pty_thread(emulator)
-        stops.append(stop)
-        return path
-
-    yield start
-    for stop in reversed(stops):
-        stop()
-
-
-@pytest.fixture
 def quick_power_up(monkeypatch):
     monkeypatch.setattr(rigmod, "POWER_UP_PAUSE", 0.02)
 
@@ -118,7 +104,7 @@ def bring_up(path: str, poses, log_frames: list) -> DeviceError | None:
 
 
 @pytest.mark.parametrize("every", [3, 7, 13, 25, 40, 50])
-def test_a_lossy_ssc32_line_is_caught_by_the_tick_after_a_wrong_pulse(serve, quick_power_up, every):
+def test_a_lossy_ssc32_line_is_caught_by_the_tick_after_a_wrong_pulse(pty_servers, quick_power_up, every):
     """However the line loses bytes, either every pulse the SSC-32 executed was one sent (and the
     moves ended read back), or the rig stopped (exit 3) with at most one frame after the first
     wrong one executed — a line without a checksum cannot keep the first from running."""
@@ -126,7 +112,7 @@ def test_a_lossy_ssc32_line_is_caught_by_the_tick_after_a_wrong_pulse(serve, qui
     emulator = Ssc32Emulator(log=lambda text: log.append((time.monotonic(), text)))
     frames: list = []
     # whole while it connects and the first servos power up, then every N-th byte lost
-    path = serve(Clean(emulator, 600 + 53 * every, Lossy(emulator, every)))
+    path = pty_servers(Clean(emulator, 600 + 53 * every, Lossy(emulator, every)))
     error = bring_up(path, (STAND, HOME, STAND), frames)
     sent = {}
     for _, frame in frames:
@@ -142,13 +128,13 @@ def test_a_lossy_ssc32_line_is_caught_by_the_tick_after_a_wrong_pulse(serve, qui
             assert after <= 1, f"{after} frames went out after the first wrong pulse ({wrong[0]}): {error}"
 
 
-def test_a_lost_s_that_runs_a_speed_into_a_pulse_stops_stand_naming_the_servo(serve, quick_power_up):
+def test_a_lost_s_that_runs_a_speed_into_a_pulse_stops_stand_naming_the_servo(pty_servers, quick_power_up):
     """The fault the campaign found: ``stand`` said "all twelve servos in place" (exit 0) while
     the SSC-32 ran #1P500 on RF.2 (limits 820–2180 µs). Now the power-up is read back at once."""
     log: list[tuple[float, str]] = []
     emulator = Ssc32Emulator(log=lambda text: log.append((time.monotonic(), text)))
     line = DropOne(emulator, after=200)  # past VER and the first read-back: a power-up's S
-    error = bring_up(serve(line), (STAND,), [])
+    error = bring_up(pty_servers(line), (STAND,), [])
     assert line.dropped == b"S"
     assert isinstance(error, LineFault), error
     text = str(error)
@@ -156,14 +142,14 @@ def test_a_lost_s_that_runs_a_speed_into_a_pulse_stops_stand_naming_the_servo(se
     assert "the serial line may have lost or changed a command" in text and "checksum" in text
 
 
-def test_a_lost_s_mid_stream_is_caught_at_the_next_tick(serve, quick_power_up):
+def test_a_lost_s_mid_stream_is_caught_at_the_next_tick(pty_servers, quick_power_up):
     """Mid-stream (home → stand), one lost S: LineFault, with at most one frame after the wrong
     one — the read-back behind each frame, not the one at the move's end, caught it."""
     log: list[tuple[float, str]] = []
     emulator = Ssc32Emulator(log=lambda text: log.append((time.monotonic(), text)))
     frames: list = []
     line = Clean(emulator, 0, emulator)
-    path = serve(line)
+    path = pty_servers(line)
     rig_error = bring_up(path, (STAND,), frames)
     assert rig_error is None
     # the same controller, now behind a line that will lose the next S it carries
@@ -184,12 +170,12 @@ def test_a_lost_s_mid_stream_is_caught_at_the_next_tick(serve, quick_power_up):
 
 @pytest.mark.parametrize("kind", ["maestro", "ssc32"])
 @pytest.mark.parametrize("delay", [0.0, 0.03, 0.15, 0.25])  # (0.03: late, within REPLY_LIMIT even on a busy machine)
-def test_a_slow_controller_never_gets_a_burst_and_one_too_slow_stops_the_walk(serve, quick_power_up, kind, delay):
+def test_a_slow_controller_never_gets_a_burst_and_one_too_slow_stops_the_walk(pty_servers, quick_power_up, kind, delay):
     """Answers 0–250 ms late: the frames keep a period apart (no target change within 18 ms
     above what max_speed allows in 20 ms); a controller slower than REPLY_LIMIT stops (exit 3)
     naming the late answer."""
     emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200) if kind == "maestro" else Ssc32Emulator()
-    path = serve(Slow(emulator, delay))
+    path = pty_servers(Slow(emulator, delay))
     backend = (MaestroBackend(path) if kind == "maestro" else Ssc32Backend(path, baud=115200))
     rig = Rig(PROFILE, backend)
     frames = []
@@ -250,12 +236,12 @@ class StrayAt:
         return reply
 
 
-def test_a_stray_byte_before_get_errors_reply_is_named_not_read_as_an_error(serve):
+def test_a_stray_byte_before_get_errors_reply_is_named_not_read_as_an_error(pty_servers):
     """One stray 0x02 ahead of Get Errors' reply used to read as "serial overrun … servos are
     limp" (the reply shifted by a byte) while the Maestro had no error. Asking again would find
     its errors cleared, so it stops — naming the unexpected byte, not an error it did not have."""
     emulator = MaestroEmulator(channels=12)
-    backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
+    backend = MaestroBackend(pty_servers(StrayAt(emulator, n=2)))
     backend.connect()  # reply 1
     try:
         with pytest.raises(DeviceError) as info:
@@ -267,9 +253,9 @@ def test_a_stray_byte_before_get_errors_reply_is_named_not_read_as_an_error(serv
         backend.close()
 
 
-def test_a_stray_byte_before_a_position_is_dropped_and_the_question_asked_again(serve):
+def test_a_stray_byte_before_a_position_is_dropped_and_the_question_asked_again(pty_servers):
     emulator = MaestroEmulator(channels=12)
-    backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
+    backend = MaestroBackend(pty_servers(StrayAt(emulator, n=2)))
     backend.connect()  # reply 1
     try:
         backend.set_targets({3: 1500.0})
@@ -280,10 +266,10 @@ def test_a_stray_byte_before_a_position_is_dropped_and_the_question_asked_again(
         backend.close()
 
 
-def test_a_stray_byte_ahead_of_a_streamed_liveness_answer_is_named(serve):
+def test_a_stray_byte_ahead_of_a_streamed_liveness_answer_is_named(pty_servers):
     """Behind frames too (Backend.ask): a shifted Get Errors is named, not read as an error."""
     emulator = MaestroEmulator(channels=12)
-    backend = MaestroBackend(serve(StrayAt(emulator, n=2)))
+    backend = MaestroBackend(pty_servers(StrayAt(emulator, n=2)))
     backend.connect()
     try:
         backend.ask()
@@ -293,10 +279,10 @@ def test_a_stray_byte_ahead_of_a_streamed_liveness_answer_is_named(serve):
         backend.close()
 
 
-def test_bytes_nobody_asked_for_are_dropped_before_a_question(serve):
+def test_bytes_nobody_asked_for_are_dropped_before_a_question(pty_servers):
     emulator = MaestroEmulator(channels=12)
     line = StrayAt(emulator, n=0)
-    path = serve(line)
+    path = pty_servers(line)
     backend = MaestroBackend(path)
     backend.connect()
     try:
@@ -393,10 +379,10 @@ class FlipBit:
 
 
 @pytest.mark.parametrize("crc", [False, True])
-def test_with_crc_on_a_target_the_line_changed_never_executes(serve, crc):
+def test_with_crc_on_a_target_the_line_changed_never_executes(pty_servers, crc):
     emulator = MaestroEmulator(channels=12, min_us=800, max_us=2200, crc=crc)
     line = FlipBit(emulator)
-    backend = MaestroBackend(serve(line), crc=crc)
+    backend = MaestroBackend(pty_servers(line), crc=crc)
     assert backend.connect().endswith("no errors") and ("CRC-7" in backend.protocol) is crc
     try:
         backend.set_targets({1: 1500.0})  # a single target: Set Target
@@ -435,14 +421,14 @@ def test_controller_crc_is_a_profile_field_a_maestro_takes_and_an_ssc32_refuses(
         load_profile(path)
 
 
-def test_a_maestro_in_crc_mode_without_controller_crc_is_told_so(serve):
-    backend = MaestroBackend(serve(MaestroEmulator(channels=12, crc=True)))
+def test_a_maestro_in_crc_mode_without_controller_crc_is_told_so(pty_servers):
+    backend = MaestroBackend(pty_servers(MaestroEmulator(channels=12, crc=True)))
     with pytest.raises(DeviceTimeout, match="Enable CRC on, set controller.crc: true in the profile"):
         backend.connect()
 
 
-def test_a_maestro_with_fewer_channels_than_the_profile_is_named(serve):
-    backend = MaestroBackend(serve(MaestroEmulator(channels=6)), channels=12)
+def test_a_maestro_with_fewer_channels_than_the_profile_is_named(pty_servers):
+    backend = MaestroBackend(pty_servers(MaestroEmulator(channels=6)), channels=12)
     backend.connect()
     try:
         with pytest.raises(DeviceTimeout, match=r"channels 0–5 answered: .* is it a 6-channel board, where the profile says 12"):
@@ -451,13 +437,13 @@ def test_a_maestro_with_fewer_channels_than_the_profile_is_named(serve):
         backend.close()
 
 
-def test_cli_stand_on_a_line_that_lost_an_s_exits_3_in_one_line(cli, serve, quick_power_up, tmp_path, reference_text):
+def test_cli_stand_on_a_line_that_lost_an_s_exits_3_in_one_line(cli, pty_servers, quick_power_up, tmp_path, reference_text):
     """The campaign's case through the command line: ``stand`` on an SSC-32 whose line loses a
     byte. It used to print "all twelve servos in place", exit 0."""
     profile = tmp_path / "robot.yaml"
     profile.write_text(reference_text, encoding="utf-8")
     line = DropOne(Ssc32Emulator(), after=200)
-    r = cli("stand", "--profile", str(profile), "--backend", "ssc32", "--port", serve(line), "--baud", "115200",
+    r = cli("stand", "--profile", str(profile), "--backend", "ssc32", "--port", pty_servers(line), "--baud", "115200",
             "--state", str(tmp_path / "state.json"))
     assert line.dropped == b"S"
     assert r.returncode == 3, r.stdout + r.stderr
